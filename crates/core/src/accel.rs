@@ -1,0 +1,615 @@
+//! The scene's two-level acceleration structure.
+//!
+//! Bottom level: one [`MeshBvh`] per distinct triangle mesh (shared meshes are
+//! built once) and analytic spheres. Top level: a [`Bvh4`] over the world
+//! bounds of the instances, each an object-space structure plus a transform.
+//! Moving an object changes only its instance transform and the top level
+//! ([`SceneAccel::set_transform`]); no bottom-level structure is rebuilt.
+
+use std::sync::Arc;
+
+use glam::{Affine3A, Mat3A, Vec3};
+
+use crate::bvh::{Bvh4, LeafSink};
+use crate::geometry::{Aabb, Ray};
+use crate::scene::{Object, Scene, Shape};
+use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
+use crate::simd::F32x4;
+
+/// A ray-scene intersection, enough to rebuild the surface point on demand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    /// Index of the instance (= scene object) that was hit.
+    pub instance: u32,
+    /// Triangle index within the object's mesh (0 for spheres).
+    pub prim: u32,
+    /// Barycentric weights of the triangle's second and third vertices.
+    pub b1: f32,
+    pub b2: f32,
+}
+
+/// The pair of queries every accelerator answers (pbrt's `Intersect` / `IntersectP`).
+///
+/// Rays should have unit directions if `t` is to be read as a distance.
+pub trait Accelerator: Sync {
+    /// Nearest hit with `0 < t < t_max`.
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit>;
+    /// Whether anything lies on the segment `0 < t < t_max`; cheaper than
+    /// `intersect` because it stops at the first hit.
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+}
+
+/// Four triangles in structure-of-arrays layout: `p[vertex][axis][lane]`.
+/// Unused lanes hold NaN vertices, which never pass the tests.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+pub struct Tri4 {
+    pub p: [[[f32; 4]; 3]; 3],
+    pub prim: [u32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<Tri4>() == 160);
+
+/// Lane-wise outcome of a 4-wide triangle test.
+struct Tri4Test {
+    t: [f32; 4],
+    e: [[f32; 4]; 3],
+    det: [f32; 4],
+    valid: u32,
+}
+
+impl Tri4 {
+    /// The watertight test of [`intersect_triangle`], four triangles at once; the
+    /// double-precision fallback for edge functions that are exactly zero runs
+    /// lane by lane through the same scalar code.
+    #[inline(always)]
+    fn test(&self, ray: &Ray, sh: &RayShear, t_max: f32) -> Tri4Test {
+        let [kx, ky, kz] = sh.k;
+        let (sx, sy, sz) = (
+            F32x4::splat(sh.s[0]),
+            F32x4::splat(sh.s[1]),
+            F32x4::splat(sh.s[2]),
+        );
+        let (ox, oy, oz) = (
+            F32x4::splat(ray.o[kx]),
+            F32x4::splat(ray.o[ky]),
+            F32x4::splat(ray.o[kz]),
+        );
+        let rel = |v: usize| {
+            let z = F32x4::load(&self.p[v][kz]) - oz;
+            let x = F32x4::load(&self.p[v][kx]) - ox + sx * z;
+            let y = F32x4::load(&self.p[v][ky]) - oy + sy * z;
+            (x, y, z)
+        };
+        let (ax, ay, az) = rel(0);
+        let (bx, by, bz) = rel(1);
+        let (cx, cy, cz) = rel(2);
+        let (az, bz, cz) = (az * sz, bz * sz, cz * sz);
+        let e0 = bx * cy - by * cx;
+        let e1 = cx * ay - cy * ax;
+        let e2 = ax * by - ay * bx;
+        let zero = F32x4::splat(0.0);
+        let mut e = [e0.to_array(), e1.to_array(), e2.to_array()];
+        let zero_lanes = e0.eq_mask(zero) | e1.eq_mask(zero) | e2.eq_mask(zero);
+        let (e0, e1, e2) = if zero_lanes != 0 {
+            let (ax, ay, bx, by, cx, cy) = (
+                ax.to_array(),
+                ay.to_array(),
+                bx.to_array(),
+                by.to_array(),
+                cx.to_array(),
+                cy.to_array(),
+            );
+            let mut m = zero_lanes;
+            while m != 0 {
+                let k = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let f = edges_f64([ax[k], ay[k]], [bx[k], by[k]], [cx[k], cy[k]]);
+                for j in 0..3 {
+                    e[j][k] = f[j];
+                }
+            }
+            (
+                F32x4::from_array(e[0]),
+                F32x4::from_array(e[1]),
+                F32x4::from_array(e[2]),
+            )
+        } else {
+            (e0, e1, e2)
+        };
+        let neg = e0.lt_mask(zero) | e1.lt_mask(zero) | e2.lt_mask(zero);
+        let pos = e0.gt_mask(zero) | e1.gt_mask(zero) | e2.gt_mask(zero);
+        let det = e0 + e1 + e2;
+        let tv = (e0 * az + e1 * bz + e2 * cz) / det;
+        let det_a = det.to_array();
+        let t = tv.to_array();
+        let in_range = tv.gt_mask(zero) & tv.lt_mask(F32x4::splat(t_max));
+        let valid = !(neg & pos) & !det.eq_mask(zero) & in_range & 0xF;
+        Tri4Test {
+            t,
+            e,
+            det: det_a,
+            valid,
+        }
+    }
+}
+
+/// A 4-wide BVH over one triangle mesh, in the mesh's object space.
+#[derive(Clone, Debug, Default)]
+pub struct MeshBvh {
+    pub bvh: Bvh4,
+    pub blocks: Vec<Tri4>,
+}
+
+struct TriSink<'a> {
+    mesh: &'a TriangleMesh,
+    order: &'a [u32],
+    blocks: Vec<Tri4>,
+}
+
+impl LeafSink for TriSink<'_> {
+    fn leaf(&mut self, first: u32, count: u32) -> (u32, u32) {
+        let mut block = Tri4 {
+            p: [[[f32::NAN; 4]; 3]; 3],
+            prim: [u32::MAX; 4],
+        };
+        for lane in 0..count as usize {
+            let prim = self.order[first as usize + lane];
+            let v = self.mesh.triangle(prim);
+            for (vi, p) in v.iter().enumerate() {
+                for axis in 0..3 {
+                    block.p[vi][axis][lane] = p[axis];
+                }
+            }
+            block.prim[lane] = prim;
+        }
+        self.blocks.push(block);
+        ((self.blocks.len() - 1) as u32, 1)
+    }
+}
+
+impl MeshBvh {
+    pub fn build(mesh: &TriangleMesh) -> Self {
+        use rayon::prelude::*;
+        let bounds: Vec<Aabb> = (0..mesh.indices.len() as u32)
+            .into_par_iter()
+            .map(|i| mesh.triangle_bounds(i))
+            .collect();
+        // The leaf ranges refer to the primitive order, which is only known after
+        // the binary build; build it first, then let the sink read the order.
+        let (root, order) = crate::bvh::build::build_binary(&bounds);
+        let mut sink = TriSink {
+            mesh,
+            order: &order,
+            blocks: Vec::new(),
+        };
+        let bvh = match root {
+            Some(root) => Bvh4::from_binary(&root, &mut sink),
+            None => Bvh4::default(),
+        };
+        Self {
+            bvh,
+            blocks: sink.blocks,
+        }
+    }
+
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+        let sh = RayShear::new(ray.d);
+        let mut best = None;
+        self.bvh.traverse_closest(ray, t_max, |first, _, t_max| {
+            let block = &self.blocks[first as usize];
+            let r = block.test(ray, &sh, t_max);
+            if r.valid == 0 {
+                return None;
+            }
+            let mut k_best = r.valid.trailing_zeros() as usize;
+            let mut m = r.valid & (r.valid - 1);
+            while m != 0 {
+                let k = m.trailing_zeros() as usize;
+                m &= m - 1;
+                if r.t[k] < r.t[k_best] {
+                    k_best = k;
+                }
+            }
+            let k = k_best;
+            let inv = 1.0 / r.det[k];
+            best = Some((r.t[k], block.prim[k], r.e[1][k] * inv, r.e[2][k] * inv));
+            Some(r.t[k])
+        });
+        best
+    }
+
+    pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        let sh = RayShear::new(ray.d);
+        self.bvh.traverse_any(ray, t_max, |first, _| {
+            self.blocks[first as usize].test(ray, &sh, t_max).valid != 0
+        })
+    }
+}
+
+/// Bottom-level structure of one object.
+#[derive(Clone, Debug)]
+pub enum Blas {
+    Mesh(Arc<MeshBvh>),
+    Sphere(Sphere),
+}
+
+impl Blas {
+    fn bounds(&self) -> Aabb {
+        match self {
+            Blas::Mesh(m) => m.bvh.bounds,
+            Blas::Sphere(s) => s.bounds(),
+        }
+    }
+}
+
+/// Where an object sits: its transform, the inverse, and the normal matrix.
+#[derive(Clone, Copy, Debug)]
+pub struct Placement {
+    pub world_from_object: Affine3A,
+    pub object_from_world: Affine3A,
+    /// Inverse transpose of the linear part: maps object normals to world normals.
+    pub normal_world_from_object: Mat3A,
+    /// Rays need no transform.
+    pub identity: bool,
+}
+
+impl Placement {
+    pub fn new(world_from_object: Affine3A) -> Self {
+        Self {
+            world_from_object,
+            object_from_world: world_from_object.inverse(),
+            normal_world_from_object: world_from_object.matrix3.inverse().transpose(),
+            identity: world_from_object == Affine3A::IDENTITY,
+        }
+    }
+
+    /// The placements of every object of a scene, in object order.
+    pub fn of_scene(scene: &Scene) -> Vec<Placement> {
+        scene
+            .objects
+            .iter()
+            .map(|o| Placement::new(o.world_from_object))
+            .collect()
+    }
+
+    #[inline(always)]
+    pub fn object_ray(&self, ray: &Ray) -> Ray {
+        if self.identity {
+            *ray
+        } else {
+            ray.transformed(&self.object_from_world)
+        }
+    }
+}
+
+/// An object placed in the world: its bottom-level structure and placement.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub blas: Blas,
+    pub placement: Placement,
+    pub world_bounds: Aabb,
+}
+
+impl Instance {
+    pub fn new(blas: Blas, world_from_object: Affine3A) -> Self {
+        let world_bounds = blas.bounds().transformed(&world_from_object);
+        Self {
+            blas,
+            placement: Placement::new(world_from_object),
+            world_bounds,
+        }
+    }
+
+    pub fn set_transform(&mut self, world_from_object: Affine3A) {
+        self.placement = Placement::new(world_from_object);
+        self.world_bounds = self.blas.bounds().transformed(&world_from_object);
+    }
+
+    /// Nearest hit in object space: `(t, prim, b1, b2)`.
+    #[inline(always)]
+    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+        let r = self.placement.object_ray(ray);
+        match &self.blas {
+            Blas::Mesh(m) => m.intersect(&r, t_max),
+            Blas::Sphere(s) => s.intersect(&r, t_max).map(|t| (t, 0, 0.0, 0.0)),
+        }
+    }
+
+    #[inline(always)]
+    pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        let r = self.placement.object_ray(ray);
+        match &self.blas {
+            Blas::Mesh(m) => m.occluded(&r, t_max),
+            Blas::Sphere(s) => s.intersect(&r, t_max).is_some(),
+        }
+    }
+}
+
+struct RangeSink;
+
+impl LeafSink for RangeSink {
+    fn leaf(&mut self, first: u32, count: u32) -> (u32, u32) {
+        (first, count)
+    }
+}
+
+/// The two-level structure over a whole scene.
+#[derive(Clone, Debug)]
+pub struct SceneAccel {
+    pub instances: Vec<Instance>,
+    top: Bvh4,
+    /// Instance indices in top-level leaf order.
+    top_order: Vec<u32>,
+}
+
+/// Bottom-level structures for a scene's objects, with meshes shared between
+/// objects (the same `Arc`) built once.
+pub fn build_blas(objects: &[Object]) -> Vec<Blas> {
+    use rayon::prelude::*;
+    let mut unique: Vec<*const TriangleMesh> = Vec::new();
+    let mut slot_of = Vec::with_capacity(objects.len());
+    for o in objects {
+        slot_of.push(match &o.shape {
+            Shape::Mesh(m) => {
+                let ptr = Arc::as_ptr(m);
+                Some(unique.iter().position(|&p| p == ptr).unwrap_or_else(|| {
+                    unique.push(ptr);
+                    unique.len() - 1
+                }))
+            }
+            Shape::Sphere(_) => None,
+        });
+    }
+    let meshes: Vec<&Arc<TriangleMesh>> = unique
+        .iter()
+        .map(|&p| {
+            objects
+                .iter()
+                .find_map(|o| match &o.shape {
+                    Shape::Mesh(m) if Arc::as_ptr(m) == p => Some(m),
+                    _ => None,
+                })
+                .expect("pointer came from these objects")
+        })
+        .collect();
+    let built: Vec<Arc<MeshBvh>> = meshes
+        .par_iter()
+        .map(|m| Arc::new(MeshBvh::build(m)))
+        .collect();
+    objects
+        .iter()
+        .zip(slot_of)
+        .map(|(o, slot)| match (&o.shape, slot) {
+            (Shape::Sphere(s), _) => Blas::Sphere(*s),
+            (Shape::Mesh(_), Some(i)) => Blas::Mesh(built[i].clone()),
+            (Shape::Mesh(_), None) => unreachable!(),
+        })
+        .collect()
+}
+
+impl SceneAccel {
+    /// Builds both levels for `scene` (bottom level in parallel).
+    pub fn build(scene: &Scene) -> Self {
+        let blas = build_blas(&scene.objects);
+        let instances = blas
+            .into_iter()
+            .zip(&scene.objects)
+            .map(|(b, o)| Instance::new(b, o.world_from_object))
+            .collect();
+        Self::from_instances(instances)
+    }
+
+    pub fn from_instances(instances: Vec<Instance>) -> Self {
+        let mut accel = Self {
+            instances,
+            top: Bvh4::default(),
+            top_order: Vec::new(),
+        };
+        accel.rebuild_top();
+        accel
+    }
+
+    /// Rebuilds the top level from the instances' current world bounds.
+    pub fn rebuild_top(&mut self) {
+        let bounds: Vec<Aabb> = self.instances.iter().map(|i| i.world_bounds).collect();
+        let (top, order) = Bvh4::build(&bounds, &mut RangeSink);
+        self.top = top;
+        self.top_order = order;
+    }
+
+    /// Moves one instance and rebuilds only the top level.
+    pub fn set_transform(&mut self, instance: usize, world_from_object: Affine3A) {
+        self.instances[instance].set_transform(world_from_object);
+        self.rebuild_top();
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        self.top.bounds
+    }
+
+    pub fn top_level(&self) -> &Bvh4 {
+        &self.top
+    }
+
+    /// Validates both levels (see [`Bvh4::validate`]) and that every triangle and
+    /// instance sits in exactly one leaf.
+    pub fn validate(&self) -> Result<(), String> {
+        let mut seen = vec![0u32; self.instances.len()];
+        self.top.validate(|first, count| {
+            for k in first..first + count {
+                seen[self.top_order[k as usize] as usize] += 1;
+            }
+        })?;
+        for (i, (inst, n)) in self.instances.iter().zip(&seen).enumerate() {
+            let expected = u32::from(!inst.world_bounds.is_empty());
+            if *n != expected {
+                return Err(format!("instance {i} is in {n} top-level leaves"));
+            }
+            if let Blas::Mesh(m) = &inst.blas {
+                let mut blocks = vec![0u32; m.blocks.len()];
+                m.bvh.validate(|first, _| blocks[first as usize] += 1)?;
+                if let Some(b) = blocks.iter().position(|&c| c != 1) {
+                    return Err(format!(
+                        "instance {i}: block {b} is not in exactly one leaf"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Accelerator for SceneAccel {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        let mut best = None;
+        self.top
+            .traverse_closest(ray, t_max, |first, count, t_max| {
+                let mut t_best = t_max;
+                let mut found = false;
+                for k in first..first + count {
+                    let i = self.top_order[k as usize];
+                    if let Some((t, prim, b1, b2)) =
+                        self.instances[i as usize].intersect(ray, t_best)
+                    {
+                        t_best = t;
+                        found = true;
+                        best = Some(Hit {
+                            t,
+                            instance: i,
+                            prim,
+                            b1,
+                            b2,
+                        });
+                    }
+                }
+                found.then_some(t_best)
+            });
+        best
+    }
+
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.top.traverse_any(ray, t_max, |first, count| {
+            (first..first + count)
+                .any(|k| self.instances[self.top_order[k as usize] as usize].occluded(ray, t_max))
+        })
+    }
+}
+
+/// Tests every primitive of every object: the oracle that the BVH is checked against.
+pub struct BruteForce<'a> {
+    pub scene: &'a Scene,
+}
+
+impl BruteForce<'_> {
+    fn each_hit(&self, ray: &Ray, t_max: f32, mut f: impl FnMut(u32, u32, f32, f32, f32) -> f32) {
+        let mut t_max = t_max;
+        for (i, o) in self.scene.objects.iter().enumerate() {
+            let r = Placement::new(o.world_from_object).object_ray(ray);
+            match &o.shape {
+                Shape::Sphere(s) => {
+                    if let Some(t) = s.intersect(&r, t_max) {
+                        t_max = f(i as u32, 0, t, 0.0, 0.0);
+                    }
+                }
+                Shape::Mesh(m) => {
+                    let sh = RayShear::new(r.d);
+                    for p in 0..m.indices.len() as u32 {
+                        if let Some(h) = intersect_triangle(&r, &sh, m.triangle(p), t_max) {
+                            t_max = f(i as u32, p, h.t, h.b1, h.b2);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl Accelerator for BruteForce<'_> {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        let mut best = None;
+        self.each_hit(ray, t_max, |instance, prim, t, b1, b2| {
+            best = Some(Hit {
+                t,
+                instance,
+                prim,
+                b1,
+                b2,
+            });
+            t
+        });
+        best
+    }
+
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        let mut any = false;
+        self.each_hit(ray, t_max, |_, _, t, _, _| {
+            any = true;
+            t.min(0.0) // nothing nearer than 0 can follow: stop accepting hits
+        });
+        any
+    }
+}
+
+/// World-space surface data at a hit.
+#[derive(Clone, Copy, Debug)]
+pub struct Surface {
+    pub p: Vec3,
+    /// Geometric normal (unit, not yet flipped towards the ray).
+    pub n_geom: Vec3,
+    /// Shading normal (unit, same hemisphere as `n_geom`).
+    pub n_shading: Vec3,
+}
+
+/// Rebuilds the world-space surface point and normals of a hit.
+pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) -> Surface {
+    let object = &scene.objects[hit.instance as usize];
+    let (p_obj, n_geom_obj, n_shading_obj) = match &object.shape {
+        Shape::Sphere(s) => {
+            let p = placement.object_ray(ray).at(hit.t);
+            let n = (p - s.center).normalize_or_zero();
+            // Reproject onto the surface to remove the error of `o + t d`.
+            (s.center + n * s.radius, n, n)
+        }
+        Shape::Mesh(m) => {
+            let v = m.triangle(hit.prim);
+            let b0 = 1.0 - hit.b1 - hit.b2;
+            let p = v[0] * b0 + v[1] * hit.b1 + v[2] * hit.b2;
+            let ng = crate::shape::triangle_normal(v);
+            let ns = match &m.normals {
+                Some(n) => {
+                    let [a, b, c] = m.indices[hit.prim as usize];
+                    let ns = (n[a as usize] * b0 + n[b as usize] * hit.b1 + n[c as usize] * hit.b2)
+                        .normalize_or_zero();
+                    if ns == Vec3::ZERO { ng } else { ns }
+                }
+                None => ng,
+            };
+            (p, ng, ns)
+        }
+    };
+    let (p, ng, ns) = if placement.identity {
+        (p_obj, n_geom_obj, n_shading_obj)
+    } else {
+        let nm = placement.normal_world_from_object;
+        (
+            placement.world_from_object.transform_point3(p_obj),
+            (nm * n_geom_obj).normalize_or_zero(),
+            (nm * n_shading_obj).normalize_or_zero(),
+        )
+    };
+    // A degenerate triangle has no normal of its own; face the ray instead.
+    let ng = if ng == Vec3::ZERO {
+        -ray.d.normalize_or_zero()
+    } else {
+        ng
+    };
+    let ns = if ns == Vec3::ZERO { ng } else { ns };
+    let ns = if ns.dot(ng) < 0.0 { -ns } else { ns };
+    Surface {
+        p,
+        n_geom: ng,
+        n_shading: ns,
+    }
+}

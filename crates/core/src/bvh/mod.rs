@@ -1,0 +1,359 @@
+//! The 4-wide bounding volume hierarchy used at both levels of the scene's
+//! acceleration structure.
+//!
+//! Construction: binned SAH over primitive bounds ([`build`]), built in
+//! parallel, then collapsed from binary into 4-wide nodes. Traversal tests a
+//! ray against the four child boxes of a node at once (SSE on x86_64) and, for
+//! closest-hit queries, visits children front to back and culls stacked nodes
+//! whose entry distance lies beyond the nearest hit found so far.
+//!
+//! The cost of a segment test grows with the number of nodes whose boxes the
+//! segment meets, so short segments are cheap: criterion (*) of the paper.
+
+pub mod build;
+
+use glam::Vec3;
+
+use crate::geometry::{Aabb, ROBUST_FAR, Ray, safe_inverse};
+use crate::simd::F32x4;
+use build::{Node2, wide_children};
+
+/// Marks a leaf child. Bits 29..30 hold `count - 1`, bits 0..28 the first index.
+pub const LEAF_BIT: u32 = 1 << 31;
+const COUNT_SHIFT: u32 = 29;
+const INDEX_MASK: u32 = (1 << COUNT_SHIFT) - 1;
+/// Child slot that holds nothing; its box is empty, so it is never entered.
+const EMPTY_CHILD: u32 = u32::MAX;
+/// Traversal stack size; build depth is bounded so that this never overflows.
+pub const STACK_SIZE: usize = 320;
+
+/// A node with four children, bounds stored as structure of arrays.
+///
+/// `bounds[2 * axis]` are the four minima on `axis`, `bounds[2 * axis + 1]` the maxima.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct Node4 {
+    pub bounds: [[f32; 4]; 6],
+    pub child: [u32; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<Node4>() == 128);
+
+impl Node4 {
+    fn empty() -> Self {
+        Self {
+            bounds: [
+                [f32::INFINITY; 4],
+                [f32::NEG_INFINITY; 4],
+                [f32::INFINITY; 4],
+                [f32::NEG_INFINITY; 4],
+                [f32::INFINITY; 4],
+                [f32::NEG_INFINITY; 4],
+            ],
+            child: [EMPTY_CHILD; 4],
+        }
+    }
+
+    fn set_child(&mut self, slot: usize, b: Aabb, child: u32) {
+        for axis in 0..3 {
+            self.bounds[2 * axis][slot] = b.min[axis];
+            self.bounds[2 * axis + 1][slot] = b.max[axis];
+        }
+        self.child[slot] = child;
+    }
+
+    /// Bounds of child `slot`.
+    pub fn child_bounds(&self, slot: usize) -> Aabb {
+        Aabb::new(
+            Vec3::new(
+                self.bounds[0][slot],
+                self.bounds[2][slot],
+                self.bounds[4][slot],
+            ),
+            Vec3::new(
+                self.bounds[1][slot],
+                self.bounds[3][slot],
+                self.bounds[5][slot],
+            ),
+        )
+    }
+}
+
+/// Decoded leaf reference: a range of leaf items.
+#[inline(always)]
+pub fn leaf_range(child: u32) -> (u32, u32) {
+    (child & INDEX_MASK, ((child >> COUNT_SHIFT) & 3) + 1)
+}
+
+fn encode_leaf(first: u32, count: u32) -> u32 {
+    debug_assert!((1..=4).contains(&count) && first <= INDEX_MASK);
+    LEAF_BIT | ((count - 1) << COUNT_SHIFT) | first
+}
+
+/// Per-ray constants for box tests.
+#[derive(Clone, Copy)]
+pub struct RayBoxes {
+    o: [F32x4; 3],
+    inv: [F32x4; 3],
+    /// Index into `Node4::bounds` of the near plane on each axis.
+    near: [usize; 3],
+}
+
+impl RayBoxes {
+    #[inline(always)]
+    pub fn new(ray: &Ray) -> Self {
+        let inv = safe_inverse(ray.d);
+        let near = [0, 1, 2].map(|a| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 });
+        Self {
+            o: [0, 1, 2].map(|a| F32x4::splat(ray.o[a])),
+            inv: [0, 1, 2].map(|a| F32x4::splat(inv[a])),
+            near,
+        }
+    }
+
+    /// Entry distances of the four children and the mask of those the ray meets in
+    /// `[0, t_max]`.
+    #[inline(always)]
+    fn test(&self, node: &Node4, t_max: f32) -> (F32x4, u32) {
+        let b = &node.bounds;
+        let t = |a: usize, plane: usize| (F32x4::load(&b[plane]) - self.o[a]) * self.inv[a];
+        let nx = t(0, self.near[0]);
+        let ny = t(1, self.near[1]);
+        let nz = t(2, self.near[2]);
+        let fx = t(0, self.near[0] ^ 1);
+        let fy = t(1, self.near[1] ^ 1);
+        let fz = t(2, self.near[2] ^ 1);
+        let tn = nx.max(ny).max(nz.max(F32x4::splat(0.0)));
+        let tf = fx.min(fy).min(fz.min(F32x4::splat(t_max))) * F32x4::splat(ROBUST_FAR);
+        (tn, tn.le_mask(tf))
+    }
+}
+
+/// A 4-wide BVH over some set of leaf items. It stores only the nodes; what a
+/// leaf index means belongs to its owner (a triangle block, or a range of
+/// instances).
+#[derive(Clone, Debug, Default)]
+pub struct Bvh4 {
+    pub nodes: Vec<Node4>,
+    pub bounds: Aabb,
+}
+
+/// How a binary leaf becomes a wide-leaf reference: for triangle meshes each leaf
+/// becomes one block (the callback appends it and returns its index, with
+/// count 1); for instance lists the range is kept as is.
+pub trait LeafSink {
+    fn leaf(&mut self, first: u32, count: u32) -> (u32, u32);
+}
+
+impl Bvh4 {
+    /// Builds from primitive bounds. Returns the BVH and the primitive order that
+    /// leaf ranges (before `sink` maps them) refer to.
+    pub fn build(prim_bounds: &[Aabb], sink: &mut impl LeafSink) -> (Self, Vec<u32>) {
+        let (root, order) = build::build_binary(prim_bounds);
+        let bvh = match root {
+            Some(root) => Self::from_binary(&root, sink),
+            None => Self::default(),
+        };
+        (bvh, order)
+    }
+
+    /// Collapses a binary tree into 4-wide nodes.
+    pub fn from_binary(root: &Node2, sink: &mut impl LeafSink) -> Self {
+        let mut bvh = Self {
+            nodes: vec![Node4::empty()],
+            bounds: root.bounds(),
+        };
+        bvh.flatten(root, 0, sink);
+        bvh
+    }
+
+    fn flatten(&mut self, node: &Node2, at: usize, sink: &mut impl LeafSink) {
+        let kids = wide_children(node);
+        let mut out = Node4::empty();
+        let mut pending = Vec::new();
+        for (slot, kid) in kids.iter().enumerate() {
+            match kid {
+                Node2::Leaf {
+                    bounds,
+                    first,
+                    count,
+                } => {
+                    let (f, c) = sink.leaf(*first, *count);
+                    out.set_child(slot, *bounds, encode_leaf(f, c));
+                }
+                Node2::Inner { bounds, .. } => {
+                    let index = self.nodes.len();
+                    self.nodes.push(Node4::empty());
+                    out.set_child(slot, *bounds, index as u32);
+                    pending.push((*kid, index));
+                }
+            }
+        }
+        self.nodes[at] = out;
+        for (kid, index) in pending {
+            self.flatten(kid, index, sink);
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// Closest-hit traversal. `leaf(first, count, t_max)` tests a leaf's items and
+    /// returns the new closest distance if it found a nearer hit.
+    #[inline(always)]
+    pub fn traverse_closest(
+        &self,
+        ray: &Ray,
+        mut t_max: f32,
+        mut leaf: impl FnMut(u32, u32, f32) -> Option<f32>,
+    ) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let rb = RayBoxes::new(ray);
+        let mut stack_node = [0u32; STACK_SIZE];
+        let mut stack_t = [0f32; STACK_SIZE];
+        let mut sp = 0usize;
+        let mut current = 0u32;
+        loop {
+            if current & LEAF_BIT != 0 {
+                let (first, count) = leaf_range(current);
+                if let Some(t) = leaf(first, count, t_max) {
+                    t_max = t;
+                }
+            } else {
+                let node = &self.nodes[current as usize];
+                let (tn, mask) = rb.test(node, t_max);
+                if mask != 0 {
+                    let tn = tn.to_array();
+                    if mask.count_ones() == 1 {
+                        current = node.child[mask.trailing_zeros() as usize];
+                        continue;
+                    }
+                    // Sort the hit children front to back; push all but the nearest.
+                    let mut order = [(0f32, 0u32); 4];
+                    let mut n = 0;
+                    let mut m = mask;
+                    while m != 0 {
+                        let k = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let item = (tn[k], node.child[k]);
+                        let mut j = n;
+                        while j > 0 && order[j - 1].0 > item.0 {
+                            order[j] = order[j - 1];
+                            j -= 1;
+                        }
+                        order[j] = item;
+                        n += 1;
+                    }
+                    for &(t, c) in order[1..n].iter().rev() {
+                        stack_node[sp] = c;
+                        stack_t[sp] = t;
+                        sp += 1;
+                    }
+                    current = order[0].1;
+                    continue;
+                }
+            }
+            // Pop the next node that may still hold a nearer hit.
+            loop {
+                if sp == 0 {
+                    return;
+                }
+                sp -= 1;
+                if stack_t[sp] <= t_max {
+                    current = stack_node[sp];
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Any-hit traversal: stops at the first leaf for which `leaf` returns true.
+    #[inline(always)]
+    pub fn traverse_any(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        mut leaf: impl FnMut(u32, u32) -> bool,
+    ) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        let rb = RayBoxes::new(ray);
+        let mut stack = [0u32; STACK_SIZE];
+        let mut sp = 0usize;
+        let mut current = 0u32;
+        loop {
+            if current & LEAF_BIT != 0 {
+                let (first, count) = leaf_range(current);
+                if leaf(first, count) {
+                    return true;
+                }
+            } else {
+                let node = &self.nodes[current as usize];
+                let (_, mut mask) = rb.test(node, t_max);
+                if mask != 0 {
+                    current = node.child[mask.trailing_zeros() as usize];
+                    mask &= mask - 1;
+                    while mask != 0 {
+                        stack[sp] = node.child[mask.trailing_zeros() as usize];
+                        sp += 1;
+                        mask &= mask - 1;
+                    }
+                    continue;
+                }
+            }
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            current = stack[sp];
+        }
+    }
+
+    /// Checks the structural invariants: every child box lies inside its parent's
+    /// box, every inner node is reached exactly once, and `count_leaf` sees every
+    /// leaf. Returns a description of the first violation.
+    pub fn validate(&self, mut count_leaf: impl FnMut(u32, u32)) -> Result<(), String> {
+        if self.nodes.is_empty() {
+            return Ok(());
+        }
+        let mut seen = vec![false; self.nodes.len()];
+        let mut stack = vec![(0u32, self.bounds, 0usize)];
+        while let Some((index, parent, depth)) = stack.pop() {
+            if depth * 3 + 4 > STACK_SIZE {
+                return Err(format!("node {index} is too deep ({depth})"));
+            }
+            let i = index as usize;
+            if seen[i] {
+                return Err(format!("node {index} is reached twice"));
+            }
+            seen[i] = true;
+            let node = &self.nodes[i];
+            for slot in 0..4 {
+                let c = node.child[slot];
+                if c == EMPTY_CHILD {
+                    continue;
+                }
+                let b = node.child_bounds(slot);
+                if !(parent.contains(b.min) && parent.contains(b.max)) {
+                    return Err(format!(
+                        "child {slot} of node {index} leaves its parent's box"
+                    ));
+                }
+                if c & LEAF_BIT != 0 {
+                    let (first, count) = leaf_range(c);
+                    count_leaf(first, count);
+                } else {
+                    stack.push((c, b, depth + 1));
+                }
+            }
+        }
+        match seen.iter().position(|s| !s) {
+            Some(i) => Err(format!("node {i} is unreachable")),
+            None => Ok(()),
+        }
+    }
+}

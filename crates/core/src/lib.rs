@@ -1,0 +1,70 @@
+//! # lightmesh-core
+//!
+//! The core of lightmesh, a renderer of scenes lit by point lights after
+//! V. A. Debelov, L. F. Vasilyeva, I. E. Novikov, "Light meshes development:
+//! approximation of ray tracing solution, GPU implementation", Graphicon 2005.
+//! The formula numbers in this crate's docs are the paper's (restated in
+//! `shared/docs/PAPER.md`); `docs/FORMULAS.md` maps each to its function.
+//!
+//! This crate knows nothing of files, serde or GPUs: scenes arrive as
+//! [`scene::Scene`] values and images leave as [`film::Film`]s.
+//!
+//! - [`integrator`]: RRTA, Whitted's recursive ray tracer with sharp shadows,
+//!   formula (1).
+//! - [`accel`]: the two-level acceleration structure (per-object BVHs under a
+//!   top-level BVH over instances) whose segment tests cost in proportion to
+//!   segment length, the paper's criterion (*).
+//! - [`bvh`]: the 4-wide SAH BVH used at both levels.
+//!
+//! ```
+//! use lightmesh_core::prelude::*;
+//! use std::sync::{Arc, atomic::AtomicUsize};
+//!
+//! // A white plane lit from 2 m above by a 10 W/sr light.
+//! let plane = TriangleMesh::new(
+//!     vec![Vec3::new(-5.0, 0.0, -5.0), Vec3::new(-5.0, 0.0, 5.0),
+//!          Vec3::new(5.0, 0.0, 5.0), Vec3::new(5.0, 0.0, -5.0)],
+//!     vec![[0, 1, 2], [0, 2, 3]],
+//! );
+//! let scene = Scene {
+//!     name: "plane".into(),
+//!     camera: Camera { position: Vec3::new(0.0, 1.0, 0.0), look_at: Vec3::ZERO,
+//!                      up: Vec3::Z, hfov_deg: 10.0, width: 4, height: 4 },
+//!     background: Vec3::ZERO,
+//!     max_depth: 5,
+//!     materials: vec![Material::diffuse("white", Vec3::ONE)],
+//!     objects: vec![Object { name: "plane".into(), shape: Shape::Mesh(Arc::new(plane)),
+//!                            material: 0, world_from_object: Affine3A::IDENTITY }],
+//!     lights: vec![PointLight { position: Vec3::new(0.0, 2.0, 0.0), color: Vec3::ONE,
+//!                               intensity: 10.0 }],
+//!     soft_light_radius: None,
+//! };
+//! let accel = SceneAccel::build(&scene);
+//! let (film, _) = render(&scene, &accel, &RenderSettings::for_scene(&scene),
+//!                        &AtomicUsize::new(0)).unwrap();
+//! assert!((film.get(2, 2).x - 10.0 / (4.0 * std::f32::consts::PI)).abs() < 1e-3);
+//! ```
+
+pub mod accel;
+pub mod bvh;
+pub mod camera;
+pub mod film;
+pub mod geometry;
+pub mod integrator;
+pub mod scene;
+pub mod shape;
+pub mod simd;
+
+pub use glam;
+
+/// The types most programs need.
+pub mod prelude {
+    pub use crate::accel::{Accelerator, BruteForce, Hit, SceneAccel};
+    pub use crate::camera::Camera;
+    pub use crate::film::Film;
+    pub use crate::geometry::{Aabb, Ray};
+    pub use crate::integrator::{RayCounts, RenderSettings, render};
+    pub use crate::scene::{Material, Object, PointLight, Scene, Shape};
+    pub use crate::shape::{Sphere, TriangleMesh};
+    pub use glam::{Affine3A, Vec3};
+}

@@ -1,0 +1,294 @@
+//! The runtime scene: objects (a shape, a material and a transform), Whitted
+//! materials, point lights, a pinhole camera and render-wide settings.
+
+use std::sync::Arc;
+
+use glam::{Affine3A, Vec3};
+
+use crate::camera::Camera;
+use crate::shape::{Sphere, TriangleMesh};
+
+/// Index into [`Scene::materials`].
+pub type MaterialId = u32;
+
+/// The Whitted material of `shared/scenes/README.md`: Lambertian albedo, an
+/// unnormalised Phong lobe `ks (w . Rv)^n`, and an additive mirror term `kr`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    pub albedo: Vec3,
+    pub ks: f32,
+    pub n: f32,
+    pub kr: f32,
+}
+
+impl Material {
+    pub fn diffuse(name: &str, albedo: Vec3) -> Self {
+        Self {
+            name: name.to_string(),
+            albedo,
+            ks: 0.0,
+            n: 1.0,
+            kr: 0.0,
+        }
+    }
+}
+
+/// A point light: position, linear RGB colour and radiant intensity in W/sr.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointLight {
+    pub position: Vec3,
+    pub color: Vec3,
+    pub intensity: f32,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// Shared between objects through the `Arc` (built once, placed many times).
+    Mesh(Arc<TriangleMesh>),
+    Sphere(Sphere),
+}
+
+/// One instance of the two-level structure: a shape in object space, placed by
+/// `world_from_object`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Object {
+    pub name: String,
+    pub shape: Shape,
+    pub material: MaterialId,
+    pub world_from_object: Affine3A,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    pub name: String,
+    pub camera: Camera,
+    /// Radiance of rays that leave the scene. It lights nothing.
+    pub background: Vec3,
+    /// Number of ray segments in a path: 1 = primary rays only; 5 = primary + 4 mirror bounces.
+    pub max_depth: u32,
+    pub materials: Vec<Material>,
+    pub objects: Vec<Object>,
+    pub lights: Vec<PointLight>,
+    /// Radius of the sphere lights of the soft-shadow ground truth, if given.
+    pub soft_light_radius: Option<f32>,
+}
+
+/// Largest image side and pixel count a render accepts; larger requests are
+/// refused before anything is allocated.
+pub const MAX_IMAGE_SIDE: u32 = 32_768;
+pub const MAX_PIXELS: u64 = 1 << 27;
+/// Largest `max_depth`.
+pub const MAX_DEPTH: u32 = 64;
+
+/// Something in a scene that cannot be rendered; `path` says where, in the
+/// terms of the scene model (`objects[3].radius`), for the loader to map to
+/// its own file positions.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct ValidationError {
+    pub path: String,
+    pub message: String,
+}
+
+fn err(path: impl Into<String>, message: impl Into<String>) -> ValidationError {
+    ValidationError {
+        path: path.into(),
+        message: message.into(),
+    }
+}
+
+fn finite3(path: &str, v: Vec3) -> Result<(), ValidationError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(err(path, format!("{v} is not finite")))
+    }
+}
+
+fn finite(path: &str, v: f32) -> Result<(), ValidationError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(err(path, format!("{v} is not finite")))
+    }
+}
+
+/// Checks an image resolution against [`MAX_IMAGE_SIDE`] and [`MAX_PIXELS`].
+pub fn validate_resolution(width: u32, height: u32) -> Result<(), ValidationError> {
+    if width == 0 || height == 0 {
+        return Err(err(
+            "camera",
+            format!("resolution {width}x{height} is empty"),
+        ));
+    }
+    if width > MAX_IMAGE_SIDE || height > MAX_IMAGE_SIDE {
+        return Err(err(
+            "camera",
+            format!(
+                "resolution {width}x{height} exceeds the largest side of {MAX_IMAGE_SIDE} pixels"
+            ),
+        ));
+    }
+    if width as u64 * height as u64 > MAX_PIXELS {
+        return Err(err(
+            "camera",
+            format!("resolution {width}x{height} exceeds the limit of {MAX_PIXELS} pixels"),
+        ));
+    }
+    Ok(())
+}
+
+impl Scene {
+    /// Everything the renderer relies on: finite numbers, indices in range,
+    /// positive radii and a sane resolution. Degenerate but legal geometry
+    /// (zero-area triangles, coincident vertices) passes.
+    pub fn validate(&self) -> Result<(), ValidationError> {
+        let c = &self.camera;
+        finite3("camera.position", c.position)?;
+        finite3("camera.look_at", c.look_at)?;
+        finite3("camera.up", c.up)?;
+        finite("camera.hfov", c.hfov_deg)?;
+        if !(c.hfov_deg > 0.0 && c.hfov_deg < 180.0) {
+            return Err(err(
+                "camera.hfov",
+                format!("{} degrees is not in (0, 180)", c.hfov_deg),
+            ));
+        }
+        let f = c.look_at - c.position;
+        if f.length_squared() == 0.0 {
+            return Err(err("camera.look_at", "equals camera.position"));
+        }
+        if f.cross(c.up).length_squared() <= 1e-12 * f.length_squared() * c.up.length_squared() {
+            return Err(err(
+                "camera.up",
+                "is zero or parallel to the view direction",
+            ));
+        }
+        validate_resolution(c.width, c.height)?;
+        finite3("background", self.background)?;
+        if self.max_depth == 0 || self.max_depth > MAX_DEPTH {
+            return Err(err(
+                "max_depth",
+                format!("{} is not in 1..={MAX_DEPTH}", self.max_depth),
+            ));
+        }
+        if let Some(r) = self.soft_light_radius {
+            if !(r.is_finite() && r >= 0.0) {
+                return Err(err(
+                    "soft_light_radius",
+                    format!("{r} is not a finite radius >= 0"),
+                ));
+            }
+        }
+        for (i, m) in self.materials.iter().enumerate() {
+            let p = |f: &str| format!("materials[{i}] ({}).{f}", m.name);
+            finite3(&p("albedo"), m.albedo)?;
+            for (name, v) in [("ks", m.ks), ("n", m.n), ("kr", m.kr)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(err(p(name), format!("{v} is not a finite number >= 0")));
+                }
+            }
+            if m.albedo.min_element() < 0.0 {
+                return Err(err(p("albedo"), "has a negative component"));
+            }
+        }
+        for (i, o) in self.objects.iter().enumerate() {
+            let p = |f: &str| format!("objects[{i}] ({}).{f}", o.name);
+            if o.material as usize >= self.materials.len() {
+                return Err(err(
+                    p("material"),
+                    format!("index {} is out of range", o.material),
+                ));
+            }
+            let m = o.world_from_object;
+            if !(m.matrix3.is_finite() && m.translation.is_finite()) {
+                return Err(err(p("transform"), "is not finite"));
+            }
+            let det = m.matrix3.determinant();
+            if !(det.abs() > 1e-12) || !det.is_finite() {
+                return Err(err(p("transform"), "is singular (zero scale?)"));
+            }
+            match &o.shape {
+                Shape::Sphere(s) => {
+                    finite3(&p("center"), s.center)?;
+                    if !(s.radius.is_finite() && s.radius > 0.0) {
+                        return Err(err(
+                            p("radius"),
+                            format!("{} is not a positive radius", s.radius),
+                        ));
+                    }
+                }
+                Shape::Mesh(mesh) => {
+                    if mesh.positions.len() > u32::MAX as usize / 2 {
+                        return Err(err(p("vertices"), "too many vertices"));
+                    }
+                    for (k, v) in mesh.positions.iter().enumerate() {
+                        finite3(&p(&format!("vertices[{k}]")), *v)?;
+                    }
+                    if let Some(n) = &mesh.normals {
+                        if n.len() != mesh.positions.len() {
+                            return Err(err(
+                                p("normals"),
+                                format!(
+                                    "has {} entries for {} vertices",
+                                    n.len(),
+                                    mesh.positions.len()
+                                ),
+                            ));
+                        }
+                        for (k, v) in n.iter().enumerate() {
+                            finite3(&p(&format!("normals[{k}]")), *v)?;
+                        }
+                    }
+                    let nv = mesh.positions.len() as u32;
+                    for (k, t) in mesh.indices.iter().enumerate() {
+                        if let Some(&bad) = t.iter().find(|&&i| i >= nv) {
+                            return Err(err(
+                                p(&format!("triangles[{k}]")),
+                                format!(
+                                    "vertex index {bad} is out of range (the mesh has {nv} vertices)"
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        for (i, l) in self.lights.iter().enumerate() {
+            finite3(&format!("lights[{i}].position"), l.position)?;
+            finite3(&format!("lights[{i}].color"), l.color)?;
+            if !(l.intensity.is_finite() && l.intensity >= 0.0) {
+                return Err(err(
+                    format!("lights[{i}].intensity"),
+                    format!("{} is not a finite intensity >= 0", l.intensity),
+                ));
+            }
+            if l.color.min_element() < 0.0 {
+                return Err(err(
+                    format!("lights[{i}].color"),
+                    "has a negative component",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Total triangle count over all objects (instances counted each time).
+    pub fn triangle_count(&self) -> usize {
+        self.objects
+            .iter()
+            .map(|o| match &o.shape {
+                Shape::Mesh(m) => m.indices.len(),
+                Shape::Sphere(_) => 0,
+            })
+            .sum()
+    }
+
+    pub fn material_id(&self, name: &str) -> Option<MaterialId> {
+        self.materials
+            .iter()
+            .position(|m| m.name == name)
+            .map(|i| i as MaterialId)
+    }
+}

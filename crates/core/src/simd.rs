@@ -1,0 +1,264 @@
+//! A minimal 4-wide `f32` vector for BVH node and triangle tests.
+//!
+//! On x86_64 it wraps SSE2 (part of the x86_64 baseline, so no runtime
+//! detection is needed); elsewhere it falls back to plain arrays, which LLVM
+//! vectorises well. Only the handful of operations that traversal needs exist.
+
+#[cfg(target_arch = "x86_64")]
+mod imp {
+    use std::arch::x86_64::*;
+
+    /// Four `f32` lanes.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub struct F32x4(pub(crate) __m128);
+
+    impl F32x4 {
+        #[inline(always)]
+        pub fn splat(v: f32) -> Self {
+            // SAFETY: SSE2 is part of the x86_64 baseline.
+            unsafe { Self(_mm_set1_ps(v)) }
+        }
+        #[inline(always)]
+        pub fn from_array(a: [f32; 4]) -> Self {
+            // SAFETY: unaligned load from a stack array of four floats.
+            unsafe { Self(_mm_loadu_ps(a.as_ptr())) }
+        }
+        #[inline(always)]
+        pub fn load(a: &[f32; 4]) -> Self {
+            // SAFETY: `a` points at four valid floats.
+            unsafe { Self(_mm_loadu_ps(a.as_ptr())) }
+        }
+        #[inline(always)]
+        pub fn to_array(self) -> [f32; 4] {
+            let mut out = [0.0f32; 4];
+            // SAFETY: `out` has room for four floats.
+            unsafe { _mm_storeu_ps(out.as_mut_ptr(), self.0) };
+            out
+        }
+        /// Lane-wise minimum; returns `b` where either lane is NaN.
+        #[inline(always)]
+        pub fn min(self, b: Self) -> Self {
+            unsafe { Self(_mm_min_ps(self.0, b.0)) }
+        }
+        /// Lane-wise maximum; returns `b` where either lane is NaN.
+        #[inline(always)]
+        pub fn max(self, b: Self) -> Self {
+            unsafe { Self(_mm_max_ps(self.0, b.0)) }
+        }
+        /// Bit mask of the lanes where `self <= b` (bit k for lane k).
+        #[inline(always)]
+        pub fn le_mask(self, b: Self) -> u32 {
+            unsafe { _mm_movemask_ps(_mm_cmple_ps(self.0, b.0)) as u32 }
+        }
+        /// Bit mask of the lanes where `self < b`.
+        #[inline(always)]
+        pub fn lt_mask(self, b: Self) -> u32 {
+            unsafe { _mm_movemask_ps(_mm_cmplt_ps(self.0, b.0)) as u32 }
+        }
+        /// Bit mask of the lanes where `self > b`.
+        #[inline(always)]
+        pub fn gt_mask(self, b: Self) -> u32 {
+            unsafe { _mm_movemask_ps(_mm_cmpgt_ps(self.0, b.0)) as u32 }
+        }
+        /// Bit mask of the lanes where `self == b`.
+        #[inline(always)]
+        pub fn eq_mask(self, b: Self) -> u32 {
+            unsafe { _mm_movemask_ps(_mm_cmpeq_ps(self.0, b.0)) as u32 }
+        }
+        /// Bit mask of the lanes whose sign bit is set.
+        #[inline(always)]
+        pub fn sign_mask(self) -> u32 {
+            unsafe { _mm_movemask_ps(self.0) as u32 }
+        }
+        /// Lane-wise `self ^ b` on the bit patterns (used to flip signs).
+        #[inline(always)]
+        pub fn xor(self, b: Self) -> Self {
+            unsafe { Self(_mm_xor_ps(self.0, b.0)) }
+        }
+        /// Keeps only the sign bits.
+        #[inline(always)]
+        pub fn sign_bits(self) -> Self {
+            unsafe { Self(_mm_and_ps(self.0, _mm_set1_ps(-0.0))) }
+        }
+        /// Absolute value.
+        #[inline(always)]
+        pub fn abs(self) -> Self {
+            unsafe { Self(_mm_andnot_ps(_mm_set1_ps(-0.0), self.0)) }
+        }
+    }
+
+    impl std::ops::Add for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, b: Self) -> Self {
+            unsafe { Self(_mm_add_ps(self.0, b.0)) }
+        }
+    }
+    impl std::ops::Sub for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, b: Self) -> Self {
+            unsafe { Self(_mm_sub_ps(self.0, b.0)) }
+        }
+    }
+    impl std::ops::Mul for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, b: Self) -> Self {
+            unsafe { Self(_mm_mul_ps(self.0, b.0)) }
+        }
+    }
+    impl std::ops::Div for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn div(self, b: Self) -> Self {
+            unsafe { Self(_mm_div_ps(self.0, b.0)) }
+        }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod imp {
+    /// Four `f32` lanes (portable fallback).
+    #[derive(Clone, Copy, Debug)]
+    #[repr(C, align(16))]
+    pub struct F32x4(pub(crate) [f32; 4]);
+
+    #[inline(always)]
+    fn mask(f: impl Fn(usize) -> bool) -> u32 {
+        (f(0) as u32) | ((f(1) as u32) << 1) | ((f(2) as u32) << 2) | ((f(3) as u32) << 3)
+    }
+
+    impl F32x4 {
+        #[inline(always)]
+        pub fn splat(v: f32) -> Self {
+            Self([v; 4])
+        }
+        #[inline(always)]
+        pub fn from_array(a: [f32; 4]) -> Self {
+            Self(a)
+        }
+        #[inline(always)]
+        pub fn load(a: &[f32; 4]) -> Self {
+            Self(*a)
+        }
+        #[inline(always)]
+        pub fn to_array(self) -> [f32; 4] {
+            self.0
+        }
+        #[inline(always)]
+        pub fn min(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| {
+                if self.0[k] < b.0[k] {
+                    self.0[k]
+                } else {
+                    b.0[k]
+                }
+            }))
+        }
+        #[inline(always)]
+        pub fn max(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| {
+                if self.0[k] > b.0[k] {
+                    self.0[k]
+                } else {
+                    b.0[k]
+                }
+            }))
+        }
+        #[inline(always)]
+        pub fn le_mask(self, b: Self) -> u32 {
+            mask(|k| self.0[k] <= b.0[k])
+        }
+        #[inline(always)]
+        pub fn lt_mask(self, b: Self) -> u32 {
+            mask(|k| self.0[k] < b.0[k])
+        }
+        #[inline(always)]
+        pub fn gt_mask(self, b: Self) -> u32 {
+            mask(|k| self.0[k] > b.0[k])
+        }
+        #[inline(always)]
+        pub fn eq_mask(self, b: Self) -> u32 {
+            mask(|k| self.0[k] == b.0[k])
+        }
+        #[inline(always)]
+        pub fn sign_mask(self) -> u32 {
+            mask(|k| self.0[k].is_sign_negative())
+        }
+        #[inline(always)]
+        pub fn xor(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| {
+                f32::from_bits(self.0[k].to_bits() ^ b.0[k].to_bits())
+            }))
+        }
+        #[inline(always)]
+        pub fn sign_bits(self) -> Self {
+            Self(std::array::from_fn(|k| {
+                f32::from_bits(self.0[k].to_bits() & 0x8000_0000)
+            }))
+        }
+        #[inline(always)]
+        pub fn abs(self) -> Self {
+            Self(std::array::from_fn(|k| self.0[k].abs()))
+        }
+    }
+
+    impl std::ops::Add for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| self.0[k] + b.0[k]))
+        }
+    }
+    impl std::ops::Sub for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| self.0[k] - b.0[k]))
+        }
+    }
+    impl std::ops::Mul for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| self.0[k] * b.0[k]))
+        }
+    }
+    impl std::ops::Div for F32x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn div(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| self.0[k] / b.0[k]))
+        }
+    }
+}
+
+pub use imp::F32x4;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_and_masks() {
+        let a = F32x4::from_array([1.0, -2.0, 3.0, f32::NAN]);
+        let b = F32x4::splat(2.0);
+        assert_eq!(a.le_mask(b), 0b0011);
+        assert_eq!(a.lt_mask(b), 0b0011);
+        assert_eq!(a.gt_mask(b), 0b0100);
+        assert_eq!(a.sign_mask() & 0b0111, 0b0010);
+        let m = a.min(b).to_array();
+        assert_eq!(&m[..3], &[1.0, -2.0, 2.0]);
+        // NaN lanes return the second operand, as SSE does.
+        assert_eq!(m[3], 2.0);
+        assert_eq!((a * b + b - b).to_array()[2], 6.0);
+        assert_eq!(a.abs().to_array()[1], 2.0);
+        assert_eq!(a.xor(F32x4::splat(-0.0)).to_array()[0], -1.0);
+        assert_eq!(
+            F32x4::splat(-3.0).sign_bits().to_array()[0].to_bits(),
+            0x8000_0000
+        );
+    }
+}
