@@ -10,11 +10,35 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Mat3A, Vec3};
 
-use crate::bvh::{Bvh4, LeafSink};
+use crate::bvh::{BoxTest, Bvh4, LeafSink, RayBoxes};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
 use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
 use crate::simd::F32x4;
+
+/// Defines `$name`, which runs `$with::<B>` with the AVX2 box test where the
+/// CPU has it, else with the SSE one, and the `target_feature` function
+/// `$avx` in which the whole generic traversal is inlined as AVX code. Both
+/// box tests compute the same values, so results do not depend on the CPU.
+macro_rules! avx_dispatch {
+    ($vis:vis fn $name:ident / $avx:ident -> $ret:ty => $with:ident) => {
+        #[inline]
+        $vis fn $name(&self, ray: &Ray, t_max: f32) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            if crate::simd::has_avx2() {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                return unsafe { self.$avx(ray, t_max) };
+            }
+            self.$with::<RayBoxes>(ray, t_max)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        unsafe fn $avx(&self, ray: &Ray, t_max: f32) -> $ret {
+            self.$with::<crate::bvh::RayBoxesAvx>(ray, t_max)
+        }
+    };
+}
 
 /// A ray-scene intersection, enough to rebuild the surface point on demand.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,18 +75,43 @@ pub struct Tri4 {
 
 const _: () = assert!(std::mem::size_of::<Tri4>() == 160);
 
-/// Lane-wise outcome of a 4-wide triangle test.
+/// Lane-wise outcome of a 4-wide triangle test, before any division.
 struct Tri4Test {
-    t: [f32; 4],
-    e: [[f32; 4]; 3],
-    det: [f32; 4],
+    e1: F32x4,
+    e2: F32x4,
+    det: F32x4,
+    t_scaled: F32x4,
+    /// Lanes that hit within `(0, t_max)`.
     valid: u32,
+}
+
+impl Tri4Test {
+    /// The nearest valid lane: `(t, lane, b1, b2)`. Only called when `valid != 0`;
+    /// the divisions happen here, not in the test.
+    #[inline(always)]
+    fn nearest(&self) -> (f32, usize, f32, f32) {
+        let inv = F32x4::splat(1.0) / self.det;
+        let t = (self.t_scaled * inv).to_array();
+        let mut k_best = self.valid.trailing_zeros() as usize;
+        let mut m = self.valid & (self.valid - 1);
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if t[k] < t[k_best] {
+                k_best = k;
+            }
+        }
+        let inv = inv.to_array();
+        let (e1, e2) = (self.e1.to_array(), self.e2.to_array());
+        (t[k_best], k_best, e1[k_best] * inv[k_best], e2[k_best] * inv[k_best])
+    }
 }
 
 impl Tri4 {
     /// The watertight test of [`intersect_triangle`], four triangles at once; the
     /// double-precision fallback for edge functions that are exactly zero runs
-    /// lane by lane through the same scalar code.
+    /// lane by lane through the same scalar code. The distance test avoids the
+    /// division (pbrt-v4's sign-corrected comparison `0 < T < t_max det`).
     #[inline(always)]
     fn test(&self, ray: &Ray, sh: &RayShear, t_max: f32) -> Tri4Test {
         let [kx, ky, kz] = sh.k;
@@ -85,14 +134,12 @@ impl Tri4 {
         let (ax, ay, az) = rel(0);
         let (bx, by, bz) = rel(1);
         let (cx, cy, cz) = rel(2);
-        let (az, bz, cz) = (az * sz, bz * sz, cz * sz);
-        let e0 = bx * cy - by * cx;
-        let e1 = cx * ay - cy * ax;
-        let e2 = ax * by - ay * bx;
+        let mut e0 = bx * cy - by * cx;
+        let mut e1 = cx * ay - cy * ax;
+        let mut e2 = ax * by - ay * bx;
         let zero = F32x4::splat(0.0);
-        let mut e = [e0.to_array(), e1.to_array(), e2.to_array()];
         let zero_lanes = e0.eq_mask(zero) | e1.eq_mask(zero) | e2.eq_mask(zero);
-        let (e0, e1, e2) = if zero_lanes != 0 {
+        if zero_lanes != 0 {
             let (ax, ay, bx, by, cx, cy) = (
                 ax.to_array(),
                 ay.to_array(),
@@ -101,6 +148,7 @@ impl Tri4 {
                 cx.to_array(),
                 cy.to_array(),
             );
+            let mut e = [e0.to_array(), e1.to_array(), e2.to_array()];
             let mut m = zero_lanes;
             while m != 0 {
                 let k = m.trailing_zeros() as usize;
@@ -110,26 +158,36 @@ impl Tri4 {
                     e[j][k] = f[j];
                 }
             }
-            (
-                F32x4::from_array(e[0]),
-                F32x4::from_array(e[1]),
-                F32x4::from_array(e[2]),
-            )
-        } else {
-            (e0, e1, e2)
-        };
+            e0 = F32x4::from_array(e[0]);
+            e1 = F32x4::from_array(e[1]);
+            e2 = F32x4::from_array(e[2]);
+        }
         let neg = e0.lt_mask(zero) | e1.lt_mask(zero) | e2.lt_mask(zero);
         let pos = e0.gt_mask(zero) | e1.gt_mask(zero) | e2.gt_mask(zero);
+        let inside = !(neg & pos) & 0xF;
+        if inside == 0 {
+            return Tri4Test {
+                e1,
+                e2,
+                det: zero,
+                t_scaled: zero,
+                valid: 0,
+            };
+        }
+        let (az, bz, cz) = (az * sz, bz * sz, cz * sz);
         let det = e0 + e1 + e2;
-        let tv = (e0 * az + e1 * bz + e2 * cz) / det;
-        let det_a = det.to_array();
-        let t = tv.to_array();
-        let in_range = tv.gt_mask(zero) & tv.lt_mask(F32x4::splat(t_max));
-        let valid = !(neg & pos) & !det.eq_mask(zero) & in_range & 0xF;
+        let t_scaled = e0 * az + e1 * bz + e2 * cz;
+        // Flip both to the sign of a positive determinant, then compare.
+        let sign = det.sign_bits();
+        let t_pos = t_scaled.xor(sign);
+        let det_abs = det.abs();
+        let in_range = t_pos.gt_mask(zero) & t_pos.lt_mask(det_abs * F32x4::splat(t_max));
+        let valid = inside & !det.eq_mask(zero) & in_range;
         Tri4Test {
-            t,
-            e,
-            det: det_a,
+            e1,
+            e2,
+            det,
+            t_scaled,
             valid,
         }
     }
@@ -194,35 +252,34 @@ impl MeshBvh {
         }
     }
 
-    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+    avx_dispatch!(pub fn intersect / intersect_avx2 -> Option<(f32, u32, f32, f32)> => intersect_with);
+    avx_dispatch!(pub fn occluded / occluded_avx2 -> bool => occluded_with);
+
+    #[inline(always)]
+    fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
         let sh = RayShear::new(ray.d);
         let mut best = None;
-        self.bvh.traverse_closest(ray, t_max, |first, _, t_max| {
+        self.bvh.traverse_closest::<B>(ray, t_max, |first, _, t_max| {
             let block = &self.blocks[first as usize];
             let r = block.test(ray, &sh, t_max);
             if r.valid == 0 {
                 return None;
             }
-            let mut k_best = r.valid.trailing_zeros() as usize;
-            let mut m = r.valid & (r.valid - 1);
-            while m != 0 {
-                let k = m.trailing_zeros() as usize;
-                m &= m - 1;
-                if r.t[k] < r.t[k_best] {
-                    k_best = k;
-                }
+            let (t, k, b1, b2) = r.nearest();
+            // The division can round past t_max by an ulp; keep the query's bound.
+            if t >= t_max {
+                return None;
             }
-            let k = k_best;
-            let inv = 1.0 / r.det[k];
-            best = Some((r.t[k], block.prim[k], r.e[1][k] * inv, r.e[2][k] * inv));
-            Some(r.t[k])
+            best = Some((t, block.prim[k], b1, b2));
+            Some(t)
         });
         best
     }
 
-    pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+    #[inline(always)]
+    fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
         let sh = RayShear::new(ray.d);
-        self.bvh.traverse_any(ray, t_max, |first, _| {
+        self.bvh.traverse_any::<B>(ray, t_max, |first, _| {
             self.blocks[first as usize].test(ray, &sh, t_max).valid != 0
         })
     }
@@ -309,19 +366,19 @@ impl Instance {
 
     /// Nearest hit in object space: `(t, prim, b1, b2)`.
     #[inline(always)]
-    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+    fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
         let r = self.placement.object_ray(ray);
         match &self.blas {
-            Blas::Mesh(m) => m.intersect(&r, t_max),
+            Blas::Mesh(m) => m.intersect_with::<B>(&r, t_max),
             Blas::Sphere(s) => s.intersect(&r, t_max).map(|t| (t, 0, 0.0, 0.0)),
         }
     }
 
     #[inline(always)]
-    pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+    fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
         let r = self.placement.object_ray(ray);
         match &self.blas {
-            Blas::Mesh(m) => m.occluded(&r, t_max),
+            Blas::Mesh(m) => m.occluded_with::<B>(&r, t_max),
             Blas::Sphere(s) => s.intersect(&r, t_max).is_some(),
         }
     }
@@ -443,7 +500,9 @@ impl SceneAccel {
             }
         })?;
         for (i, (inst, n)) in self.instances.iter().zip(&seen).enumerate() {
-            let expected = u32::from(!inst.world_bounds.is_empty());
+            // The build leaves out instances whose bounds are empty or not finite.
+            let b = inst.world_bounds;
+            let expected = u32::from(!b.is_empty() && b.min.is_finite() && b.max.is_finite());
             if *n != expected {
                 return Err(format!("instance {i} is in {n} top-level leaves"));
             }
@@ -463,15 +522,39 @@ impl SceneAccel {
 
 impl Accelerator for SceneAccel {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        self.intersect_dispatch(ray, t_max)
+    }
+
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.occluded_dispatch(ray, t_max)
+    }
+}
+
+impl SceneAccel {
+    avx_dispatch!(fn intersect_dispatch / intersect_avx2 -> Option<Hit> => intersect_with);
+    avx_dispatch!(fn occluded_dispatch / occluded_avx2 -> bool => occluded_with);
+
+    #[inline(always)]
+    fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        if let [only] = self.instances.as_slice() {
+            // One object: its own structure is the whole scene.
+            return only.intersect_with::<B>(ray, t_max).map(|(t, prim, b1, b2)| Hit {
+                t,
+                instance: 0,
+                prim,
+                b1,
+                b2,
+            });
+        }
         let mut best = None;
         self.top
-            .traverse_closest(ray, t_max, |first, count, t_max| {
+            .traverse_closest::<B>(ray, t_max, |first, count, t_max| {
                 let mut t_best = t_max;
                 let mut found = false;
                 for k in first..first + count {
                     let i = self.top_order[k as usize];
                     if let Some((t, prim, b1, b2)) =
-                        self.instances[i as usize].intersect(ray, t_best)
+                        self.instances[i as usize].intersect_with::<B>(ray, t_best)
                     {
                         t_best = t;
                         found = true;
@@ -489,10 +572,15 @@ impl Accelerator for SceneAccel {
         best
     }
 
-    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
-        self.top.traverse_any(ray, t_max, |first, count| {
-            (first..first + count)
-                .any(|k| self.instances[self.top_order[k as usize] as usize].occluded(ray, t_max))
+    #[inline(always)]
+    fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
+        if let [only] = self.instances.as_slice() {
+            return only.occluded_with::<B>(ray, t_max);
+        }
+        self.top.traverse_any::<B>(ray, t_max, |first, count| {
+            (first..first + count).any(|k| {
+                self.instances[self.top_order[k as usize] as usize].occluded_with::<B>(ray, t_max)
+            })
         })
     }
 }

@@ -36,7 +36,7 @@ impl RenderSettings {
     /// Side `n` of the `n x n` sample grid.
     pub fn spp_side(&self) -> Result<u32, ValidationError> {
         let n = (self.spp as f64).sqrt().round() as u32;
-        if self.spp == 0 || n * n != self.spp || n > 64 {
+        if self.spp == 0 || n > 64 || n * n != self.spp {
             return Err(ValidationError {
                 path: "spp".into(),
                 message: format!(

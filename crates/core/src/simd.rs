@@ -29,6 +29,20 @@ mod imp {
             // SAFETY: `a` points at four valid floats.
             unsafe { Self(_mm_loadu_ps(a.as_ptr())) }
         }
+        /// Loads the first four floats of `a` (panics if it is shorter).
+        #[inline(always)]
+        pub fn load_slice(a: &[f32]) -> Self {
+            assert!(a.len() >= 4);
+            // SAFETY: checked above that four floats are readable.
+            unsafe { Self(_mm_loadu_ps(a.as_ptr())) }
+        }
+        /// Stores into the first four floats of `a` (panics if it is shorter).
+        #[inline(always)]
+        pub fn store_slice(self, a: &mut [f32]) {
+            assert!(a.len() >= 4);
+            // SAFETY: checked above that four floats are writable.
+            unsafe { _mm_storeu_ps(a.as_mut_ptr(), self.0) }
+        }
         #[inline(always)]
         pub fn to_array(self) -> [f32; 4] {
             let mut out = [0.0f32; 4];
@@ -144,6 +158,14 @@ mod imp {
             Self(*a)
         }
         #[inline(always)]
+        pub fn load_slice(a: &[f32]) -> Self {
+            Self([a[0], a[1], a[2], a[3]])
+        }
+        #[inline(always)]
+        pub fn store_slice(self, a: &mut [f32]) {
+            a[..4].copy_from_slice(&self.0);
+        }
+        #[inline(always)]
         pub fn to_array(self) -> [f32; 4] {
             self.0
         }
@@ -236,6 +258,67 @@ mod imp {
 }
 
 pub use imp::F32x4;
+
+/// Eight `f32` lanes on AVX, for 8-wide node tests. Only reached through
+/// functions compiled with `#[target_feature(enable = "avx2")]` after a
+/// runtime check ([`has_avx2`]).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct F32x8(std::arch::x86_64::__m256);
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unused_unsafe)]
+impl F32x8 {
+    // SAFETY (all methods): callers run only after `has_avx2()` returned true.
+    #[inline(always)]
+    pub fn splat(v: f32) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_set1_ps(v)) }
+    }
+    #[inline(always)]
+    pub fn load(a: &[f32; 8]) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_loadu_ps(a.as_ptr())) }
+    }
+    #[inline(always)]
+    pub fn store(self, a: &mut [f32; 8]) {
+        unsafe { std::arch::x86_64::_mm256_storeu_ps(a.as_mut_ptr(), self.0) }
+    }
+    #[inline(always)]
+    pub fn sub(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_sub_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    pub fn mul(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_mul_ps(self.0, b.0)) }
+    }
+    /// Same NaN rule as SSE: returns `b` where either lane is NaN.
+    #[inline(always)]
+    pub fn min(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_min_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    pub fn max(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_max_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    pub fn le_mask(self, b: Self) -> u32 {
+        use std::arch::x86_64::*;
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, b.0)) as u32 }
+    }
+}
+
+/// Whether this CPU runs the AVX2 traversal (checked once, then cached by std).
+#[inline(always)]
+pub fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 #[cfg(test)]
 mod tests {

@@ -206,15 +206,15 @@ fn partition(refs: &mut [Ref], pred: impl Fn(&Ref) -> bool) -> usize {
     i
 }
 
-/// Up to four subtrees that become the children of one wide node: the two
+/// Up to `width` subtrees that become the children of one wide node: the two
 /// children of `node`, then repeatedly the inner child of largest area opened
-/// up into its own two children (the usual greedy BVH2 -> BVH4 collapse).
-pub fn wide_children(node: &Node2) -> Vec<&Node2> {
+/// up into its own two children (the usual greedy BVH2 -> BVH-n collapse).
+pub fn wide_children(node: &Node2, width: usize) -> Vec<&Node2> {
     let mut out: Vec<&Node2> = match node {
         Node2::Inner { children, .. } => vec![&children[0], &children[1]],
         Node2::Leaf { .. } => return vec![node],
     };
-    while out.len() < 4 {
+    while out.len() < width {
         let best = out
             .iter()
             .enumerate()

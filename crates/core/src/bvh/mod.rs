@@ -27,30 +27,35 @@ const EMPTY_CHILD: u32 = u32::MAX;
 /// Traversal stack size; build depth is bounded so that this never overflows.
 pub const STACK_SIZE: usize = 320;
 
-/// A node with four children, bounds stored as structure of arrays.
+/// Children per node. Eight children halve the depth of a 4-wide tree, so a
+/// ray visits about half as many nodes; each node's boxes are tested four lanes
+/// at a time.
+pub const WIDTH: usize = 8;
+
+/// A node with [`WIDTH`] children, bounds stored as structure of arrays.
 ///
-/// `bounds[2 * axis]` are the four minima on `axis`, `bounds[2 * axis + 1]` the maxima.
+/// `bounds[2 * axis]` are the children's minima on `axis`, `bounds[2 * axis + 1]` the maxima.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct Node4 {
-    pub bounds: [[f32; 4]; 6],
-    pub child: [u32; 4],
+    pub bounds: [[f32; WIDTH]; 6],
+    pub child: [u32; WIDTH],
 }
 
-const _: () = assert!(std::mem::size_of::<Node4>() == 128);
+const _: () = assert!(std::mem::size_of::<Node4>() == 256 && WIDTH % 4 == 0);
 
 impl Node4 {
     fn empty() -> Self {
         Self {
             bounds: [
-                [f32::INFINITY; 4],
-                [f32::NEG_INFINITY; 4],
-                [f32::INFINITY; 4],
-                [f32::NEG_INFINITY; 4],
-                [f32::INFINITY; 4],
-                [f32::NEG_INFINITY; 4],
+                [f32::INFINITY; WIDTH],
+                [f32::NEG_INFINITY; WIDTH],
+                [f32::INFINITY; WIDTH],
+                [f32::NEG_INFINITY; WIDTH],
+                [f32::INFINITY; WIDTH],
+                [f32::NEG_INFINITY; WIDTH],
             ],
-            child: [EMPTY_CHILD; 4],
+            child: [EMPTY_CHILD; WIDTH],
         }
     }
 
@@ -90,7 +95,16 @@ fn encode_leaf(first: u32, count: u32) -> u32 {
     LEAF_BIT | ((count - 1) << COUNT_SHIFT) | first
 }
 
-/// Per-ray constants for box tests.
+/// A ray's test against the child boxes of a node; implemented for SSE
+/// (two 4-wide halves) and AVX (one 8-wide pass). Both compute the same
+/// operations in the same order, so they give identical results.
+pub trait BoxTest: Copy {
+    fn new(ray: &Ray) -> Self;
+    /// Entry distances of the children and the mask of those the ray meets in `[0, t_max]`.
+    fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32);
+}
+
+/// Per-ray constants for box tests with 4-wide SSE.
 #[derive(Clone, Copy)]
 pub struct RayBoxes {
     o: [F32x4; 3],
@@ -99,37 +113,102 @@ pub struct RayBoxes {
     near: [usize; 3],
 }
 
-impl RayBoxes {
+impl BoxTest for RayBoxes {
     #[inline(always)]
-    pub fn new(ray: &Ray) -> Self {
+    fn new(ray: &Ray) -> Self {
         let inv = safe_inverse(ray.d);
-        let near = [0, 1, 2].map(|a| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 });
+        let near = |a: usize| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
         Self {
-            o: [0, 1, 2].map(|a| F32x4::splat(ray.o[a])),
-            inv: [0, 1, 2].map(|a| F32x4::splat(inv[a])),
-            near,
+            o: [
+                F32x4::splat(ray.o.x),
+                F32x4::splat(ray.o.y),
+                F32x4::splat(ray.o.z),
+            ],
+            inv: [
+                F32x4::splat(inv.x),
+                F32x4::splat(inv.y),
+                F32x4::splat(inv.z),
+            ],
+            near: [near(0), near(1), near(2)],
         }
     }
 
-    /// Entry distances of the four children and the mask of those the ray meets in
-    /// `[0, t_max]`.
+    /// Entry distances of the children and the mask of those the ray meets in
+    /// `[0, t_max]`, four lanes at a time.
     #[inline(always)]
-    fn test(&self, node: &Node4, t_max: f32) -> (F32x4, u32) {
+    fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32) {
         let b = &node.bounds;
-        let t = |a: usize, plane: usize| (F32x4::load(&b[plane]) - self.o[a]) * self.inv[a];
+        let mut tn_out = [0f32; WIDTH];
+        let mut mask = 0u32;
+        let zero = F32x4::splat(0.0);
+        let tmax = F32x4::splat(t_max);
+        let robust = F32x4::splat(ROBUST_FAR);
+        for c in 0..WIDTH / 4 {
+            let t = |a: usize, plane: usize| {
+                (F32x4::load_slice(&b[plane][4 * c..]) - self.o[a]) * self.inv[a]
+            };
+            let nx = t(0, self.near[0]);
+            let ny = t(1, self.near[1]);
+            let nz = t(2, self.near[2]);
+            let fx = t(0, self.near[0] ^ 1);
+            let fy = t(1, self.near[1] ^ 1);
+            let fz = t(2, self.near[2] ^ 1);
+            let tn = nx.max(ny).max(nz.max(zero));
+            let tf = fx.min(fy).min(fz.min(tmax)) * robust;
+            mask |= tn.le_mask(tf) << (4 * c);
+            tn.store_slice(&mut tn_out[4 * c..]);
+        }
+        (tn_out, mask)
+    }
+}
+
+/// Per-ray constants for box tests with 8-wide AVX.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub struct RayBoxesAvx {
+    o: [crate::simd::F32x8; 3],
+    inv: [crate::simd::F32x8; 3],
+    near: [usize; 3],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl BoxTest for RayBoxesAvx {
+    #[inline(always)]
+    fn new(ray: &Ray) -> Self {
+        use crate::simd::F32x8;
+        let inv = safe_inverse(ray.d);
+        let near = |a: usize| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
+        Self {
+            o: [F32x8::splat(ray.o.x), F32x8::splat(ray.o.y), F32x8::splat(ray.o.z)],
+            inv: [F32x8::splat(inv.x), F32x8::splat(inv.y), F32x8::splat(inv.z)],
+            near: [near(0), near(1), near(2)],
+        }
+    }
+
+    #[inline(always)]
+    fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32) {
+        use crate::simd::F32x8;
+        const _: () = assert!(WIDTH == 8);
+        let b = &node.bounds;
+        let t = |a: usize, plane: usize| F32x8::load(&b[plane]).sub(self.o[a]).mul(self.inv[a]);
         let nx = t(0, self.near[0]);
         let ny = t(1, self.near[1]);
         let nz = t(2, self.near[2]);
         let fx = t(0, self.near[0] ^ 1);
         let fy = t(1, self.near[1] ^ 1);
         let fz = t(2, self.near[2] ^ 1);
-        let tn = nx.max(ny).max(nz.max(F32x4::splat(0.0)));
-        let tf = fx.min(fy).min(fz.min(F32x4::splat(t_max))) * F32x4::splat(ROBUST_FAR);
-        (tn, tn.le_mask(tf))
+        let tn = nx.max(ny).max(nz.max(F32x8::splat(0.0)));
+        let tf = fx
+            .min(fy)
+            .min(fz.min(F32x8::splat(t_max)))
+            .mul(F32x8::splat(ROBUST_FAR));
+        let mut out = [0f32; WIDTH];
+        tn.store(&mut out);
+        (out, tn.le_mask(tf))
     }
 }
 
-/// A 4-wide BVH over some set of leaf items. It stores only the nodes; what a
+/// A wide BVH over some set of leaf items. It stores only the nodes; what a
 /// leaf index means belongs to its owner (a triangle block, or a range of
 /// instances).
 #[derive(Clone, Debug, Default)]
@@ -168,7 +247,7 @@ impl Bvh4 {
     }
 
     fn flatten(&mut self, node: &Node2, at: usize, sink: &mut impl LeafSink) {
-        let kids = wide_children(node);
+        let kids = wide_children(node, WIDTH);
         let mut out = Node4::empty();
         let mut pending = Vec::new();
         for (slot, kid) in kids.iter().enumerate() {
@@ -202,7 +281,7 @@ impl Bvh4 {
     /// Closest-hit traversal. `leaf(first, count, t_max)` tests a leaf's items and
     /// returns the new closest distance if it found a nearer hit.
     #[inline(always)]
-    pub fn traverse_closest(
+    pub fn traverse_closest<B: BoxTest>(
         &self,
         ray: &Ray,
         mut t_max: f32,
@@ -211,9 +290,10 @@ impl Bvh4 {
         if self.nodes.is_empty() {
             return;
         }
-        let rb = RayBoxes::new(ray);
-        let mut stack_node = [0u32; STACK_SIZE];
-        let mut stack_t = [0f32; STACK_SIZE];
+        let rb = B::new(ray);
+        // Left uninitialised: zeroing 2.5 KiB per ray costs more than a shallow traversal.
+        let mut stack_node = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
+        let mut stack_t = [std::mem::MaybeUninit::<f32>::uninit(); STACK_SIZE];
         let mut sp = 0usize;
         let mut current = 0u32;
         loop {
@@ -226,13 +306,24 @@ impl Bvh4 {
                 let node = &self.nodes[current as usize];
                 let (tn, mask) = rb.test(node, t_max);
                 if mask != 0 {
-                    let tn = tn.to_array();
-                    if mask.count_ones() == 1 {
-                        current = node.child[mask.trailing_zeros() as usize];
+                    let k0 = mask.trailing_zeros() as usize;
+                    let rest = mask & (mask - 1);
+                    if rest == 0 {
+                        current = node.child[k0];
+                        continue;
+                    }
+                    let k1 = rest.trailing_zeros() as usize;
+                    if rest & (rest - 1) == 0 {
+                        // Two children: the common case, ordered without a sort.
+                        let (near, far) = if tn[k0] <= tn[k1] { (k0, k1) } else { (k1, k0) };
+                        stack_node[sp].write(node.child[far]);
+                        stack_t[sp].write(tn[far]);
+                        sp += 1;
+                        current = node.child[near];
                         continue;
                     }
                     // Sort the hit children front to back; push all but the nearest.
-                    let mut order = [(0f32, 0u32); 4];
+                    let mut order = [(0f32, 0u32); WIDTH];
                     let mut n = 0;
                     let mut m = mask;
                     while m != 0 {
@@ -248,8 +339,8 @@ impl Bvh4 {
                         n += 1;
                     }
                     for &(t, c) in order[1..n].iter().rev() {
-                        stack_node[sp] = c;
-                        stack_t[sp] = t;
+                        stack_node[sp].write(c);
+                        stack_t[sp].write(t);
                         sp += 1;
                     }
                     current = order[0].1;
@@ -262,8 +353,10 @@ impl Bvh4 {
                     return;
                 }
                 sp -= 1;
-                if stack_t[sp] <= t_max {
-                    current = stack_node[sp];
+                // SAFETY: entries below `sp` were written by the pushes above.
+                let (t, node) = unsafe { (stack_t[sp].assume_init(), stack_node[sp].assume_init()) };
+                if t <= t_max {
+                    current = node;
                     break;
                 }
             }
@@ -272,7 +365,7 @@ impl Bvh4 {
 
     /// Any-hit traversal: stops at the first leaf for which `leaf` returns true.
     #[inline(always)]
-    pub fn traverse_any(
+    pub fn traverse_any<B: BoxTest>(
         &self,
         ray: &Ray,
         t_max: f32,
@@ -281,8 +374,8 @@ impl Bvh4 {
         if self.nodes.is_empty() {
             return false;
         }
-        let rb = RayBoxes::new(ray);
-        let mut stack = [0u32; STACK_SIZE];
+        let rb = B::new(ray);
+        let mut stack = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
         let mut sp = 0usize;
         let mut current = 0u32;
         loop {
@@ -298,7 +391,7 @@ impl Bvh4 {
                     current = node.child[mask.trailing_zeros() as usize];
                     mask &= mask - 1;
                     while mask != 0 {
-                        stack[sp] = node.child[mask.trailing_zeros() as usize];
+                        stack[sp].write(node.child[mask.trailing_zeros() as usize]);
                         sp += 1;
                         mask &= mask - 1;
                     }
@@ -309,7 +402,8 @@ impl Bvh4 {
                 return false;
             }
             sp -= 1;
-            current = stack[sp];
+            // SAFETY: entries below `sp` were written by the pushes above.
+            current = unsafe { stack[sp].assume_init() };
         }
     }
 
@@ -332,7 +426,7 @@ impl Bvh4 {
             }
             seen[i] = true;
             let node = &self.nodes[i];
-            for slot in 0..4 {
+            for slot in 0..WIDTH {
                 let c = node.child[slot];
                 if c == EMPTY_CHILD {
                     continue;
