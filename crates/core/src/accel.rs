@@ -14,7 +14,7 @@ use crate::bvh::{BoxTest, Bvh4, LeafSink, RayBoxes};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
 use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
-use crate::simd::F32x4;
+use crate::simd::Lanes;
 
 /// Defines `$name`, which runs `$with::<B>` with the AVX2 box test where the
 /// CPU has it, else with the SSE one, and the `target_feature` function
@@ -64,153 +64,171 @@ pub trait Accelerator: Sync {
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
 }
 
-/// Four triangles in structure-of-arrays layout: `p[vertex][axis][lane]`.
+/// Triangles per leaf block: one 8-lane AVX test, or two 4-lane SSE tests.
+pub const BLOCK: usize = crate::bvh::build::MAX_LEAF;
+
+/// Up to [`BLOCK`] triangles in structure-of-arrays layout: `p[vertex][axis][lane]`.
 /// Unused lanes hold NaN vertices, which never pass the tests.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(16))]
-pub struct Tri4 {
-    pub p: [[[f32; 4]; 3]; 3],
-    pub prim: [u32; 4],
+#[repr(C, align(32))]
+pub struct TriBlock {
+    pub p: [[[f32; BLOCK]; 3]; 3],
+    pub prim: [u32; BLOCK],
 }
 
-const _: () = assert!(std::mem::size_of::<Tri4>() == 160);
+const _: () = assert!(std::mem::size_of::<TriBlock>() == 320);
 
-/// Lane-wise outcome of a 4-wide triangle test, before any division.
-struct Tri4Test {
-    e1: F32x4,
-    e2: F32x4,
-    det: F32x4,
-    t_scaled: F32x4,
+/// Lane-wise outcome of a block test, before any division.
+struct BlockTest {
+    e1: [f32; BLOCK],
+    e2: [f32; BLOCK],
+    det: [f32; BLOCK],
+    t_scaled: [f32; BLOCK],
     /// Lanes that hit within `(0, t_max)`.
     valid: u32,
 }
 
-impl Tri4Test {
+impl BlockTest {
     /// The nearest valid lane: `(t, lane, b1, b2)`. Only called when `valid != 0`;
-    /// the divisions happen here, not in the test.
+    /// the divisions happen here, for the hit lanes only.
     #[inline(always)]
     fn nearest(&self) -> (f32, usize, f32, f32) {
-        let inv = F32x4::splat(1.0) / self.det;
-        let t = (self.t_scaled * inv).to_array();
-        let mut k_best = self.valid.trailing_zeros() as usize;
-        let mut m = self.valid & (self.valid - 1);
+        let mut best = (f32::INFINITY, 0usize);
+        let mut m = self.valid;
         while m != 0 {
             let k = m.trailing_zeros() as usize;
             m &= m - 1;
-            if t[k] < t[k_best] {
-                k_best = k;
+            let t = self.t_scaled[k] / self.det[k];
+            if t < best.0 {
+                best = (t, k);
             }
         }
-        let inv = inv.to_array();
-        let (e1, e2) = (self.e1.to_array(), self.e2.to_array());
-        (t[k_best], k_best, e1[k_best] * inv[k_best], e2[k_best] * inv[k_best])
+        let (t, k) = best;
+        let inv = 1.0 / self.det[k];
+        (t, k, self.e1[k] * inv, self.e2[k] * inv)
     }
 }
 
-impl Tri4 {
-    /// The watertight test of [`intersect_triangle`], four triangles at once; the
-    /// double-precision fallback for edge functions that are exactly zero runs
-    /// lane by lane through the same scalar code. The distance test avoids the
-    /// division (pbrt-v4's sign-corrected comparison `0 < T < t_max det`).
+impl TriBlock {
+    /// The watertight test of [`intersect_triangle`] on a whole block, `L::N`
+    /// lanes at a time; the double-precision fallback for edge functions that
+    /// are exactly zero runs lane by lane through the same scalar code. The
+    /// distance test avoids the division (pbrt-v4's sign-corrected comparison
+    /// `0 < T < t_max det`). With `want_hit = false` (occlusion) it stops at the
+    /// first chunk with a hit and fills in only `valid`.
     #[inline(always)]
-    fn test(&self, ray: &Ray, sh: &RayShear, t_max: f32) -> Tri4Test {
+    fn test<L: Lanes>(&self, ray: &Ray, sh: &RayShear, t_max: f32, want_hit: bool) -> BlockTest {
         let [kx, ky, kz] = sh.k;
-        let (sx, sy, sz) = (
-            F32x4::splat(sh.s[0]),
-            F32x4::splat(sh.s[1]),
-            F32x4::splat(sh.s[2]),
-        );
+        let (sx, sy, sz) = (L::splat(sh.s[0]), L::splat(sh.s[1]), L::splat(sh.s[2]));
         let (ox, oy, oz) = (
-            F32x4::splat(ray.o[kx]),
-            F32x4::splat(ray.o[ky]),
-            F32x4::splat(ray.o[kz]),
+            L::splat(ray.o[kx]),
+            L::splat(ray.o[ky]),
+            L::splat(ray.o[kz]),
         );
-        let rel = |v: usize| {
-            let z = F32x4::load(&self.p[v][kz]) - oz;
-            let x = F32x4::load(&self.p[v][kx]) - ox + sx * z;
-            let y = F32x4::load(&self.p[v][ky]) - oy + sy * z;
-            (x, y, z)
+        let zero = L::splat(0.0);
+        let t_max_v = L::splat(t_max);
+        let mut out = BlockTest {
+            e1: [0.0; BLOCK],
+            e2: [0.0; BLOCK],
+            det: [0.0; BLOCK],
+            t_scaled: [0.0; BLOCK],
+            valid: 0,
         };
-        let (ax, ay, az) = rel(0);
-        let (bx, by, bz) = rel(1);
-        let (cx, cy, cz) = rel(2);
-        let mut e0 = bx * cy - by * cx;
-        let mut e1 = cx * ay - cy * ax;
-        let mut e2 = ax * by - ay * bx;
-        let zero = F32x4::splat(0.0);
-        let zero_lanes = e0.eq_mask(zero) | e1.eq_mask(zero) | e2.eq_mask(zero);
-        if zero_lanes != 0 {
-            let (ax, ay, bx, by, cx, cy) = (
-                ax.to_array(),
-                ay.to_array(),
-                bx.to_array(),
-                by.to_array(),
-                cx.to_array(),
-                cy.to_array(),
-            );
-            let mut e = [e0.to_array(), e1.to_array(), e2.to_array()];
-            let mut m = zero_lanes;
-            while m != 0 {
-                let k = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let f = edges_f64([ax[k], ay[k]], [bx[k], by[k]], [cx[k], cy[k]]);
-                for j in 0..3 {
-                    e[j][k] = f[j];
+        // No closures in here: a closure does not inherit the caller's
+        // `target_feature`, and its AVX intrinsics would then not inline.
+        #[inline(always)]
+        fn rel<L: Lanes>(
+            p: &[[f32; BLOCK]; 3],
+            k: [usize; 3],
+            c: usize,
+            o: [L; 3],
+            s: [L; 2],
+        ) -> (L, L, L) {
+            let z = L::load(&p[k[2]][c..]).sub(o[2]);
+            let x = L::load(&p[k[0]][c..]).sub(o[0]).add(s[0].mul(z));
+            let y = L::load(&p[k[1]][c..]).sub(o[1]).add(s[1].mul(z));
+            (x, y, z)
+        }
+        let mut c = 0;
+        while c < BLOCK {
+            let (ax, ay, az) = rel(&self.p[0], sh.k, c, [ox, oy, oz], [sx, sy]);
+            let (bx, by, bz) = rel(&self.p[1], sh.k, c, [ox, oy, oz], [sx, sy]);
+            let (cx, cy, cz) = rel(&self.p[2], sh.k, c, [ox, oy, oz], [sx, sy]);
+            let mut e0 = bx.mul(cy).sub(by.mul(cx));
+            let mut e1 = cx.mul(ay).sub(cy.mul(ax));
+            let mut e2 = ax.mul(by).sub(ay.mul(bx));
+            let zero_lanes = e0.eq_mask(zero) | e1.eq_mask(zero) | e2.eq_mask(zero);
+            if zero_lanes != 0 {
+                let mut buf = [[0f32; BLOCK]; 9];
+                for (slot, v) in [ax, ay, bx, by, cx, cy, e0, e1, e2].into_iter().enumerate() {
+                    v.store(&mut buf[slot]);
+                }
+                let mut m = zero_lanes;
+                while m != 0 {
+                    let k = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let f = edges_f64(
+                        [buf[0][k], buf[1][k]],
+                        [buf[2][k], buf[3][k]],
+                        [buf[4][k], buf[5][k]],
+                    );
+                    buf[6][k] = f[0];
+                    buf[7][k] = f[1];
+                    buf[8][k] = f[2];
+                }
+                e0 = L::load(&buf[6]);
+                e1 = L::load(&buf[7]);
+                e2 = L::load(&buf[8]);
+            }
+            let neg = e0.lt_mask(zero) | e1.lt_mask(zero) | e2.lt_mask(zero);
+            let pos = e0.gt_mask(zero) | e1.gt_mask(zero) | e2.gt_mask(zero);
+            let lane_bits = (1u32 << L::N) - 1;
+            let inside = !(neg & pos) & lane_bits;
+            if inside != 0 {
+                let det = e0.add(e1).add(e2);
+                let t_scaled = e0
+                    .mul(az.mul(sz))
+                    .add(e1.mul(bz.mul(sz)))
+                    .add(e2.mul(cz.mul(sz)));
+                // Flip both to the sign of a positive determinant, then compare.
+                let t_pos = t_scaled.xor(det.sign_bits());
+                let in_range = t_pos.gt_mask(zero) & t_pos.lt_mask(det.abs().mul(t_max_v));
+                let valid = inside & !det.eq_mask(zero) & in_range;
+                if valid != 0 {
+                    out.valid |= valid << c;
+                    if !want_hit {
+                        return out;
+                    }
+                    e1.store(&mut out.e1[c..]);
+                    e2.store(&mut out.e2[c..]);
+                    det.store(&mut out.det[c..]);
+                    t_scaled.store(&mut out.t_scaled[c..]);
                 }
             }
-            e0 = F32x4::from_array(e[0]);
-            e1 = F32x4::from_array(e[1]);
-            e2 = F32x4::from_array(e[2]);
+            c += L::N;
         }
-        let neg = e0.lt_mask(zero) | e1.lt_mask(zero) | e2.lt_mask(zero);
-        let pos = e0.gt_mask(zero) | e1.gt_mask(zero) | e2.gt_mask(zero);
-        let inside = !(neg & pos) & 0xF;
-        if inside == 0 {
-            return Tri4Test {
-                e1,
-                e2,
-                det: zero,
-                t_scaled: zero,
-                valid: 0,
-            };
-        }
-        let (az, bz, cz) = (az * sz, bz * sz, cz * sz);
-        let det = e0 + e1 + e2;
-        let t_scaled = e0 * az + e1 * bz + e2 * cz;
-        // Flip both to the sign of a positive determinant, then compare.
-        let sign = det.sign_bits();
-        let t_pos = t_scaled.xor(sign);
-        let det_abs = det.abs();
-        let in_range = t_pos.gt_mask(zero) & t_pos.lt_mask(det_abs * F32x4::splat(t_max));
-        let valid = inside & !det.eq_mask(zero) & in_range;
-        Tri4Test {
-            e1,
-            e2,
-            det,
-            t_scaled,
-            valid,
-        }
+        out
     }
 }
 
-/// A 4-wide BVH over one triangle mesh, in the mesh's object space.
+/// A wide BVH over one triangle mesh, in the mesh's object space.
 #[derive(Clone, Debug, Default)]
 pub struct MeshBvh {
     pub bvh: Bvh4,
-    pub blocks: Vec<Tri4>,
+    pub blocks: Vec<TriBlock>,
 }
 
 struct TriSink<'a> {
     mesh: &'a TriangleMesh,
     order: &'a [u32],
-    blocks: Vec<Tri4>,
+    blocks: Vec<TriBlock>,
 }
 
 impl LeafSink for TriSink<'_> {
     fn leaf(&mut self, first: u32, count: u32) -> (u32, u32) {
-        let mut block = Tri4 {
-            p: [[[f32::NAN; 4]; 3]; 3],
-            prim: [u32::MAX; 4],
+        let mut block = TriBlock {
+            p: [[[f32::NAN; BLOCK]; 3]; 3],
+            prim: [u32::MAX; BLOCK],
         };
         for lane in 0..count as usize {
             let prim = self.order[first as usize + lane];
@@ -259,29 +277,42 @@ impl MeshBvh {
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
         let sh = RayShear::new(ray.d);
         let mut best = None;
-        self.bvh.traverse_closest::<B>(ray, t_max, |first, _, t_max| {
-            let block = &self.blocks[first as usize];
-            let r = block.test(ray, &sh, t_max);
-            if r.valid == 0 {
-                return None;
-            }
-            let (t, k, b1, b2) = r.nearest();
-            // The division can round past t_max by an ulp; keep the query's bound.
-            if t >= t_max {
-                return None;
-            }
-            best = Some((t, block.prim[k], b1, b2));
-            Some(t)
-        });
+        self.bvh.traverse_closest::<B>(
+            ray,
+            t_max,
+            #[inline(always)]
+            |first, _, t_max| {
+                let block = &self.blocks[first as usize];
+                let r = block.test::<B::Lanes>(ray, &sh, t_max, true);
+                if r.valid == 0 {
+                    return None;
+                }
+                let (t, k, b1, b2) = r.nearest();
+                // The division can round past t_max by an ulp; keep the query's bound.
+                if t >= t_max {
+                    return None;
+                }
+                best = Some((t, block.prim[k], b1, b2));
+                Some(t)
+            },
+        );
         best
     }
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
         let sh = RayShear::new(ray.d);
-        self.bvh.traverse_any::<B>(ray, t_max, |first, _| {
-            self.blocks[first as usize].test(ray, &sh, t_max).valid != 0
-        })
+        self.bvh.traverse_any::<B>(
+            ray,
+            t_max,
+            #[inline(always)]
+            |first, _| {
+                self.blocks[first as usize]
+                    .test::<B::Lanes>(ray, &sh, t_max, false)
+                    .valid
+                    != 0
+            },
+        )
     }
 }
 
@@ -538,17 +569,22 @@ impl SceneAccel {
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
         if let [only] = self.instances.as_slice() {
             // One object: its own structure is the whole scene.
-            return only.intersect_with::<B>(ray, t_max).map(|(t, prim, b1, b2)| Hit {
-                t,
-                instance: 0,
-                prim,
-                b1,
-                b2,
-            });
+            return only
+                .intersect_with::<B>(ray, t_max)
+                .map(|(t, prim, b1, b2)| Hit {
+                    t,
+                    instance: 0,
+                    prim,
+                    b1,
+                    b2,
+                });
         }
         let mut best = None;
-        self.top
-            .traverse_closest::<B>(ray, t_max, |first, count, t_max| {
+        self.top.traverse_closest::<B>(
+            ray,
+            t_max,
+            #[inline(always)]
+            |first, count, t_max| {
                 let mut t_best = t_max;
                 let mut found = false;
                 for k in first..first + count {
@@ -568,7 +604,8 @@ impl SceneAccel {
                     }
                 }
                 found.then_some(t_best)
-            });
+            },
+        );
         best
     }
 
@@ -577,11 +614,17 @@ impl SceneAccel {
         if let [only] = self.instances.as_slice() {
             return only.occluded_with::<B>(ray, t_max);
         }
-        self.top.traverse_any::<B>(ray, t_max, |first, count| {
-            (first..first + count).any(|k| {
-                self.instances[self.top_order[k as usize] as usize].occluded_with::<B>(ray, t_max)
-            })
-        })
+        self.top.traverse_any::<B>(
+            ray,
+            t_max,
+            #[inline(always)]
+            |first, count| {
+                (first..first + count).any(|k| {
+                    self.instances[self.top_order[k as usize] as usize]
+                        .occluded_with::<B>(ray, t_max)
+                })
+            },
+        )
     }
 }
 
@@ -648,17 +691,39 @@ pub struct Surface {
     pub n_geom: Vec3,
     /// Shading normal (unit, same hemisphere as `n_geom`).
     pub n_shading: Vec3,
+    /// Largest world-space coordinate magnitude that `p` was computed from (the
+    /// triangle's vertices; the sphere's centre plus radius): the scale of its
+    /// rounding error, which the ray offset must exceed.
+    pub offset_scale: f32,
 }
 
 /// Rebuilds the world-space surface point and normals of a hit.
 pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) -> Surface {
     let object = &scene.objects[hit.instance as usize];
-    let (p_obj, n_geom_obj, n_shading_obj) = match &object.shape {
+    let world_scale = |p: Vec3| {
+        if placement.identity {
+            p.abs().max_element()
+        } else {
+            placement
+                .world_from_object
+                .transform_point3(p)
+                .abs()
+                .max_element()
+        }
+    };
+    let (p_obj, n_geom_obj, n_shading_obj, offset_scale) = match &object.shape {
         Shape::Sphere(s) => {
             let p = placement.object_ray(ray).at(hit.t);
             let n = (p - s.center).normalize_or_zero();
             // Reproject onto the surface to remove the error of `o + t d`.
-            (s.center + n * s.radius, n, n)
+            let m = placement.world_from_object.matrix3;
+            let stretch = m
+                .x_axis
+                .length()
+                .max(m.y_axis.length())
+                .max(m.z_axis.length());
+            let scale = world_scale(s.center) + s.radius * stretch;
+            (s.center + n * s.radius, n, n, scale)
         }
         Shape::Mesh(m) => {
             let v = m.triangle(hit.prim);
@@ -674,7 +739,10 @@ pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) ->
                 }
                 None => ng,
             };
-            (p, ng, ns)
+            let scale = world_scale(v[0])
+                .max(world_scale(v[1]))
+                .max(world_scale(v[2]));
+            (p, ng, ns, scale)
         }
     };
     let (p, ng, ns) = if placement.identity {
@@ -699,5 +767,6 @@ pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) ->
         p,
         n_geom: ng,
         n_shading: ns,
+        offset_scale,
     }
 }

@@ -151,35 +151,39 @@ pub fn safe_inverse(d: Vec3) -> Vec3 {
 /// Relative size of the offset that moves a spawned ray's origin off its surface.
 ///
 /// Hit points are reconstructed from barycentrics (triangles) or reprojected onto
-/// the surface (spheres), so their error is a few ulps of the coordinates' magnitude
-/// (plus an instance transform); 64 ulps leaves a wide margin and stays far below
-/// any feature size a scene has (0.2 mm at 50 m from the origin).
+/// the surface (spheres), so their error is a few ulps of the magnitude of the
+/// coordinates they are computed from: the primitive's vertices (or centre and
+/// radius) in world space, which can be far larger than the hit point itself.
+/// 64 ulps leaves a wide margin and stays far below any feature size a scene has
+/// (0.2 mm for geometry 50 m from the origin).
 pub const RAY_OFFSET_ULPS: f32 = 64.0 * f32::EPSILON;
 
 /// The one ray-offset policy: the origin of a ray leaving surface point `p` with
 /// geometric normal `n_geom` is pushed along the normal, to the side that `dir`
-/// points into, by `RAY_OFFSET_ULPS * (1 + max |p_i|)`.
+/// points into, by `RAY_OFFSET_ULPS * (1 + max(scale, max |p_i|))`, where
+/// `scale` is the largest coordinate magnitude the hit point was computed from
+/// (see [`crate::accel::Surface::offset_scale`]).
 ///
 /// Every spawned ray (shadow and reflection) goes through this function, so no
 /// other code holds an epsilon.
 #[inline]
-pub fn offset_ray_origin(p: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
-    let eps = RAY_OFFSET_ULPS * (1.0 + p.abs().max_element());
+pub fn offset_ray_origin(p: Vec3, n_geom: Vec3, dir: Vec3, scale: f32) -> Vec3 {
+    let eps = RAY_OFFSET_ULPS * (1.0 + p.abs().max_element().max(scale));
     let side = if n_geom.dot(dir) < 0.0 { -1.0 } else { 1.0 };
     p + n_geom * (eps * side)
 }
 
 /// A ray that leaves `p` towards `dir` without hitting its own surface.
 #[inline]
-pub fn spawn_ray(p: Vec3, n_geom: Vec3, dir: Vec3) -> Ray {
-    Ray::new(offset_ray_origin(p, n_geom, dir), dir)
+pub fn spawn_ray(p: Vec3, n_geom: Vec3, dir: Vec3, scale: f32) -> Ray {
+    Ray::new(offset_ray_origin(p, n_geom, dir, scale), dir)
 }
 
 /// A shadow segment from `p` towards `target`: the ray and the `t_max` that stops
 /// just short of the target (the target itself is a light, not geometry).
 #[inline]
-pub fn spawn_segment(p: Vec3, n_geom: Vec3, target: Vec3) -> (Ray, f32) {
-    let o = offset_ray_origin(p, n_geom, target - p);
+pub fn spawn_segment(p: Vec3, n_geom: Vec3, target: Vec3, scale: f32) -> (Ray, f32) {
+    let o = offset_ray_origin(p, n_geom, target - p, scale);
     let v = target - o;
     let len = v.length();
     (Ray::new(o, v / len), len)
@@ -210,9 +214,13 @@ mod tests {
     fn offset_goes_to_the_side_of_the_direction() {
         let p = Vec3::new(10.0, 0.0, 0.0);
         let n = Vec3::Y;
-        assert!(offset_ray_origin(p, n, Vec3::Y).y > 0.0);
-        assert!(offset_ray_origin(p, n, -Vec3::Y).y < 0.0);
-        let (r, t) = spawn_segment(p, n, Vec3::new(10.0, 2.0, 0.0));
+        assert!(offset_ray_origin(p, n, Vec3::Y, 0.0).y > 0.0);
+        assert!(offset_ray_origin(p, n, -Vec3::Y, 0.0).y < 0.0);
+        // A larger source scale gives a larger offset.
+        assert!(
+            offset_ray_origin(p, n, Vec3::Y, 1000.0).y > offset_ray_origin(p, n, Vec3::Y, 0.0).y
+        );
+        let (r, t) = spawn_segment(p, n, Vec3::new(10.0, 2.0, 0.0), 0.0);
         assert!((r.d - Vec3::Y).length() < 1e-6);
         assert!(t < 2.0 && t > 1.99);
     }

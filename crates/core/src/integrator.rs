@@ -114,6 +114,21 @@ pub struct ShadingPoint {
     /// Mirror direction of the view vector, `Rv = 2 (N.V) N - V`.
     pub rv: Vec3,
     pub material: u32,
+    /// See [`crate::accel::Surface::offset_scale`].
+    pub offset_scale: f32,
+}
+
+impl ShadingPoint {
+    /// A ray leaving this point towards `dir` (the one offset policy of
+    /// [`crate::geometry::offset_ray_origin`]).
+    pub fn spawn_ray(&self, dir: Vec3) -> Ray {
+        spawn_ray(self.p, self.n_geom, dir, self.offset_scale)
+    }
+
+    /// A shadow segment from this point to `target`, and its `t_max`.
+    pub fn spawn_segment(&self, target: Vec3) -> (Ray, f32) {
+        spawn_segment(self.p, self.n_geom, target, self.offset_scale)
+    }
 }
 
 /// The Whitted tracer over any accelerator.
@@ -152,6 +167,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             n,
             rv: n * (2.0 * n.dot(v)) - v,
             material: self.scene.objects[hit.instance as usize].material,
+            offset_scale: s.offset_scale,
         }
     }
 
@@ -176,7 +192,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 continue;
             }
             counts.shadow += 1;
-            let (seg, t_max) = spawn_segment(sp.p, sp.n_geom, light.position);
+            let (seg, t_max) = sp.spawn_segment(light.position);
             if !self.accel.occluded(&seg, t_max) {
                 sum += q;
             }
@@ -195,7 +211,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let kr = self.scene.materials[sp.material as usize].kr;
         if kr > 0.0 && depth + 1 < self.scene.max_depth {
             counts.reflection += 1;
-            let reflected = spawn_ray(sp.p, sp.n_geom, sp.rv);
+            let reflected = sp.spawn_ray(sp.rv);
             l += self.radiance(&reflected, depth + 1, counts) * kr;
         }
         l

@@ -206,7 +206,7 @@ impl Scene {
                 return Err(err(p("transform"), "is not finite"));
             }
             let det = m.matrix3.determinant();
-            if !(det.abs() > 1e-12) || !det.is_finite() {
+            if det.abs() <= 1e-12 || !det.is_finite() {
                 return Err(err(p("transform"), "is singular (zero scale?)"));
             }
             match &o.shape {

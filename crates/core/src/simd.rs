@@ -283,14 +283,6 @@ impl F32x8 {
     pub fn store(self, a: &mut [f32; 8]) {
         unsafe { std::arch::x86_64::_mm256_storeu_ps(a.as_mut_ptr(), self.0) }
     }
-    #[inline(always)]
-    pub fn sub(self, b: Self) -> Self {
-        unsafe { Self(std::arch::x86_64::_mm256_sub_ps(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub fn mul(self, b: Self) -> Self {
-        unsafe { Self(std::arch::x86_64::_mm256_mul_ps(self.0, b.0)) }
-    }
     /// Same NaN rule as SSE: returns `b` where either lane is NaN.
     #[inline(always)]
     pub fn min(self, b: Self) -> Self {
@@ -304,6 +296,162 @@ impl F32x8 {
     pub fn le_mask(self, b: Self) -> u32 {
         use std::arch::x86_64::*;
         unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, b.0)) as u32 }
+    }
+}
+
+/// The lane operations that the triangle test needs, over 4 or 8 lanes, so that
+/// one generic test serves SSE and AVX.
+pub trait Lanes: Copy {
+    const N: usize;
+    fn splat(v: f32) -> Self;
+    /// Loads the first `N` floats of `a` (panics if it is shorter).
+    fn load(a: &[f32]) -> Self;
+    /// Stores into the first `N` floats of `a` (panics if it is shorter).
+    fn store(self, a: &mut [f32]);
+    fn add(self, b: Self) -> Self;
+    fn sub(self, b: Self) -> Self;
+    fn mul(self, b: Self) -> Self;
+    fn xor(self, b: Self) -> Self;
+    fn abs(self) -> Self;
+    fn sign_bits(self) -> Self;
+    fn lt_mask(self, b: Self) -> u32;
+    fn gt_mask(self, b: Self) -> u32;
+    fn eq_mask(self, b: Self) -> u32;
+}
+
+impl Lanes for F32x4 {
+    const N: usize = 4;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        F32x4::splat(v)
+    }
+    #[inline(always)]
+    fn load(a: &[f32]) -> Self {
+        F32x4::load_slice(a)
+    }
+    #[inline(always)]
+    fn store(self, a: &mut [f32]) {
+        self.store_slice(a)
+    }
+    #[inline(always)]
+    fn add(self, b: Self) -> Self {
+        self + b
+    }
+    #[inline(always)]
+    fn sub(self, b: Self) -> Self {
+        self - b
+    }
+    #[inline(always)]
+    fn mul(self, b: Self) -> Self {
+        self * b
+    }
+    #[inline(always)]
+    fn xor(self, b: Self) -> Self {
+        F32x4::xor(self, b)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        F32x4::abs(self)
+    }
+    #[inline(always)]
+    fn sign_bits(self) -> Self {
+        F32x4::sign_bits(self)
+    }
+    #[inline(always)]
+    fn lt_mask(self, b: Self) -> u32 {
+        F32x4::lt_mask(self, b)
+    }
+    #[inline(always)]
+    fn gt_mask(self, b: Self) -> u32 {
+        F32x4::gt_mask(self, b)
+    }
+    #[inline(always)]
+    fn eq_mask(self, b: Self) -> u32 {
+        F32x4::eq_mask(self, b)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unused_unsafe)]
+impl Lanes for F32x8 {
+    const N: usize = 8;
+    // SAFETY (all methods): reached only after `has_avx2()` returned true.
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        F32x8::splat(v)
+    }
+    #[inline(always)]
+    fn load(a: &[f32]) -> Self {
+        assert!(a.len() >= 8);
+        unsafe { Self(std::arch::x86_64::_mm256_loadu_ps(a.as_ptr())) }
+    }
+    #[inline(always)]
+    fn store(self, a: &mut [f32]) {
+        assert!(a.len() >= 8);
+        unsafe { std::arch::x86_64::_mm256_storeu_ps(a.as_mut_ptr(), self.0) }
+    }
+    #[inline(always)]
+    fn add(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_add_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn sub(self, b: Self) -> Self {
+        self - b
+    }
+    #[inline(always)]
+    fn mul(self, b: Self) -> Self {
+        self * b
+    }
+    #[inline(always)]
+    fn xor(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_xor_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        use std::arch::x86_64::*;
+        unsafe { Self(_mm256_andnot_ps(_mm256_set1_ps(-0.0), self.0)) }
+    }
+    #[inline(always)]
+    fn sign_bits(self) -> Self {
+        use std::arch::x86_64::*;
+        unsafe { Self(_mm256_and_ps(self.0, _mm256_set1_ps(-0.0))) }
+    }
+    #[inline(always)]
+    fn lt_mask(self, b: Self) -> u32 {
+        use std::arch::x86_64::*;
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self.0, b.0)) as u32 }
+    }
+    #[inline(always)]
+    fn gt_mask(self, b: Self) -> u32 {
+        use std::arch::x86_64::*;
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, b.0)) as u32 }
+    }
+    #[inline(always)]
+    fn eq_mask(self, b: Self) -> u32 {
+        use std::arch::x86_64::*;
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, b.0)) as u32 }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unused_unsafe)]
+impl std::ops::Sub for F32x8 {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, b: Self) -> Self {
+        // SAFETY: reached only after `has_avx2()` returned true.
+        unsafe { Self(std::arch::x86_64::_mm256_sub_ps(self.0, b.0)) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[allow(unused_unsafe)]
+impl std::ops::Mul for F32x8 {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, b: Self) -> Self {
+        // SAFETY: reached only after `has_avx2()` returned true.
+        unsafe { Self(std::arch::x86_64::_mm256_mul_ps(self.0, b.0)) }
     }
 }
 

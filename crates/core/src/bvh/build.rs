@@ -9,8 +9,8 @@ use crate::geometry::Aabb;
 const BINS: usize = 32;
 /// Subtrees with fewer primitives than this are built on the calling thread.
 const PARALLEL_THRESHOLD: usize = 4096;
-/// Largest leaf: one 4-wide primitive block.
-pub const MAX_LEAF: usize = 4;
+/// Largest leaf: one primitive block (8 triangles, one AVX test).
+pub const MAX_LEAF: usize = 8;
 /// Past this depth the SAH is abandoned for median splits, which bounds the
 /// depth of any tree (and so the traversal stack) whatever the input.
 const MAX_SAH_DEPTH: u32 = 64;
@@ -124,7 +124,7 @@ fn find_split(refs: &[Ref], centroid_bounds: &Aabb) -> Option<Split> {
     best
 }
 
-/// Leaf cost counts 4-wide blocks, since up to four primitives cost one test.
+/// Leaf cost counts blocks, since up to `MAX_LEAF` primitives cost one test.
 fn blocks(n: u32) -> f32 {
     n.div_ceil(MAX_LEAF as u32) as f32
 }

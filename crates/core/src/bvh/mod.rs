@@ -14,13 +14,13 @@ pub mod build;
 
 use glam::Vec3;
 
-use crate::geometry::{Aabb, ROBUST_FAR, Ray, safe_inverse};
+use crate::geometry::{Aabb, ROBUST_FAR, Ray};
 use crate::simd::F32x4;
 use build::{Node2, wide_children};
 
-/// Marks a leaf child. Bits 29..30 hold `count - 1`, bits 0..28 the first index.
+/// Marks a leaf child. Bits 28..30 hold `count - 1`, bits 0..27 the first index.
 pub const LEAF_BIT: u32 = 1 << 31;
-const COUNT_SHIFT: u32 = 29;
+const COUNT_SHIFT: u32 = 28;
 const INDEX_MASK: u32 = (1 << COUNT_SHIFT) - 1;
 /// Child slot that holds nothing; its box is empty, so it is never entered.
 const EMPTY_CHILD: u32 = u32::MAX;
@@ -87,11 +87,14 @@ impl Node4 {
 /// Decoded leaf reference: a range of leaf items.
 #[inline(always)]
 pub fn leaf_range(child: u32) -> (u32, u32) {
-    (child & INDEX_MASK, ((child >> COUNT_SHIFT) & 3) + 1)
+    (child & INDEX_MASK, ((child >> COUNT_SHIFT) & 7) + 1)
 }
 
 fn encode_leaf(first: u32, count: u32) -> u32 {
-    debug_assert!((1..=4).contains(&count) && first <= INDEX_MASK);
+    assert!(
+        (1..=8).contains(&count) && first <= INDEX_MASK,
+        "leaf out of encoding range"
+    );
     LEAF_BIT | ((count - 1) << COUNT_SHIFT) | first
 }
 
@@ -99,9 +102,23 @@ fn encode_leaf(first: u32, count: u32) -> u32 {
 /// (two 4-wide halves) and AVX (one 8-wide pass). Both compute the same
 /// operations in the same order, so they give identical results.
 pub trait BoxTest: Copy {
+    /// The lane type that leaf tests use alongside this box test.
+    type Lanes: crate::simd::Lanes;
     fn new(ray: &Ray) -> Self;
     /// Entry distances of the children and the mask of those the ray meets in `[0, t_max]`.
     fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32);
+}
+
+/// The reciprocal direction for slab tests: exact, with `1 / +-0 = +-inf`.
+///
+/// A plane through the origin of a ray with a zero component then gives
+/// `0 * inf = NaN`, and the min/max chains of the box tests are ordered so that
+/// SSE's rule (a NaN operand yields the second operand) drops that plane: the
+/// ray counts as inside the slab, which is right for closed boxes. A finite
+/// stand-in for the infinity would give `0` and wrongly cull the box.
+#[inline(always)]
+fn slab_inverse(d: Vec3) -> Vec3 {
+    Vec3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z)
 }
 
 /// Per-ray constants for box tests with 4-wide SSE.
@@ -114,9 +131,10 @@ pub struct RayBoxes {
 }
 
 impl BoxTest for RayBoxes {
+    type Lanes = F32x4;
     #[inline(always)]
     fn new(ray: &Ray) -> Self {
-        let inv = safe_inverse(ray.d);
+        let inv = slab_inverse(ray.d);
         let near = |a: usize| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
         Self {
             o: [
@@ -173,14 +191,23 @@ pub struct RayBoxesAvx {
 
 #[cfg(target_arch = "x86_64")]
 impl BoxTest for RayBoxesAvx {
+    type Lanes = crate::simd::F32x8;
     #[inline(always)]
     fn new(ray: &Ray) -> Self {
         use crate::simd::F32x8;
-        let inv = safe_inverse(ray.d);
+        let inv = slab_inverse(ray.d);
         let near = |a: usize| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
         Self {
-            o: [F32x8::splat(ray.o.x), F32x8::splat(ray.o.y), F32x8::splat(ray.o.z)],
-            inv: [F32x8::splat(inv.x), F32x8::splat(inv.y), F32x8::splat(inv.z)],
+            o: [
+                F32x8::splat(ray.o.x),
+                F32x8::splat(ray.o.y),
+                F32x8::splat(ray.o.z),
+            ],
+            inv: [
+                F32x8::splat(inv.x),
+                F32x8::splat(inv.y),
+                F32x8::splat(inv.z),
+            ],
             near: [near(0), near(1), near(2)],
         }
     }
@@ -190,18 +217,15 @@ impl BoxTest for RayBoxesAvx {
         use crate::simd::F32x8;
         const _: () = assert!(WIDTH == 8);
         let b = &node.bounds;
-        let t = |a: usize, plane: usize| F32x8::load(&b[plane]).sub(self.o[a]).mul(self.inv[a]);
-        let nx = t(0, self.near[0]);
-        let ny = t(1, self.near[1]);
-        let nz = t(2, self.near[2]);
-        let fx = t(0, self.near[0] ^ 1);
-        let fy = t(1, self.near[1] ^ 1);
-        let fz = t(2, self.near[2] ^ 1);
+        // Written out: a closure would not inherit the caller's AVX target feature.
+        let nx = (F32x8::load(&b[self.near[0]]) - self.o[0]) * self.inv[0];
+        let ny = (F32x8::load(&b[self.near[1]]) - self.o[1]) * self.inv[1];
+        let nz = (F32x8::load(&b[self.near[2]]) - self.o[2]) * self.inv[2];
+        let fx = (F32x8::load(&b[self.near[0] ^ 1]) - self.o[0]) * self.inv[0];
+        let fy = (F32x8::load(&b[self.near[1] ^ 1]) - self.o[1]) * self.inv[1];
+        let fz = (F32x8::load(&b[self.near[2] ^ 1]) - self.o[2]) * self.inv[2];
         let tn = nx.max(ny).max(nz.max(F32x8::splat(0.0)));
-        let tf = fx
-            .min(fy)
-            .min(fz.min(F32x8::splat(t_max)))
-            .mul(F32x8::splat(ROBUST_FAR));
+        let tf = fx.min(fy).min(fz.min(F32x8::splat(t_max))) * F32x8::splat(ROBUST_FAR);
         let mut out = [0f32; WIDTH];
         tn.store(&mut out);
         (out, tn.le_mask(tf))
@@ -354,7 +378,8 @@ impl Bvh4 {
                 }
                 sp -= 1;
                 // SAFETY: entries below `sp` were written by the pushes above.
-                let (t, node) = unsafe { (stack_t[sp].assume_init(), stack_node[sp].assume_init()) };
+                let (t, node) =
+                    unsafe { (stack_t[sp].assume_init(), stack_node[sp].assume_init()) };
                 if t <= t_max {
                     current = node;
                     break;
