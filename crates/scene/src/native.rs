@@ -1,0 +1,1248 @@
+//! The native scene format: TOML, written by hand. `docs/SCENE_FORMAT.md` is
+//! the user's guide; each type here documents its own part with a snippet
+//! that is parsed as a doctest.
+//!
+//! A file is a [`SceneFile`]: top-level settings, a `[camera]`
+//! ([`CameraDesc`]), named `[materials.NAME]` ([`MaterialDesc`]),
+//! `[[objects]]` ([`ObjectDesc`], one of the [`ObjectKind`]s, each with an
+//! optional [`TransformDesc`]) and `[[lights]]` ([`LightDesc`]). Unknown keys
+//! are refused everywhere. Every value keeps its place in the file
+//! ([`Spanned`]), so that errors found after parsing (a negative radius, an
+//! unknown material) still say `file:line:column`.
+//!
+//! Numbers are read as `f64` and must be finite and within `f32` range: TOML
+//! allows `inf` and `nan`, a scene does not.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fmt;
+use std::ops::Range;
+use std::sync::Arc;
+
+use lightmesh_core::camera::Camera;
+use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3};
+use lightmesh_core::scene::{
+    MAX_DEPTH, MAX_IMAGE_SIDE, Material, Object, PointLight, Scene, Shape, validate_resolution,
+};
+use lightmesh_core::shape::{Sphere, TriangleMesh};
+use serde::de::{self, Deserializer, IgnoredAny, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+pub use toml::Spanned;
+
+use crate::error::{Invalid, Location, SceneError, fmt3, key, num as fmt_num, to_f32};
+use crate::mesh::MeshBuilder;
+use crate::reference::unknown_material;
+use crate::validation::{Section, map_validation};
+
+/// A whole scene file. Everything but `[camera]` may be left out.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// name = "my scene"           # default: the file's name without extension
+/// max_depth = 5               # ray segments per path, 1..=64; default 5
+/// background = [0, 0, 0.02]   # radiance of rays that miss; default black
+/// soft_light_radius = 0.5     # sphere-light radius of the soft-shadow reference; default none
+///
+/// [camera]
+/// position = [0, 3.2, 9.5]
+/// look_at = [0, 0.9, 0]
+/// "#, "scenes/my.toml")?;
+/// assert_eq!(scene.name, "my scene");
+/// assert_eq!(scene.max_depth, 5);
+/// assert_eq!(scene.soft_light_radius, Some(0.5));
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub name: Option<String>,
+    pub max_depth: Option<Spanned<u32>>,
+    pub background: Option<Spanned<Vec3OrScalar>>,
+    pub soft_light_radius: Option<Spanned<f64>>,
+    pub camera: Spanned<CameraDesc>,
+    #[serde(default)]
+    pub materials: BTreeMap<String, Spanned<MaterialDesc>>,
+    #[serde(default)]
+    pub objects: Vec<Spanned<ObjectDesc>>,
+    #[serde(default)]
+    pub lights: Vec<Spanned<LightDesc>>,
+}
+
+/// `[camera]`: a pinhole camera at `position` looking at `look_at`.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// [camera]
+/// position = [0, 3.2, 9.5]
+/// look_at = [0, 0.9, 0]
+/// up = [0, 1, 0]      # default +Y
+/// hfov = 60           # horizontal field of view in degrees, default 60
+/// width = 640         # pixels, default 640
+/// height = 480        # pixels, default 480
+/// "#, "camera.toml")?;
+/// assert_eq!((scene.camera.width, scene.camera.height), (640, 480));
+/// assert_eq!(scene.camera.hfov_deg, 60.0);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDesc {
+    pub position: Spanned<[f64; 3]>,
+    pub look_at: Spanned<[f64; 3]>,
+    pub up: Option<Spanned<[f64; 3]>>,
+    /// Degrees, horizontal.
+    pub hfov: Option<Spanned<f64>>,
+    pub width: Option<Spanned<u32>>,
+    pub height: Option<Spanned<u32>>,
+}
+
+/// `[materials.NAME]`: a Whitted material, as in `shared/scenes/README.md`:
+/// diffuse `albedo` (linear RGB, or one number for grey), Phong lobe
+/// `ks (w . Rv)^n`, and mirror reflectivity `kr`. The scene lists materials
+/// sorted by name.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// [materials.red]
+/// albedo = [0.8, 0.12, 0.1]
+/// ks = 0.4            # default 0
+/// n = 40              # Phong exponent, default 1
+/// kr = 0              # default 0
+///
+/// [materials.grey]
+/// albedo = 0.5        # one number: the same for red, green and blue
+/// "#, "materials.toml")?;
+/// assert_eq!(scene.materials[0].name, "grey");
+/// assert_eq!(scene.materials[1].ks, 0.4);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialDesc {
+    pub albedo: Spanned<Vec3OrScalar>,
+    pub ks: Option<Spanned<f64>>,
+    pub n: Option<Spanned<f64>>,
+    pub kr: Option<Spanned<f64>>,
+}
+
+/// `[[lights]]`: a point light.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// [[lights]]
+/// position = [4, 7, 5]
+/// color = [1, 0.95, 0.85]   # linear RGB, default white
+/// intensity = 160           # W/sr
+/// "#, "lights.toml")?;
+/// assert_eq!(scene.lights[0].intensity, 160.0);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightDesc {
+    pub position: Spanned<[f64; 3]>,
+    pub color: Option<Spanned<Vec3OrScalar>>,
+    /// Radiant intensity in W/sr.
+    pub intensity: Spanned<f64>,
+}
+
+/// The kind of an `[[objects]]` entry, its `type` key.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectKind {
+    /// `type = "sphere"`: an analytic sphere, `center` (default the origin)
+    /// and `radius`.
+    ///
+    /// ```
+    /// let scene = lightmesh_scene::parse_toml(r#"
+    /// # [camera]
+    /// # position = [0, 1, 5]
+    /// # look_at = [0, 0, 0]
+    /// # [materials.red]
+    /// # albedo = [0.8, 0.12, 0.1]
+    /// [[objects]]
+    /// type = "sphere"
+    /// name = "red_sphere"
+    /// material = "red"
+    /// center = [-2.4, 0.7, 1.3]
+    /// radius = 0.7
+    /// "#, "sphere.toml")?;
+    /// assert_eq!(scene.objects[0].name, "red_sphere");
+    /// # Ok::<(), lightmesh_scene::SceneError>(())
+    /// ```
+    Sphere,
+    /// `type = "mesh"`: a triangle mesh, `vertices` (points), `triangles`
+    /// (triples of 0-based vertex indices) and optional `normals` (one per
+    /// vertex, for smooth shading).
+    ///
+    /// ```
+    /// let scene = lightmesh_scene::parse_toml(r#"
+    /// # [camera]
+    /// # position = [0, 1, 5]
+    /// # look_at = [0, 0, 0]
+    /// # [materials.white]
+    /// # albedo = 1
+    /// [[objects]]
+    /// type = "mesh"
+    /// material = "white"
+    /// vertices = [[-1, 0, -1], [-1, 0, 1], [1, 0, 1], [1, 0, -1]]
+    /// triangles = [[0, 1, 2], [0, 2, 3]]
+    /// normals = [[0, 1, 0], [0, 1, 0], [0, 1, 0], [0, 1, 0]]   # optional
+    /// "#, "mesh.toml")?;
+    /// assert_eq!(scene.triangle_count(), 2);
+    /// # Ok::<(), lightmesh_scene::SceneError>(())
+    /// ```
+    Mesh,
+    /// `type = "box"`: an axis-aligned box (12 triangles), `center` (default
+    /// the origin) and `half_extents`; turn it with a `transform`.
+    ///
+    /// ```
+    /// let scene = lightmesh_scene::parse_toml(r#"
+    /// # [camera]
+    /// # position = [0, 1, 5]
+    /// # look_at = [0, 0, 0]
+    /// # [materials.green]
+    /// # albedo = [0.2, 0.65, 0.25]
+    /// [[objects]]
+    /// type = "box"
+    /// material = "green"
+    /// center = [2.15, 0.75, -1.65]
+    /// half_extents = [0.75, 0.75, 0.75]
+    /// "#, "box.toml")?;
+    /// assert_eq!(scene.triangle_count(), 12);
+    /// # Ok::<(), lightmesh_scene::SceneError>(())
+    /// ```
+    Box,
+    /// `type = "quad"` (or `"plane"`): a rectangle of two triangles. Either
+    /// `size = [sx, sz]` around `center` (default the origin) in the plane
+    /// with `normal` (default +Y: the rectangle spans x and z), or its four
+    /// `corners` in order (triangles 0-1-2 and 0-2-3).
+    ///
+    /// ```
+    /// let scene = lightmesh_scene::parse_toml(r#"
+    /// # [camera]
+    /// # position = [0, 1, 5]
+    /// # look_at = [0, 0, 0]
+    /// # [materials.ground]
+    /// # albedo = 0.75
+    /// [[objects]]
+    /// type = "quad"
+    /// material = "ground"
+    /// size = [100, 100]     # x in [-50, 50], z in [-50, 50]
+    ///
+    /// [[objects]]
+    /// type = "quad"
+    /// material = "ground"
+    /// center = [0, 2, -5]
+    /// size = [4, 4]
+    /// normal = [0, 0, 1]    # a wall facing +Z
+    ///
+    /// [[objects]]
+    /// type = "plane"
+    /// material = "ground"
+    /// corners = [[0, 0, 0], [0, 0, 1], [1, 0, 1], [1, 0, 0]]
+    /// "#, "quad.toml")?;
+    /// assert_eq!(scene.triangle_count(), 6);
+    /// # Ok::<(), lightmesh_scene::SceneError>(())
+    /// ```
+    #[serde(alias = "plane")]
+    Quad,
+    /// `type = "instance"`: another placement of an earlier object's shape,
+    /// named by `of`. The shape is shared, not copied (a mesh is stored and
+    /// its acceleration structure built once). The instance's `transform`
+    /// acts in the original's frame, as a child's in a scene graph: the
+    /// copy's `world_from_object` is the original's times the instance's, so
+    /// `translate` moves the copy relative to the original and a rotation
+    /// turns it about the original's own origin. `material` defaults to the
+    /// original's.
+    ///
+    /// ```
+    /// let scene = lightmesh_scene::parse_toml(r#"
+    /// # [camera]
+    /// # position = [0, 1, 5]
+    /// # look_at = [0, 0, 0]
+    /// # [materials.yellow]
+    /// # albedo = [0.8, 0.7, 0.2]
+    /// # [materials.red]
+    /// # albedo = [0.8, 0.12, 0.1]
+    /// [[objects]]
+    /// type = "box"
+    /// name = "crate"
+    /// material = "yellow"
+    /// half_extents = [0.5, 0.5, 0.5]
+    ///
+    /// [[objects]]
+    /// type = "instance"
+    /// of = "crate"
+    /// material = "red"
+    /// transform = { translate = [2, 0, 0], rotate_y_deg = 45 }
+    /// "#, "instance.toml")?;
+    /// use lightmesh_core::scene::Shape;
+    /// let (Shape::Mesh(a), Shape::Mesh(b)) = (&scene.objects[0].shape, &scene.objects[1].shape)
+    ///     else { panic!() };
+    /// assert!(std::sync::Arc::ptr_eq(a, b));
+    /// # Ok::<(), lightmesh_scene::SceneError>(())
+    /// ```
+    Instance,
+}
+
+impl ObjectKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Sphere => "sphere",
+            Self::Mesh => "mesh",
+            Self::Box => "box",
+            Self::Quad => "quad",
+            Self::Instance => "instance",
+        }
+    }
+
+    /// "a" or "an", for messages.
+    pub fn article(self) -> &'static str {
+        match self {
+            Self::Instance => "an",
+            _ => "a",
+        }
+    }
+
+    /// The shape keys an object of this kind takes (besides `type`, `name`,
+    /// `material` and `transform`, which all take).
+    pub fn keys(self) -> &'static [&'static str] {
+        match self {
+            Self::Sphere => &["center", "radius"],
+            Self::Mesh => &["vertices", "triangles", "normals"],
+            Self::Box => &["center", "half_extents"],
+            Self::Quad => &["center", "size", "normal", "corners"],
+            Self::Instance => &["of"],
+        }
+    }
+}
+
+impl fmt::Display for ObjectKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// `[[objects]]`: one object. `type` says which [`ObjectKind`] it is and so
+/// which of the shape keys it takes; a key of another kind is refused.
+/// `name` defaults to `TYPE_INDEX` (`sphere_3`); `material` names a
+/// `[materials.NAME]` table.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// # [materials.red]
+/// # albedo = [0.8, 0.12, 0.1]
+/// [[objects]]
+/// type = "sphere"
+/// material = "red"
+/// radius = 0.7
+/// transform = { translate = [-2.4, 0.7, 1.3] }
+/// "#, "object.toml")?;
+/// assert_eq!(scene.objects[0].name, "sphere_0");
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectDesc {
+    #[serde(rename = "type")]
+    pub kind: Spanned<ObjectKind>,
+    pub name: Option<String>,
+    pub material: Option<Spanned<String>>,
+    pub transform: Option<Spanned<TransformDesc>>,
+    /// sphere, box, quad.
+    pub center: Option<Spanned<[f64; 3]>>,
+    /// sphere.
+    pub radius: Option<Spanned<f64>>,
+    /// mesh.
+    pub vertices: Option<Spanned<Vec<Spanned<[f64; 3]>>>>,
+    /// mesh.
+    pub triangles: Option<Spanned<Vec<Spanned<[u32; 3]>>>>,
+    /// mesh.
+    pub normals: Option<Spanned<Vec<Spanned<[f64; 3]>>>>,
+    /// box.
+    pub half_extents: Option<Spanned<[f64; 3]>>,
+    /// quad.
+    pub size: Option<Spanned<[f64; 2]>>,
+    /// quad.
+    pub normal: Option<Spanned<[f64; 3]>>,
+    /// quad.
+    pub corners: Option<Spanned<[[f64; 3]; 4]>>,
+    /// instance.
+    pub of: Option<Spanned<String>>,
+}
+
+impl ObjectDesc {
+    /// The shape keys present, with their spans.
+    fn shape_keys(&self) -> Vec<(&'static str, Range<usize>)> {
+        fn s<T>(v: &Option<Spanned<T>>) -> Option<Range<usize>> {
+            v.as_ref().map(|v| v.span())
+        }
+        [
+            ("center", s(&self.center)),
+            ("radius", s(&self.radius)),
+            ("vertices", s(&self.vertices)),
+            ("triangles", s(&self.triangles)),
+            ("normals", s(&self.normals)),
+            ("half_extents", s(&self.half_extents)),
+            ("size", s(&self.size)),
+            ("normal", s(&self.normal)),
+            ("corners", s(&self.corners)),
+            ("of", s(&self.of)),
+        ]
+        .into_iter()
+        .filter_map(|(k, s)| s.map(|s| (k, s)))
+        .collect()
+    }
+}
+
+/// `transform`: where an object's shape is placed, as an inline table or an
+/// `[objects.transform]` table. Either the parts, applied in the order scale,
+/// rotate about X, about Y, about Z, translate (so `world_from_object =
+/// T * Rz * Ry * Rx * S`; rotations are counter-clockwise looking down the
+/// axis, right-handed), or a whole `matrix`, 4x4 row-major with last row
+/// `[0, 0, 0, 1]`. A transform with a zero scale is refused.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// # [materials.yellow]
+/// # albedo = [0.8, 0.7, 0.2]
+/// [[objects]]
+/// type = "box"
+/// material = "yellow"
+/// half_extents = [0.4, 1.2, 0.4]
+/// transform = { rotate_y_deg = 30, translate = [-1.3, 1.2, -2.2] }
+///
+/// [[objects]]
+/// type = "sphere"
+/// material = "yellow"
+/// radius = 1
+/// [objects.transform]
+/// scale = [2, 1, 1]           # or one number
+/// rotate_x_deg = 0
+/// rotate_z_deg = 90
+///
+/// [[objects]]
+/// type = "sphere"
+/// material = "yellow"
+/// radius = 1
+/// transform.matrix = [[1, 0, 0, 5],
+///                     [0, 1, 0, 0],
+///                     [0, 0, 1, 0],
+///                     [0, 0, 0, 1]]
+/// "#, "transform.toml")?;
+/// let m = scene.objects[2].world_from_object;
+/// assert_eq!(m.translation.x, 5.0);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransformDesc {
+    pub translate: Option<Spanned<[f64; 3]>>,
+    pub rotate_x_deg: Option<Spanned<f64>>,
+    pub rotate_y_deg: Option<Spanned<f64>>,
+    pub rotate_z_deg: Option<Spanned<f64>>,
+    pub scale: Option<Spanned<Vec3OrScalar>>,
+    pub matrix: Option<Spanned<[[f64; 4]; 4]>>,
+}
+
+/// A number `x` (meaning `[x, x, x]`) or an array of three numbers: colours
+/// and scales.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct Vec3OrScalar(pub [f64; 3]);
+
+impl<'de> Deserialize<'de> for Vec3OrScalar {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Vec3OrScalar;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a number or an array of 3 numbers")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Self::Value, E> {
+                Ok(Vec3OrScalar([v; 3]))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Self::Value, E> {
+                Ok(Vec3OrScalar([v as f64; 3]))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Self::Value, E> {
+                Ok(Vec3OrScalar([v as f64; 3]))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut out = [0.0; 3];
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = seq
+                        .next_element::<f64>()?
+                        .ok_or_else(|| de::Error::invalid_length(k, &self))?;
+                }
+                if seq.next_element::<IgnoredAny>()?.is_some() {
+                    return Err(de::Error::invalid_length(4, &self));
+                }
+                Ok(Vec3OrScalar(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Parses the native TOML format from `text`; `file` names it in errors and,
+/// without a `name` key, gives the scene its name (the file stem).
+pub fn parse_toml(text: &str, file: &str) -> Result<Scene, SceneError> {
+    let doc: SceneFile = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;
+    doc.to_scene(text, file)
+}
+
+fn toml_error(e: &toml::de::Error, text: &str, file: &str) -> SceneError {
+    let span = e.span();
+    let mut message = e.message().trim_end().to_string();
+    if let Some(path) = span.as_ref().and_then(|s| toml_path_at(text, s.start)) {
+        message = format!("{path}: {message}");
+    }
+    SceneError::Parse {
+        file: file.to_string(),
+        location: span.map(|s| Location::from_offset(text, s.start)),
+        message,
+    }
+}
+
+fn is_key_char(c: char) -> bool {
+    c.is_ascii_alphanumeric() || c == '_' || c == '-'
+}
+
+/// A dotted bare key `a.b_c`, or `None`.
+fn bare_key(s: &str) -> Option<&str> {
+    let s = s.trim();
+    (!s.is_empty()
+        && s.split('.')
+            .all(|part| !part.trim().is_empty() && part.trim().chars().all(is_key_char)))
+    .then_some(s)
+}
+
+/// A table header line: `Some(Some((name, is_array)))` for `[a.b]` or
+/// `[[a]]`, `Some(None)` for a header this reader cannot name (quoted keys),
+/// `None` for any other line.
+fn header(line: &str) -> Option<Option<(&str, bool)>> {
+    let t = line.trim();
+    let t = match t.find('#') {
+        Some(i) => t[..i].trim_end(),
+        None => t,
+    };
+    if !(t.starts_with('[') && t.ends_with(']') && t.len() > 2) || t.contains([',', '=']) {
+        return None;
+    }
+    if let Some(inner) = t.strip_prefix("[[").and_then(|t| t.strip_suffix("]]")) {
+        return Some(bare_key(inner).map(|k| (k, true)));
+    }
+    let inner = &t[1..t.len() - 1];
+    Some(bare_key(inner).map(|k| (k, false)))
+}
+
+/// Best effort at the dotted path of the value at byte `offset` of a TOML
+/// text, for parse errors: the last table header above it (arrays of tables
+/// numbered, `objects[2]`) and the key on its line (`radius = ...`). Only
+/// plain layouts are recognised; anything else gives less or nothing, never
+/// a wrong guess on a standard `key = value` line.
+fn toml_path_at(text: &str, offset: usize) -> Option<String> {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
+    // `key = ` just before the value, or before the inside of an array on
+    // the same line (`triangles = [[0, 1, `).
+    let prefix = text[line_start..offset].trim_end();
+    let line_key = prefix.strip_suffix('=').and_then(bare_key).or_else(|| {
+        let (k, v) = prefix.split_once('=')?;
+        let arrayish = v.trim_start().starts_with('[')
+            && v.chars()
+                .all(|c| c.is_ascii_digit() || c.is_whitespace() || "[],.+-eE_infa".contains(c));
+        if arrayish { bare_key(k) } else { None }
+    });
+    // The header: this line if it is one, else the nearest above.
+    let this_line = &text[line_start..line_end];
+    let header_end = if header(this_line).is_some() {
+        line_end
+    } else {
+        line_start
+    };
+    let above = &text[..header_end];
+    let (name, is_array) = match above.lines().rev().find_map(header) {
+        // Under a header that cannot be named, a bare key would mislead.
+        Some(None) => return None,
+        Some(Some((name, is_array))) => (Some(name), is_array),
+        None => (None, false),
+    };
+    let table = name.map(|name: &str| {
+        let first = name.split('.').next().unwrap_or(name).trim();
+        let count = above
+            .lines()
+            .filter(|l| matches!(header(l), Some(Some((n, true))) if n.trim() == first))
+            .count();
+        let rest = name.strip_prefix(first).unwrap_or("");
+        if count > 0 && (is_array || !rest.is_empty()) {
+            format!("{first}[{}]{rest}", count - 1)
+        } else {
+            name.to_string()
+        }
+    });
+    match (table, line_key) {
+        (Some(t), Some(k)) => Some(format!("{t}.{k}")),
+        (Some(t), None) => Some(t),
+        (None, Some(k)) => Some(k.to_string()),
+        (None, None) => None,
+    }
+}
+
+type R<T> = Result<T, Invalid>;
+
+fn num(v: &Spanned<f64>, path: impl FnOnce() -> String) -> R<f64> {
+    to_f32(*v.get_ref())
+        .map(|_| *v.get_ref())
+        .map_err(|m| Invalid::new(path(), m).at(v.span()))
+}
+
+fn finite3(v: [f64; 3], span: Range<usize>, path: impl FnOnce() -> String) -> R<DVec3> {
+    crate::error::to_f32x3(v)
+        .map(|_| DVec3::from_array(v))
+        .map_err(|m| Invalid::new(path(), m).at(span))
+}
+
+fn vec3(v: &Spanned<[f64; 3]>, path: impl FnOnce() -> String) -> R<DVec3> {
+    finite3(*v.get_ref(), v.span(), path)
+}
+
+fn color(v: &Spanned<Vec3OrScalar>, path: impl FnOnce() -> String) -> R<DVec3> {
+    let c = v.get_ref().0;
+    let p = path();
+    let c = finite3(c, v.span(), || p.clone())?;
+    if c.min_element() < 0.0 {
+        return Err(Invalid::new(
+            p,
+            format!("{} has a negative component", fmt3(c.to_array())),
+        )
+        .at(v.span()));
+    }
+    Ok(c)
+}
+
+fn non_negative(v: &Spanned<f64>, path: impl FnOnce() -> String) -> R<f64> {
+    let p = path();
+    let x = num(v, || p.clone())?;
+    if x < 0.0 {
+        return Err(Invalid::new(p, format!("{} is negative", fmt_num(x))).at(v.span()));
+    }
+    Ok(x)
+}
+
+fn to_affine(m: DAffine3) -> Affine3A {
+    Affine3A::from_mat3_translation(m.matrix3.as_mat3(), m.translation.as_vec3())
+}
+
+impl TransformDesc {
+    /// `world_from_object` of this transform; `path` is the key's path.
+    fn to_affine(&self, path: &str, span: Range<usize>) -> R<DAffine3> {
+        let p = |f: &str| format!("{path}.{f}");
+        let m = if let Some(mat) = &self.matrix {
+            let parts = [
+                ("translate", self.translate.is_some()),
+                ("rotate_x_deg", self.rotate_x_deg.is_some()),
+                ("rotate_y_deg", self.rotate_y_deg.is_some()),
+                ("rotate_z_deg", self.rotate_z_deg.is_some()),
+                ("scale", self.scale.is_some()),
+            ];
+            if let Some((k, _)) = parts.iter().find(|(_, present)| *present) {
+                return Err(Invalid::new(
+                    p("matrix"),
+                    format!("cannot be combined with `{k}` (give either a matrix or the parts)"),
+                )
+                .at(mat.span()));
+            }
+            let rows = mat.get_ref();
+            for (i, row) in rows.iter().enumerate() {
+                for (j, &x) in row.iter().enumerate() {
+                    to_f32(x).map_err(|m| {
+                        Invalid::new(p(&format!("matrix[{i}][{j}]")), m).at(mat.span())
+                    })?;
+                }
+            }
+            if rows[3] != [0.0, 0.0, 0.0, 1.0] {
+                return Err(Invalid::new(
+                    p("matrix"),
+                    format!(
+                        "the last row is [{}, {}, {}, {}], not [0, 0, 0, 1] (projective transforms are not supported)",
+                        fmt_num(rows[3][0]),
+                        fmt_num(rows[3][1]),
+                        fmt_num(rows[3][2]),
+                        fmt_num(rows[3][3])
+                    ),
+                )
+                .at(mat.span()));
+            }
+            DAffine3 {
+                matrix3: DMat3::from_cols_array_2d(&[
+                    [rows[0][0], rows[1][0], rows[2][0]],
+                    [rows[0][1], rows[1][1], rows[2][1]],
+                    [rows[0][2], rows[1][2], rows[2][2]],
+                ]),
+                translation: DVec3::new(rows[0][3], rows[1][3], rows[2][3]),
+            }
+        } else {
+            let scale = match &self.scale {
+                Some(s) => finite3(s.get_ref().0, s.span(), || p("scale"))?,
+                None => DVec3::ONE,
+            };
+            let angle = |a: &Option<Spanned<f64>>, k: &str| -> R<f64> {
+                a.as_ref()
+                    .map_or(Ok(0.0), |a| num(a, || p(k)).map(f64::to_radians))
+            };
+            let rx = angle(&self.rotate_x_deg, "rotate_x_deg")?;
+            let ry = angle(&self.rotate_y_deg, "rotate_y_deg")?;
+            let rz = angle(&self.rotate_z_deg, "rotate_z_deg")?;
+            let t = match &self.translate {
+                Some(t) => vec3(t, || p("translate"))?,
+                None => DVec3::ZERO,
+            };
+            let r = DMat3::from_rotation_z(rz)
+                * DMat3::from_rotation_y(ry)
+                * DMat3::from_rotation_x(rx);
+            DAffine3 {
+                matrix3: r * DMat3::from_diagonal(scale),
+                translation: t,
+            }
+        };
+        let det = m.matrix3.determinant();
+        if !(det.is_finite() && det.abs() > 1e-12) {
+            return Err(Invalid::new(path, "is singular (a zero scale?)").at(span));
+        }
+        // Entries must survive rounding to f32, and so must the determinant
+        // (the renderer inverts the matrix in f32).
+        for x in m
+            .matrix3
+            .to_cols_array()
+            .into_iter()
+            .chain(m.translation.to_array())
+        {
+            to_f32(x).map_err(|e| Invalid::new(path, e).at(span.clone()))?;
+        }
+        let det32 = m.matrix3.as_mat3().determinant();
+        if !(det32.is_finite() && det32.abs() > 1e-12) {
+            return Err(Invalid::new(
+                path,
+                "scales by too much or too little to be inverted in single precision",
+            )
+            .at(span));
+        }
+        Ok(m)
+    }
+}
+
+impl SceneFile {
+    /// Converts to the runtime scene and validates it. `text` is the text the
+    /// file was parsed from (its spans index into it); `file` names it in
+    /// errors and, without a `name` key, gives the scene its name.
+    pub fn to_scene(&self, text: &str, file: &str) -> Result<Scene, SceneError> {
+        let scene = self.convert(file).map_err(|e| e.into_error(file, text))?;
+        let locate = |s: Section| match s {
+            Section::Camera => Some(self.camera.span()),
+            Section::Background => self.background.as_ref().map(|b| b.span()),
+            Section::MaxDepth => self.max_depth.as_ref().map(|b| b.span()),
+            Section::SoftLightRadius => self.soft_light_radius.as_ref().map(|b| b.span()),
+            Section::Material(i) => self.materials.values().nth(i).map(|m| m.span()),
+            Section::Object(i) => self.objects.get(i).map(|o| o.span()),
+            Section::Light(i) => self.lights.get(i).map(|l| l.span()),
+            Section::Other => None,
+        };
+        scene
+            .validate()
+            .map_err(|e| map_validation(e, &scene, "hfov", locate).into_error(file, text))?;
+        Ok(scene)
+    }
+
+    fn convert(&self, file: &str) -> R<Scene> {
+        let name = self.name.clone().unwrap_or_else(|| {
+            std::path::Path::new(file)
+                .file_stem()
+                .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned())
+        });
+        let camera = self.camera()?;
+        let max_depth = match &self.max_depth {
+            Some(d) => {
+                let v = *d.get_ref();
+                if v == 0 || v > MAX_DEPTH {
+                    return Err(Invalid::new(
+                        "max_depth",
+                        format!("{v} is not in 1..={MAX_DEPTH}"),
+                    )
+                    .at(d.span()));
+                }
+                v
+            }
+            None => 5,
+        };
+        let background = match &self.background {
+            Some(b) => color(b, || "background".into())?,
+            None => DVec3::ZERO,
+        };
+        let soft_light_radius = match &self.soft_light_radius {
+            Some(r) => Some(non_negative(r, || "soft_light_radius".into())? as f32),
+            None => None,
+        };
+        let mut materials = Vec::with_capacity(self.materials.len());
+        for (mname, m) in &self.materials {
+            let m = m.get_ref();
+            let p = |f: &str| format!("materials.{}.{f}", key(mname));
+            let opt = |v: &Option<Spanned<f64>>, f: &str, default: f64| -> R<f32> {
+                v.as_ref()
+                    .map_or(Ok(default), |v| non_negative(v, || p(f)))
+                    .map(|x| x as f32)
+            };
+            materials.push(Material {
+                name: mname.clone(),
+                albedo: color(&m.albedo, || p("albedo"))?.as_vec3(),
+                ks: opt(&m.ks, "ks", 0.0)?,
+                n: opt(&m.n, "n", 1.0)?,
+                kr: opt(&m.kr, "kr", 0.0)?,
+            });
+        }
+        let material_ids: HashMap<&str, u32> = self
+            .materials
+            .keys()
+            .enumerate()
+            .map(|(i, k)| (k.as_str(), i as u32))
+            .collect();
+        let mut objects: Vec<Object> = Vec::with_capacity(self.objects.len());
+        // f64 transforms of the objects so far, for instances.
+        let mut transforms: Vec<DAffine3> = Vec::with_capacity(self.objects.len());
+        let mut by_name: HashMap<String, Vec<usize>> = HashMap::new();
+        for (i, o) in self.objects.iter().enumerate() {
+            let (obj, m) = self.object(i, o, &material_ids, &objects, &transforms, &by_name)?;
+            by_name.entry(obj.name.clone()).or_default().push(i);
+            objects.push(obj);
+            transforms.push(m);
+        }
+        let mut lights = Vec::with_capacity(self.lights.len());
+        for (i, l) in self.lights.iter().enumerate() {
+            let l = l.get_ref();
+            let p = |f: &str| format!("lights[{i}].{f}");
+            lights.push(PointLight {
+                position: vec3(&l.position, || p("position"))?.as_vec3(),
+                color: l
+                    .color
+                    .as_ref()
+                    .map_or(Ok(DVec3::ONE), |c| color(c, || p("color")))?
+                    .as_vec3(),
+                intensity: non_negative(&l.intensity, || p("intensity"))? as f32,
+            });
+        }
+        Ok(Scene {
+            name,
+            camera,
+            background: background.as_vec3(),
+            max_depth,
+            materials,
+            objects,
+            lights,
+            soft_light_radius,
+        })
+    }
+
+    fn camera(&self) -> R<Camera> {
+        let c = self.camera.get_ref();
+        let p = |f: &str| format!("camera.{f}");
+        let width = c.width.as_ref().map_or(640, |w| *w.get_ref());
+        let height = c.height.as_ref().map_or(480, |h| *h.get_ref());
+        if let Err(e) = validate_resolution(width, height) {
+            let bad = |v: u32| v == 0 || v > MAX_IMAGE_SIDE;
+            let spanned = |v: &Option<Spanned<u32>>| v.as_ref().map(|v| v.span());
+            let (path, span) = if bad(width) {
+                (p("width"), spanned(&c.width))
+            } else if bad(height) {
+                (p("height"), spanned(&c.height))
+            } else {
+                (
+                    "camera".to_string(),
+                    spanned(&c.width).or(spanned(&c.height)),
+                )
+            };
+            return Err(Invalid::new(path, e.message).at(span.unwrap_or(self.camera.span())));
+        }
+        let hfov = match &c.hfov {
+            Some(h) => {
+                let v = num(h, || p("hfov"))?;
+                if !(v > 0.0 && v < 180.0) {
+                    return Err(Invalid::new(
+                        p("hfov"),
+                        format!("{} degrees is not in (0, 180)", fmt_num(v)),
+                    )
+                    .at(h.span()));
+                }
+                v
+            }
+            None => 60.0,
+        };
+        Ok(Camera {
+            position: vec3(&c.position, || p("position"))?.as_vec3(),
+            look_at: vec3(&c.look_at, || p("look_at"))?.as_vec3(),
+            up: c
+                .up
+                .as_ref()
+                .map_or(Ok(DVec3::Y), |u| vec3(u, || p("up")))?
+                .as_vec3(),
+            hfov_deg: hfov as f32,
+            width,
+            height,
+        })
+    }
+
+    /// Objects[i]: its runtime object and its `world_from_object` in f64.
+    fn object(
+        &self,
+        i: usize,
+        o: &Spanned<ObjectDesc>,
+        material_ids: &HashMap<&str, u32>,
+        earlier: &[Object],
+        transforms: &[DAffine3],
+        by_name: &HashMap<String, Vec<usize>>,
+    ) -> R<(Object, DAffine3)> {
+        let span = o.span();
+        let o = o.get_ref();
+        let kind = *o.kind.get_ref();
+        let name = o.name.clone().unwrap_or_else(|| format!("{kind}_{i}"));
+        let base = format!("objects[{i}] ({name:?})");
+        let p = |f: &str| format!("{base}.{f}");
+        // Shape keys of another kind.
+        for (k, s) in o.shape_keys() {
+            if !kind.keys().contains(&k) {
+                return Err(Invalid::new(
+                    p(k),
+                    format!(
+                        "is not a key of {a} {kind} ({a} {kind} takes: {})",
+                        kind.keys().join(", "),
+                        a = kind.article()
+                    ),
+                )
+                .at(s));
+            }
+        }
+        let a = kind.article();
+        let missing = |k: &str| {
+            Invalid::new(base.clone(), format!("{a} {kind} needs `{k}`")).at(span.clone())
+        };
+        let material = match &o.material {
+            Some(m) => Some(*material_ids.get(m.get_ref().as_str()).ok_or_else(|| {
+                Invalid::new(
+                    p("material"),
+                    unknown_material(m.get_ref(), self.materials.keys()),
+                )
+                .at(m.span())
+            })?),
+            None if kind == ObjectKind::Instance => None,
+            None => return Err(missing("material")),
+        };
+        let own = match &o.transform {
+            Some(t) => t.get_ref().to_affine(&p("transform"), t.span())?,
+            None => DAffine3::IDENTITY,
+        };
+        let center = || -> R<DVec3> {
+            o.center
+                .as_ref()
+                .map_or(Ok(DVec3::ZERO), |c| vec3(c, || p("center")))
+        };
+        let mesh = |m: MeshBuilder| Shape::Mesh(Arc::new(m.build()));
+        let (shape, material, world) = match kind {
+            ObjectKind::Sphere => {
+                let r = o.radius.as_ref().ok_or_else(|| missing("radius"))?;
+                let radius = num(r, || p("radius"))?;
+                if radius <= 0.0 {
+                    return Err(Invalid::new(
+                        p("radius"),
+                        format!("{} is not a positive radius", fmt_num(radius)),
+                    )
+                    .at(r.span()));
+                }
+                let shape = Shape::Sphere(Sphere {
+                    center: center()?.as_vec3(),
+                    radius: radius as f32,
+                });
+                (shape, material, own)
+            }
+            ObjectKind::Box => {
+                let h = o
+                    .half_extents
+                    .as_ref()
+                    .ok_or_else(|| missing("half_extents"))?;
+                let half = vec3(h, || p("half_extents"))?;
+                if half.min_element() <= 0.0 {
+                    return Err(Invalid::new(
+                        p("half_extents"),
+                        format!("{} must be positive", fmt3(half.to_array())),
+                    )
+                    .at(h.span()));
+                }
+                let mut b = MeshBuilder::new();
+                b.add_box(center()?, half);
+                (mesh(b), material, own)
+            }
+            ObjectKind::Quad => {
+                let mut b = MeshBuilder::new();
+                match (&o.corners, &o.size) {
+                    (Some(c), None) => {
+                        for k in ["center", "normal"] {
+                            if let Some((_, s)) = o.shape_keys().into_iter().find(|(n, _)| *n == k)
+                            {
+                                return Err(Invalid::new(
+                                    p(k),
+                                    "cannot be combined with `corners` (give either corners or center, size and normal)",
+                                )
+                                .at(s));
+                            }
+                        }
+                        let mut v = [DVec3::ZERO; 4];
+                        for (k, corner) in c.get_ref().iter().enumerate() {
+                            v[k] = finite3(*corner, c.span(), || p(&format!("corners[{k}]")))?;
+                        }
+                        b.quad(v);
+                    }
+                    (None, Some(s)) => {
+                        let size = *s.get_ref();
+                        for (k, &x) in size.iter().enumerate() {
+                            let x = to_f32(x).map_err(|m| {
+                                Invalid::new(p(&format!("size[{k}]")), m).at(s.span())
+                            })?;
+                            if x <= 0.0 {
+                                return Err(Invalid::new(
+                                    p("size"),
+                                    format!(
+                                        "[{}, {}] must be positive",
+                                        fmt_num(size[0]),
+                                        fmt_num(size[1])
+                                    ),
+                                )
+                                .at(s.span()));
+                            }
+                        }
+                        let normal = match &o.normal {
+                            Some(n) => {
+                                let v = vec3(n, || p("normal"))?;
+                                let len = v.length();
+                                if !(len > 1e-12 && len.is_finite()) {
+                                    return Err(Invalid::new(p("normal"), "is zero").at(n.span()));
+                                }
+                                v / len
+                            }
+                            None => DVec3::Y,
+                        };
+                        b.add_rectangle(center()?, size, normal);
+                    }
+                    (Some(c), Some(_)) => {
+                        return Err(Invalid::new(
+                            p("corners"),
+                            "cannot be combined with `size` (give either corners or center, size and normal)",
+                        )
+                        .at(c.span()));
+                    }
+                    (None, None) => return Err(missing("size` or `corners")),
+                }
+                (mesh(b), material, own)
+            }
+            ObjectKind::Mesh => {
+                let vs = o.vertices.as_ref().ok_or_else(|| missing("vertices"))?;
+                let ts = o.triangles.as_ref().ok_or_else(|| missing("triangles"))?;
+                let mut positions = Vec::with_capacity(vs.get_ref().len());
+                for (k, v) in vs.get_ref().iter().enumerate() {
+                    positions.push(vec3(v, || p(&format!("vertices[{k}]")))?.as_vec3());
+                }
+                if ts.get_ref().is_empty() {
+                    return Err(Invalid::new(
+                        p("triangles"),
+                        "is empty (a mesh needs at least one triangle)",
+                    )
+                    .at(ts.span()));
+                }
+                let nv = positions.len();
+                let mut indices = Vec::with_capacity(ts.get_ref().len());
+                for (k, t) in ts.get_ref().iter().enumerate() {
+                    if let Some(&bad) = t.get_ref().iter().find(|&&x| x as usize >= nv) {
+                        return Err(Invalid::new(
+                            p(&format!("triangles[{k}]")),
+                            format!("vertex index {bad} is out of range (the mesh has {nv} vertices, numbered from 0)"),
+                        )
+                        .at(t.span()));
+                    }
+                    indices.push(*t.get_ref());
+                }
+                let normals = match &o.normals {
+                    None => None,
+                    Some(ns) => {
+                        if ns.get_ref().len() != nv {
+                            return Err(Invalid::new(
+                                p("normals"),
+                                format!("has {} entries for {nv} vertices", ns.get_ref().len()),
+                            )
+                            .at(ns.span()));
+                        }
+                        let mut out = Vec::with_capacity(nv);
+                        for (k, n) in ns.get_ref().iter().enumerate() {
+                            let v = vec3(n, || p(&format!("normals[{k}]")))?;
+                            if v.length_squared() == 0.0 {
+                                return Err(Invalid::new(p(&format!("normals[{k}]")), "is zero")
+                                    .at(n.span()));
+                            }
+                            out.push(v.normalize().as_vec3());
+                        }
+                        Some(out)
+                    }
+                };
+                let shape = Shape::Mesh(Arc::new(TriangleMesh {
+                    positions,
+                    normals,
+                    indices,
+                }));
+                (shape, material, own)
+            }
+            ObjectKind::Instance => {
+                let of = o.of.as_ref().ok_or_else(|| missing("of"))?;
+                let target = of.get_ref().as_str();
+                let j = match by_name.get(target).map(|v| v.as_slice()) {
+                    Some([j]) => *j,
+                    Some(js) if js.len() > 1 => {
+                        return Err(Invalid::new(
+                            p("of"),
+                            format!("{target:?} is ambiguous: objects {js:?} are all named so"),
+                        )
+                        .at(of.span()));
+                    }
+                    _ => {
+                        let later = self.objects[i + 1..]
+                            .iter()
+                            .any(|o| o.get_ref().name.as_deref() == Some(target));
+                        let hint = if later {
+                            " (it is defined later; an instance must come after its original)"
+                        } else {
+                            ""
+                        };
+                        return Err(Invalid::new(
+                            p("of"),
+                            format!("no earlier object is named {target:?}{hint}"),
+                        )
+                        .at(of.span()));
+                    }
+                };
+                let original = &earlier[j];
+                (
+                    original.shape.clone(),
+                    Some(material.unwrap_or(original.material)),
+                    transforms[j] * own,
+                )
+            }
+        };
+        let material = material.expect("every kind but instance requires a material");
+        Ok((
+            Object {
+                name,
+                shape,
+                material,
+                world_from_object: to_affine(world),
+            },
+            world,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_of_parse_errors() {
+        let text = "name = 1\n[camera]\nposition = [0, 0]\n[[objects]]\ntype = \"x\"\n\
+                    [[objects]]\nradiuss = 2\n[objects.transform]\nscale = \"s\"\n\
+                    [materials.red]\nks = 1\nvertices = [\n  [0, 0, 0],\n]\n";
+        let at = |needle: &str| toml_path_at(text, text.find(needle).unwrap());
+        assert_eq!(at("1\n").as_deref(), Some("name"));
+        assert_eq!(at("[0, 0]").as_deref(), Some("camera.position"));
+        assert_eq!(at("\"x\"").as_deref(), Some("objects[0].type"));
+        assert_eq!(at("radiuss").as_deref(), Some("objects[1]"));
+        assert_eq!(at("\"s\"").as_deref(), Some("objects[1].transform.scale"));
+        assert_eq!(at("[[objects]]\nradiuss").as_deref(), Some("objects[1]"));
+        assert_eq!(at("1\nvert").as_deref(), Some("materials.red.ks"));
+        assert_eq!(
+            toml_path_at("x = [[0, 1], [2, -1]]", 17).as_deref(),
+            Some("x")
+        );
+        assert_eq!(toml_path_at("t = { a = [1] }", 10).as_deref(), None);
+        // Inside a multi-line array only the table is known.
+        assert_eq!(at("[0, 0, 0]").as_deref(), Some("materials.red"));
+    }
+
+    #[test]
+    fn headers_are_recognised_strictly() {
+        assert_eq!(header("[camera]"), Some(Some(("camera", false))));
+        assert_eq!(
+            header("  [[objects]]  # a comment"),
+            Some(Some(("objects", true)))
+        );
+        assert_eq!(
+            header("[materials.red]"),
+            Some(Some(("materials.red", false)))
+        );
+        assert_eq!(header("[materials.\"my red\"]"), Some(None));
+        assert_eq!(header("[0, 1, 2],"), None);
+        assert_eq!(header("[]"), None);
+        assert_eq!(header("x = [1]"), None);
+        // Under a header that cannot be named, nothing is guessed.
+        let text = "[camera]\n[materials.\"my red\"]\nks = \"x\"\n";
+        assert_eq!(toml_path_at(text, text.find("\"x\"").unwrap()), None);
+    }
+
+    #[test]
+    fn vec3_or_scalar_reads_both_forms() {
+        #[derive(Deserialize)]
+        struct T {
+            a: Vec3OrScalar,
+            b: Vec3OrScalar,
+        }
+        let t: T = toml::from_str("a = 0.5\nb = [1, 2, 3.5]").unwrap();
+        assert_eq!(t.a.0, [0.5; 3]);
+        assert_eq!(t.b.0, [1.0, 2.0, 3.5]);
+        assert!(toml::from_str::<T>("a = [1, 2]\nb = 1").is_err());
+        assert!(toml::from_str::<T>("a = [1, 2, 3, 4]\nb = 1").is_err());
+        assert!(toml::from_str::<T>("a = \"red\"\nb = 1").is_err());
+    }
+
+    #[test]
+    fn transform_order_is_scale_rotate_translate() {
+        let t: TransformDesc =
+            toml::from_str("scale = 2\nrotate_y_deg = 90\ntranslate = [1, 0, 0]").unwrap();
+        let m = t.to_affine("t", 0..0).unwrap();
+        // +X scaled to 2, turned to -Z, moved by +X.
+        let p = m.transform_point3(DVec3::X);
+        assert!((p - DVec3::new(1.0, 0.0, -2.0)).length() < 1e-12, "{p}");
+        let t: TransformDesc =
+            toml::from_str("matrix = [[0, 0, 1, 5], [0, 1, 0, 6], [-1, 0, 0, 7], [0, 0, 0, 1]]")
+                .unwrap();
+        let m = t.to_affine("t", 0..0).unwrap();
+        let p = m.transform_point3(DVec3::X);
+        assert!((p - DVec3::new(5.0, 6.0, 6.0)).length() < 1e-12, "{p}");
+        let t: TransformDesc = toml::from_str("scale = [1, 0, 1]").unwrap();
+        assert!(
+            t.to_affine("t", 0..0)
+                .unwrap_err()
+                .message
+                .contains("singular")
+        );
+    }
+}
