@@ -1,1 +1,237 @@
-fn main() {}
+//! `lightmesh-bench`: ray-throughput benchmarks that print tables.
+//!
+//! ```text
+//! cargo run --release -p lightmesh-bench --features embree -- trace --threads 2
+//! cargo run --release -p lightmesh-bench -- segments
+//! ```
+//!
+//! `trace` sends the same rays through lightmesh's BVH and (with the `embree`
+//! feature) through Embree 3, and prints Mrays/s side by side. `segments`
+//! measures criterion (*) of the paper: the cost of an occlusion test against
+//! the segment's length.
+
+#[cfg(feature = "embree")]
+mod embree;
+mod workload;
+
+use std::time::Instant;
+
+use clap::{Parser, Subcommand};
+use lightmesh_core::prelude::*;
+use rayon::prelude::*;
+use workload::{RaySet, Rng, Workload, camera_workload, random_workload};
+
+#[derive(Parser)]
+#[command(
+    name = "lightmesh-bench",
+    about = "lightmesh ray-throughput benchmarks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Closest-hit and occlusion throughput on random triangles, the built-in scenes and `street`.
+    Trace {
+        /// Worker threads for tracing.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Timed repetitions; the fastest is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Only the workloads whose name contains this.
+        #[arg(long)]
+        only: Option<String>,
+        /// Rays per random workload.
+        #[arg(long, default_value_t = 1_000_000)]
+        rays: usize,
+    },
+    /// Occlusion cost against segment length, 1% to 100% of the scene diagonal (criterion *).
+    Segments {
+        /// Built-in scene to measure.
+        #[arg(long, default_value = "street")]
+        scene: String,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Segments per length.
+        #[arg(long, default_value_t = 400_000)]
+        segments: usize,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    match cli.command {
+        Cmd::Trace {
+            threads,
+            repeat,
+            only,
+            rays,
+        } => trace(threads, repeat, only.as_deref(), rays),
+        Cmd::Segments {
+            scene,
+            threads,
+            segments,
+        } => segment_lengths(&scene, threads, segments),
+    }
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+}
+
+/// Fastest of `repeat` runs of `f` over all rays: (seconds, hit count).
+fn time_rays(
+    pool: &rayon::ThreadPool,
+    rays: &RaySet,
+    repeat: usize,
+    f: impl Fn(&Ray, f32) -> bool + Sync,
+) -> (f64, u64) {
+    let mut best = f64::INFINITY;
+    let mut hits = 0;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        hits = pool.install(|| {
+            rays.rays
+                .par_chunks(256)
+                .map(|c| c.iter().filter(|(r, t)| f(r, *t)).count() as u64)
+                .sum()
+        });
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    (best, hits)
+}
+
+fn workloads(only: Option<&str>, rays: usize) -> Vec<(Workload, SceneAccel, f64)> {
+    let wanted = |name: &str| only.is_none_or(|o| name.contains(o));
+    let mut out = Vec::new();
+    if wanted("random 100k tris") {
+        let w = random_workload(100_000, rays);
+        let t = Instant::now();
+        let accel = SceneAccel::build(&w.scene);
+        out.push((w, accel, t.elapsed().as_secs_f64()));
+    }
+    for name in ["base", "many", "leaves", "street"] {
+        if !wanted(name) {
+            continue;
+        }
+        let scene = lightmesh_scene::builtin(name).expect("built-in scene");
+        let t = Instant::now();
+        let accel = SceneAccel::build(&scene);
+        let build = t.elapsed().as_secs_f64();
+        let w = camera_workload(name, scene, &accel, 8);
+        out.push((w, accel, build));
+    }
+    out
+}
+
+fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize) {
+    let pool = pool(threads);
+    println!("threads: {threads}, best of {repeat} runs; Mrays/s = rays / wall-clock seconds");
+    println!(
+        "{:<18} {:>9} {:>6} {:>10} {:>10} {:>10} {:>7} {:>8}",
+        "workload", "tris", "query", "rays", "ours", "embree", "ratio", "agree"
+    );
+    for (w, accel, _build) in workloads(only, rays) {
+        #[cfg(feature = "embree")]
+        let em = embree::Embree::build(&w.scene);
+        let tris = w.scene.triangle_count();
+        for (query, set) in [("closest", &w.closest), ("occlude", &w.occlusion)] {
+            let n = set.rays.len() as f64;
+            let (t_ours, hits_ours) = match query {
+                "closest" => time_rays(&pool, set, repeat, |r, t| accel.intersect(r, t).is_some()),
+                _ => time_rays(&pool, set, repeat, |r, t| accel.occluded(r, t)),
+            };
+            let ours = n / t_ours / 1e6;
+            #[cfg(feature = "embree")]
+            let (embree_col, ratio_col, agree_col) = {
+                let (t_em, hits_em) = match query {
+                    "closest" => time_rays(&pool, set, repeat, |r, t| em.intersect(r, t).is_some()),
+                    _ => time_rays(&pool, set, repeat, |r, t| em.occluded(r, t)),
+                };
+                let emr = n / t_em / 1e6;
+                let agree = 1.0 - (hits_ours as f64 - hits_em as f64).abs() / n;
+                (
+                    format!("{emr:.2}"),
+                    format!("{:.2}x", ours / emr),
+                    format!("{:.3}%", agree * 100.0),
+                )
+            };
+            #[cfg(not(feature = "embree"))]
+            let (embree_col, ratio_col, agree_col) = {
+                let _ = hits_ours;
+                ("-".to_string(), "-".to_string(), "-".to_string())
+            };
+            println!(
+                "{:<18} {:>9} {:>6} {:>10} {:>10.2} {:>10} {:>7} {:>8}",
+                w.name,
+                tris,
+                query,
+                set.rays.len(),
+                ours,
+                embree_col,
+                ratio_col,
+                agree_col
+            );
+        }
+    }
+    #[cfg(not(feature = "embree"))]
+    println!(
+        "(built without the `embree` feature: add `--features embree` for the Embree columns)"
+    );
+}
+
+/// Criterion (*): segments from surface points seen by the camera, in random
+/// directions above the surface, of lengths from 1% to 100% of the scene diagonal.
+fn segment_lengths(name: &str, threads: usize, count: usize) {
+    let pool = pool(threads);
+    let scene = lightmesh_scene::builtin(name).expect("built-in scene");
+    let accel = pool.install(|| SceneAccel::build(&scene));
+    let diag = accel.bounds().diagonal();
+    let w = camera_workload(name, scene, &accel, 1);
+    // Surface points and their normals: the starts of the shadow segments.
+    let starts: Vec<(Vec3, Vec3)> = w
+        .occlusion
+        .rays
+        .iter()
+        .map(|(r, t)| (r.o, (r.at(*t) - r.o).normalize()))
+        .collect();
+    println!(
+        "scene {name}: diagonal {diag:.1} m, {} threads, {count} segments per length",
+        threads
+    );
+    println!(
+        "{:>8} {:>10} {:>12} {:>10}",
+        "length", "metres", "ns/segment", "occluded"
+    );
+    let mut rng = Rng::new(3);
+    for frac in [0.01f32, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0] {
+        let len = frac * diag;
+        let set = RaySet {
+            rays: (0..count)
+                .map(|k| {
+                    let (o, towards) = starts[k % starts.len()];
+                    // A random direction in the hemisphere of the light direction.
+                    let mut d = rng.direction();
+                    if d.dot(towards) < 0.0 {
+                        d = -d;
+                    }
+                    (Ray::new(o, d), len)
+                })
+                .collect(),
+        };
+        let (t, hits) = time_rays(&pool, &set, 3, |r, t| accel.occluded(r, t));
+        println!(
+            "{:>7.0}% {:>10.2} {:>12.1} {:>9.1}%",
+            frac * 100.0,
+            len,
+            t * 1e9 * threads as f64 / count as f64,
+            hits as f64 * 100.0 / count as f64
+        );
+    }
+}

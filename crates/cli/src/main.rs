@@ -1,1 +1,317 @@
-fn main() {}
+//! `lightmesh`: the command-line renderer.
+//!
+//! ```text
+//! lightmesh render                      # built-in `base` scene -> lightmesh.png
+//! lightmesh render many -o many.exr --width 1920 --height 1080 --spp 4
+//! lightmesh render my_scene.toml --threads 2 --stats stats.json
+//! lightmesh scenes                      # list the built-in scenes
+//! ```
+//!
+//! Exit codes: 0 success, 2 bad input (scene file, arguments, output path),
+//! 1 any other failure (for example a full disk).
+
+mod output;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use lightmesh_core::prelude::*;
+use serde::Serialize;
+
+#[derive(Parser)]
+#[command(
+    name = "lightmesh",
+    version,
+    about = "Renders scenes lit by point lights (RRTA; light meshes to come)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene file or a built-in scene to a PNG (8-bit sRGB) or EXR (linear float).
+    Render(RenderArgs),
+    /// List the built-in scenes.
+    Scenes,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// A scene file (.toml native format, .json reference layout) or the name of a built-in scene.
+    #[arg(default_value = "base")]
+    scene: String,
+    /// Output image: .png (8-bit sRGB) or .exr (linear float). Written atomically.
+    #[arg(short, long, default_value = "lightmesh.png")]
+    output: PathBuf,
+    /// Image width in pixels (default: the scene's; with only --width, the height keeps the aspect ratio).
+    #[arg(long)]
+    width: Option<u32>,
+    /// Image height in pixels (default: the scene's; with only --height, the width keeps the aspect ratio).
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per pixel: a square number n*n, traced on a stratified n x n grid.
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// Worker threads (default: all cores). The image is the same for any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write timings and ray counts as JSON to this file.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// Errors sorted by who must act: bad input (exit 2) or anything else (exit 1).
+enum CliError {
+    Input(String),
+    Other(anyhow::Error),
+}
+
+impl From<anyhow::Error> for CliError {
+    fn from(e: anyhow::Error) -> Self {
+        CliError::Other(e)
+    }
+}
+
+fn input(msg: impl std::fmt::Display) -> CliError {
+    CliError::Input(msg.to_string())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => render(args),
+        Command::Scenes => {
+            for (name, about) in lightmesh_scene::BUILTINS {
+                println!("{name:<10} {about}");
+            }
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(CliError::Input(msg)) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Other(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Stats {
+    scene: String,
+    method: &'static str,
+    width: u32,
+    height: u32,
+    spp: u32,
+    threads: usize,
+    objects: usize,
+    triangles: usize,
+    lights: usize,
+    time_s: PhaseTimes,
+    rays: RayStats,
+    output: String,
+}
+
+#[derive(Serialize)]
+struct PhaseTimes {
+    load: f64,
+    build: f64,
+    render: f64,
+    write: f64,
+    total: f64,
+}
+
+#[derive(Serialize)]
+struct RayStats {
+    camera: u64,
+    shadow: u64,
+    reflection: u64,
+    total: u64,
+    shading_points: u64,
+    rays_per_second: f64,
+}
+
+/// Output size from the scene's camera and the optional overrides.
+fn resolution(
+    scene: &Scene,
+    width: Option<u32>,
+    height: Option<u32>,
+) -> Result<(u32, u32), CliError> {
+    let (cw, ch) = (scene.camera.width as f64, scene.camera.height as f64);
+    let scaled = |v: u32, from: f64, to: f64| ((v as f64) * to / from).round().max(1.0) as u32;
+    let (w, h) = match (width, height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, scaled(w, cw, ch)),
+        (None, Some(h)) => (scaled(h, ch, cw), h),
+        (None, None) => (scene.camera.width, scene.camera.height),
+    };
+    lightmesh_core::scene::validate_resolution(w, h)
+        .map_err(|e| input(format!("--width/--height: {}", e.message)))?;
+    Ok((w, h))
+}
+
+fn render(args: RenderArgs) -> Result<(), CliError> {
+    let t_start = Instant::now();
+    output::check_output_path(&args.output).map_err(input)?;
+    if let Some(stats) = &args.stats {
+        if stats.is_dir() {
+            return Err(input(format!(
+                "{}: --stats needs a file name, not a folder",
+                stats.display()
+            )));
+        }
+    }
+    let pool = {
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(n) = args.threads {
+            if n == 0 {
+                return Err(input("--threads: must be at least 1"));
+            }
+            b = b.num_threads(n);
+        }
+        b.build().map_err(|e| CliError::Other(e.into()))?
+    };
+    let threads = pool.current_num_threads();
+
+    // Load.
+    let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
+    let (width, height) = resolution(&scene, args.width, args.height)?;
+    scene.camera.width = width;
+    scene.camera.height = height;
+    let settings = RenderSettings {
+        width,
+        height,
+        spp: args.spp,
+    };
+    settings
+        .validate()
+        .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
+    scene
+        .validate()
+        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+    let t_load = t_start.elapsed();
+
+    // Build the acceleration structure.
+    let t = Instant::now();
+    let accel = pool.install(|| SceneAccel::build(&scene));
+    let t_build = t.elapsed();
+
+    // Render, with a progress bar once the render has taken a second.
+    let t = Instant::now();
+    let rows_done = AtomicUsize::new(0);
+    let result = std::thread::scope(|s| {
+        let job = s.spawn(|| pool.install(|| render_rrta(&scene, &accel, &settings, &rows_done)));
+        let mut bar: Option<ProgressBar> = None;
+        while !job.is_finished() {
+            std::thread::sleep(Duration::from_millis(50));
+            if args.quiet || t.elapsed() < Duration::from_secs(1) {
+                continue;
+            }
+            let b = bar.get_or_insert_with(|| {
+                let b = ProgressBar::new(height as u64);
+                b.set_style(
+                    ProgressStyle::with_template(
+                        "{spinner} rendering [{bar:40}] {pos}/{len} rows, {eta} left",
+                    )
+                    .expect("valid template")
+                    .progress_chars("=> "),
+                );
+                b
+            });
+            b.set_position(rows_done.load(Ordering::Relaxed) as u64);
+        }
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        job.join().expect("render thread panicked")
+    });
+    let (film, counts) = result.map_err(input)?;
+    let t_render = t.elapsed();
+
+    // Write.
+    let t = Instant::now();
+    output::write_image(&film, &args.output)?;
+    let t_write = t.elapsed();
+    let total = t_start.elapsed();
+
+    let rays_per_second = counts.total() as f64 / t_render.as_secs_f64().max(1e-9);
+    let stats = Stats {
+        scene: scene.name.clone(),
+        method: "rrta",
+        width,
+        height,
+        spp: args.spp,
+        threads,
+        objects: scene.objects.len(),
+        triangles: scene.triangle_count(),
+        lights: scene.lights.len(),
+        time_s: PhaseTimes {
+            load: t_load.as_secs_f64(),
+            build: t_build.as_secs_f64(),
+            render: t_render.as_secs_f64(),
+            write: t_write.as_secs_f64(),
+            total: total.as_secs_f64(),
+        },
+        rays: RayStats {
+            camera: counts.camera,
+            shadow: counts.shadow,
+            reflection: counts.reflection,
+            total: counts.total(),
+            shading_points: counts.shading_points,
+            rays_per_second,
+        },
+        output: args.output.display().to_string(),
+    };
+    if !args.quiet {
+        print_summary(&stats);
+    }
+    if let Some(path) = &args.stats {
+        let json = serde_json::to_string_pretty(&stats).map_err(|e| CliError::Other(e.into()))?;
+        output::write_text(path, &json)?;
+    }
+    Ok(())
+}
+
+fn render_rrta(
+    scene: &Scene,
+    accel: &SceneAccel,
+    settings: &RenderSettings,
+    rows_done: &AtomicUsize,
+) -> Result<(Film, RayCounts), String> {
+    lightmesh_core::integrator::render(scene, accel, settings, rows_done).map_err(|e| e.to_string())
+}
+
+fn print_summary(s: &Stats) {
+    let t = &s.time_s;
+    let r = &s.rays;
+    println!(
+        "{}: {}x{} px, {} spp, {} objects, {} triangles, {} lights, {} threads",
+        s.scene, s.width, s.height, s.spp, s.objects, s.triangles, s.lights, s.threads
+    );
+    println!(
+        "time: load {:.3} s, build {:.3} s, render {:.3} s, write {:.3} s, total {:.3} s",
+        t.load, t.build, t.render, t.write, t.total
+    );
+    println!(
+        "rays: {} camera, {} shadow, {} reflection, {} total, {:.2} Mrays/s",
+        r.camera,
+        r.shadow,
+        r.reflection,
+        r.total,
+        r.rays_per_second / 1e6
+    );
+    println!("wrote {}", s.output);
+}

@@ -1,0 +1,126 @@
+//! Image files, written atomically: the image goes to a temporary file in the
+//! destination folder, is flushed to disk, and is renamed over the target only
+//! when complete. An interrupted render leaves no partial output.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use lightmesh_core::film::Film;
+
+/// Image formats the CLI writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// 8-bit sRGB (clamped, IEC 61966-2-1 transfer function).
+    Png,
+    /// Linear 32-bit float RGB.
+    Exr,
+}
+
+impl Format {
+    pub fn from_path(path: &Path) -> Option<Format> {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref()
+        {
+            Some("png") => Some(Format::Png),
+            Some("exr") => Some(Format::Exr),
+            _ => None,
+        }
+    }
+}
+
+/// Checks, before any work is done, that `path` can be written as an image.
+pub fn check_output_path(path: &Path) -> Result<Format, String> {
+    let format = Format::from_path(path).ok_or_else(|| {
+        format!(
+            "{}: unsupported output format (use a .png or .exr file name)",
+            path.display()
+        )
+    })?;
+    let dir = parent_dir(path);
+    if !dir.is_dir() {
+        return Err(format!(
+            "{}: the folder {} does not exist",
+            path.display(),
+            dir.display()
+        ));
+    }
+    if path.is_dir() {
+        return Err(format!("{}: is a folder, not a file name", path.display()));
+    }
+    Ok(format)
+}
+
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// A temporary path beside `path` that keeps its extension (the EXR writer
+/// needs it) and is removed again if writing fails.
+struct TempFile(PathBuf);
+
+impl TempFile {
+    fn beside(path: &Path) -> Self {
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("image");
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("tmp");
+        let tmp = format!(".{name}.{}.partial.{ext}", std::process::id());
+        TempFile(parent_dir(path).join(tmp))
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = fs::remove_file(&self.0);
+    }
+}
+
+/// Writes `film` to `path` atomically in the format its extension names.
+pub fn write_image(film: &Film, path: &Path) -> Result<()> {
+    let Some(format) = Format::from_path(path) else {
+        bail!("{}: unsupported output format", path.display());
+    };
+    let tmp = TempFile::beside(path);
+    match format {
+        Format::Png => {
+            let img = image::RgbImage::from_raw(film.width, film.height, film.to_srgb8())
+                .context("film size does not match its pixels")?;
+            let file = fs::File::create(&tmp.0)
+                .with_context(|| format!("cannot create {}", tmp.0.display()))?;
+            let mut w = std::io::BufWriter::new(file);
+            img.write_to(&mut w, image::ImageFormat::Png)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            let file = w.into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+        }
+        Format::Exr => {
+            let w = film.width as usize;
+            exr::prelude::write_rgb_file(&tmp.0, w, film.height as usize, |x, y| {
+                let p = film.pixels[y * w + x];
+                (p.x, p.y, p.z)
+            })
+            .with_context(|| format!("cannot write {}", path.display()))?;
+            fs::File::open(&tmp.0)?.sync_all()?;
+        }
+    }
+    fs::rename(&tmp.0, path)
+        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
+    Ok(())
+}
+
+/// Writes a text file atomically (used for `--stats`).
+pub fn write_text(path: &Path, text: &str) -> Result<()> {
+    let tmp = TempFile::beside(path);
+    let mut f =
+        fs::File::create(&tmp.0).with_context(|| format!("cannot create {}", tmp.0.display()))?;
+    f.write_all(text.as_bytes())?;
+    f.sync_all()?;
+    fs::rename(&tmp.0, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
