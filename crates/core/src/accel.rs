@@ -10,6 +10,7 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Mat3A, Vec3};
 
+use crate::bvh::build::LeafKind;
 use crate::bvh::{BoxTest, Bvh4, LeafSink, RayBoxes};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
@@ -38,6 +39,26 @@ macro_rules! avx_dispatch {
             self.$with::<crate::bvh::RayBoxesAvx>(ray, t_max)
         }
     };
+}
+
+/// A ray with its per-ray constants (box test and triangle shear), computed
+/// once and shared by every structure the ray visits in the same space.
+#[derive(Clone, Copy)]
+pub struct RayPre<B: BoxTest> {
+    pub ray: Ray,
+    boxes: B,
+    shear: RayShear,
+}
+
+impl<B: BoxTest> RayPre<B> {
+    #[inline(always)]
+    pub fn new(ray: &Ray) -> Self {
+        Self {
+            ray: *ray,
+            boxes: B::new(ray),
+            shear: RayShear::new(ray.d),
+        }
+    }
 }
 
 /// A ray-scene intersection, enough to rebuild the surface point on demand.
@@ -254,7 +275,7 @@ impl MeshBvh {
             .collect();
         // The leaf ranges refer to the primitive order, which is only known after
         // the binary build; build it first, then let the sink read the order.
-        let (root, order) = crate::bvh::build::build_binary(&bounds);
+        let (root, order) = crate::bvh::build::build_binary(&bounds, LeafKind::Blocks);
         let mut sink = TriSink {
             mesh,
             order: &order,
@@ -275,15 +296,20 @@ impl MeshBvh {
 
     #[inline(always)]
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
-        let sh = RayShear::new(ray.d);
+        self.intersect_pre(&RayPre::<B>::new(ray), t_max)
+    }
+
+    #[inline(always)]
+    fn intersect_pre<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+        let (ray, sh) = (&pre.ray, &pre.shear);
         let mut best = None;
         self.bvh.traverse_closest::<B>(
-            ray,
+            &pre.boxes,
             t_max,
             #[inline(always)]
             |first, _, t_max| {
                 let block = &self.blocks[first as usize];
-                let r = block.test::<B::Lanes>(ray, &sh, t_max, true);
+                let r = block.test::<B::Lanes>(ray, sh, t_max, true);
                 if r.valid == 0 {
                     return None;
                 }
@@ -301,14 +327,19 @@ impl MeshBvh {
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
-        let sh = RayShear::new(ray.d);
+        self.occluded_pre(&RayPre::<B>::new(ray), t_max)
+    }
+
+    #[inline(always)]
+    fn occluded_pre<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
+        let (ray, sh) = (&pre.ray, &pre.shear);
         self.bvh.traverse_any::<B>(
-            ray,
+            &pre.boxes,
             t_max,
             #[inline(always)]
             |first, _| {
                 self.blocks[first as usize]
-                    .test::<B::Lanes>(ray, &sh, t_max, false)
+                    .test::<B::Lanes>(ray, sh, t_max, false)
                     .valid
                     != 0
             },
@@ -397,20 +428,23 @@ impl Instance {
 
     /// Nearest hit in object space: `(t, prim, b1, b2)`.
     #[inline(always)]
-    fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
-        let r = self.placement.object_ray(ray);
+    /// `pre` is the world-space ray; an identity instance reuses its constants.
+    fn intersect_with<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> Option<(f32, u32, f32, f32)> {
         match &self.blas {
-            Blas::Mesh(m) => m.intersect_with::<B>(&r, t_max),
-            Blas::Sphere(s) => s.intersect(&r, t_max).map(|t| (t, 0, 0.0, 0.0)),
+            Blas::Mesh(m) if self.placement.identity => m.intersect_pre(pre, t_max),
+            Blas::Mesh(m) => m.intersect_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
+            Blas::Sphere(s) => s
+                .intersect(&self.placement.object_ray(&pre.ray), t_max)
+                .map(|t| (t, 0, 0.0, 0.0)),
         }
     }
 
     #[inline(always)]
-    fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
-        let r = self.placement.object_ray(ray);
+    fn occluded_with<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
         match &self.blas {
-            Blas::Mesh(m) => m.occluded_with::<B>(&r, t_max),
-            Blas::Sphere(s) => s.intersect(&r, t_max).is_some(),
+            Blas::Mesh(m) if self.placement.identity => m.occluded_pre(pre, t_max),
+            Blas::Mesh(m) => m.occluded_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
+            Blas::Sphere(s) => s.intersect(&self.placement.object_ray(&pre.ray), t_max).is_some(),
         }
     }
 }
@@ -502,7 +536,7 @@ impl SceneAccel {
     /// Rebuilds the top level from the instances' current world bounds.
     pub fn rebuild_top(&mut self) {
         let bounds: Vec<Aabb> = self.instances.iter().map(|i| i.world_bounds).collect();
-        let (top, order) = Bvh4::build(&bounds, &mut RangeSink);
+        let (top, order) = Bvh4::build(&bounds, LeafKind::Single, &mut RangeSink);
         self.top = top;
         self.top_order = order;
     }
@@ -567,10 +601,11 @@ impl SceneAccel {
 
     #[inline(always)]
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        let pre = RayPre::<B>::new(ray);
         if let [only] = self.instances.as_slice() {
             // One object: its own structure is the whole scene.
             return only
-                .intersect_with::<B>(ray, t_max)
+                .intersect_with::<B>(&pre, t_max)
                 .map(|(t, prim, b1, b2)| Hit {
                     t,
                     instance: 0,
@@ -581,7 +616,7 @@ impl SceneAccel {
         }
         let mut best = None;
         self.top.traverse_closest::<B>(
-            ray,
+            &pre.boxes,
             t_max,
             #[inline(always)]
             |first, count, t_max| {
@@ -590,7 +625,7 @@ impl SceneAccel {
                 for k in first..first + count {
                     let i = self.top_order[k as usize];
                     if let Some((t, prim, b1, b2)) =
-                        self.instances[i as usize].intersect_with::<B>(ray, t_best)
+                        self.instances[i as usize].intersect_with::<B>(&pre, t_best)
                     {
                         t_best = t;
                         found = true;
@@ -611,18 +646,24 @@ impl SceneAccel {
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
+        let pre = RayPre::<B>::new(ray);
         if let [only] = self.instances.as_slice() {
-            return only.occluded_with::<B>(ray, t_max);
+            return only.occluded_with::<B>(&pre, t_max);
         }
         self.top.traverse_any::<B>(
-            ray,
+            &pre.boxes,
             t_max,
             #[inline(always)]
             |first, count| {
-                (first..first + count).any(|k| {
-                    self.instances[self.top_order[k as usize] as usize]
-                        .occluded_with::<B>(ray, t_max)
-                })
+                // A plain loop: an iterator adaptor's closure would not inherit
+                // the AVX target feature, and its intrinsics would not inline.
+                for k in first..first + count {
+                    let i = self.top_order[k as usize] as usize;
+                    if self.instances[i].occluded_with::<B>(&pre, t_max) {
+                        return true;
+                    }
+                }
+                false
             },
         )
     }

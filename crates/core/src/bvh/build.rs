@@ -9,8 +9,28 @@ use crate::geometry::Aabb;
 const BINS: usize = 32;
 /// Subtrees with fewer primitives than this are built on the calling thread.
 const PARALLEL_THRESHOLD: usize = 4096;
-/// Largest leaf: one primitive block (8 triangles, one AVX test).
+/// Largest leaf of a triangle BVH: one primitive block (8 triangles, one AVX test).
 pub const MAX_LEAF: usize = 8;
+
+/// How primitives cost in a leaf, which sets the largest leaf and the SAH's leaf cost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LeafKind {
+    /// Up to [`MAX_LEAF`] primitives tested together in one block.
+    Blocks,
+    /// One primitive per leaf, each a whole traversal of its own (instances
+    /// under the top level): leaves of one let the top level visit instances
+    /// front to back.
+    Single,
+}
+
+impl LeafKind {
+    fn max_leaf(self) -> usize {
+        match self {
+            LeafKind::Blocks => MAX_LEAF,
+            LeafKind::Single => 1,
+        }
+    }
+}
 /// Past this depth the SAH is abandoned for median splits, which bounds the
 /// depth of any tree (and so the traversal stack) whatever the input.
 const MAX_SAH_DEPTH: u32 = 64;
@@ -50,7 +70,7 @@ struct Ref {
 /// Builds a binary BVH over the given primitive bounds. Returns the tree and the
 /// primitive order its leaves index into. Primitives with empty or non-finite
 /// bounds are left out (they can never be hit).
-pub fn build_binary(prim_bounds: &[Aabb]) -> (Option<Node2>, Vec<u32>) {
+pub fn build_binary(prim_bounds: &[Aabb], kind: LeafKind) -> (Option<Node2>, Vec<u32>) {
     let mut refs: Vec<Ref> = prim_bounds
         .iter()
         .enumerate()
@@ -64,7 +84,7 @@ pub fn build_binary(prim_bounds: &[Aabb]) -> (Option<Node2>, Vec<u32>) {
     if refs.is_empty() {
         return (None, Vec::new());
     }
-    let root = build_node(&mut refs, 0, 0);
+    let root = build_node(&mut refs, 0, 0, kind.max_leaf());
     let order = refs.iter().map(|r| r.index).collect();
     (Some(root), order)
 }
@@ -82,7 +102,7 @@ struct Split {
     cost: f32,
 }
 
-fn find_split(refs: &[Ref], centroid_bounds: &Aabb) -> Option<Split> {
+fn find_split(refs: &[Ref], centroid_bounds: &Aabb, max_leaf: usize) -> Option<Split> {
     let extent = centroid_bounds.extent();
     let mut best: Option<Split> = None;
     for axis in 0..3 {
@@ -115,7 +135,8 @@ fn find_split(refs: &[Ref], centroid_bounds: &Aabb) -> Option<Split> {
             if n == 0 || right_count[b] == 0 {
                 continue;
             }
-            let cost = acc.half_area() * blocks(n) + right_area[b] * blocks(right_count[b]);
+            let cost = acc.half_area() * blocks(n, max_leaf)
+                + right_area[b] * blocks(right_count[b], max_leaf);
             if best.as_ref().is_none_or(|s| cost < s.cost) {
                 best = Some(Split { axis, bin: b, cost });
             }
@@ -124,12 +145,12 @@ fn find_split(refs: &[Ref], centroid_bounds: &Aabb) -> Option<Split> {
     best
 }
 
-/// Leaf cost counts blocks, since up to `MAX_LEAF` primitives cost one test.
-fn blocks(n: u32) -> f32 {
-    n.div_ceil(MAX_LEAF as u32) as f32
+/// Leaf cost counts blocks, since up to `max_leaf` primitives cost one test.
+fn blocks(n: u32, max_leaf: usize) -> f32 {
+    n.div_ceil(max_leaf as u32) as f32
 }
 
-fn build_node(refs: &mut [Ref], first: u32, depth: u32) -> Node2 {
+fn build_node(refs: &mut [Ref], first: u32, depth: u32, max_leaf: usize) -> Node2 {
     let (bounds, centroid_bounds) = bounds_of(refs);
     let n = refs.len();
     let make_leaf = || Node2::Leaf {
@@ -139,7 +160,7 @@ fn build_node(refs: &mut [Ref], first: u32, depth: u32) -> Node2 {
     };
 
     let split = if depth < MAX_SAH_DEPTH {
-        find_split(refs, &centroid_bounds)
+        find_split(refs, &centroid_bounds, max_leaf)
     } else {
         None
     };
@@ -147,8 +168,8 @@ fn build_node(refs: &mut [Ref], first: u32, depth: u32) -> Node2 {
         Some(s) => {
             let area = bounds.half_area().max(f32::MIN_POSITIVE);
             let split_cost = COST_TRAVERSAL + COST_LEAF_BLOCK * s.cost / area;
-            let leaf_cost = COST_LEAF_BLOCK * blocks(n as u32);
-            if n <= MAX_LEAF && leaf_cost <= split_cost {
+            let leaf_cost = COST_LEAF_BLOCK * blocks(n as u32, max_leaf);
+            if n <= max_leaf && leaf_cost <= split_cost {
                 return make_leaf();
             }
             let axis = s.axis;
@@ -159,7 +180,7 @@ fn build_node(refs: &mut [Ref], first: u32, depth: u32) -> Node2 {
             })
         }
         None => {
-            if n <= MAX_LEAF {
+            if n <= max_leaf {
                 return make_leaf();
             }
             // All centroids coincide (or the depth cap was reached): split by
@@ -174,14 +195,14 @@ fn build_node(refs: &mut [Ref], first: u32, depth: u32) -> Node2 {
     let right_first = first + mid as u32;
     let children = if n >= PARALLEL_THRESHOLD {
         let (l, r) = rayon::join(
-            || build_node(left, first, depth + 1),
-            || build_node(right, right_first, depth + 1),
+            || build_node(left, first, depth + 1, max_leaf),
+            || build_node(right, right_first, depth + 1, max_leaf),
         );
         [l, r]
     } else {
         [
-            build_node(left, first, depth + 1),
-            build_node(right, right_first, depth + 1),
+            build_node(left, first, depth + 1, max_leaf),
+            build_node(right, right_first, depth + 1, max_leaf),
         ]
     };
     Node2::Inner {

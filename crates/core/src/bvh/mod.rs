@@ -251,8 +251,12 @@ pub trait LeafSink {
 impl Bvh4 {
     /// Builds from primitive bounds. Returns the BVH and the primitive order that
     /// leaf ranges (before `sink` maps them) refer to.
-    pub fn build(prim_bounds: &[Aabb], sink: &mut impl LeafSink) -> (Self, Vec<u32>) {
-        let (root, order) = build::build_binary(prim_bounds);
+    pub fn build(
+        prim_bounds: &[Aabb],
+        kind: build::LeafKind,
+        sink: &mut impl LeafSink,
+    ) -> (Self, Vec<u32>) {
+        let (root, order) = build::build_binary(prim_bounds, kind);
         let bvh = match root {
             Some(root) => Self::from_binary(&root, sink),
             None => Self::default(),
@@ -307,14 +311,13 @@ impl Bvh4 {
     #[inline(always)]
     pub fn traverse_closest<B: BoxTest>(
         &self,
-        ray: &Ray,
+        rb: &B,
         mut t_max: f32,
         mut leaf: impl FnMut(u32, u32, f32) -> Option<f32>,
     ) {
         if self.nodes.is_empty() {
             return;
         }
-        let rb = B::new(ray);
         // Left uninitialised: zeroing 2.5 KiB per ray costs more than a shallow traversal.
         let mut stack_node = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
         let mut stack_t = [std::mem::MaybeUninit::<f32>::uninit(); STACK_SIZE];
@@ -392,14 +395,13 @@ impl Bvh4 {
     #[inline(always)]
     pub fn traverse_any<B: BoxTest>(
         &self,
-        ray: &Ray,
+        rb: &B,
         t_max: f32,
         mut leaf: impl FnMut(u32, u32) -> bool,
     ) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
-        let rb = B::new(ray);
         let mut stack = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
         let mut sp = 0usize;
         let mut current = 0u32;
