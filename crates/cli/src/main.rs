@@ -167,12 +167,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let t_start = Instant::now();
     output::check_output_path(&args.output).map_err(input)?;
     if let Some(stats) = &args.stats {
-        if stats.is_dir() {
-            return Err(input(format!(
-                "{}: --stats needs a file name, not a folder",
-                stats.display()
-            )));
-        }
+        output::check_text_path(stats).map_err(|e| input(format!("--stats: {e}")))?;
     }
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();

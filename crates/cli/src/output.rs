@@ -41,6 +41,13 @@ pub fn check_output_path(path: &Path) -> Result<Format, String> {
             path.display()
         )
     })?;
+    check_text_path(path)?;
+    Ok(format)
+}
+
+/// Checks, before any work is done, that `path` names a file in an existing
+/// folder (used for `--stats`, which is written only after the render).
+pub fn check_text_path(path: &Path) -> Result<(), String> {
     let dir = parent_dir(path);
     if !dir.is_dir() {
         return Err(format!(
@@ -52,7 +59,7 @@ pub fn check_output_path(path: &Path) -> Result<Format, String> {
     if path.is_dir() {
         return Err(format!("{}: is a folder, not a file name", path.display()));
     }
-    Ok(format)
+    Ok(())
 }
 
 fn parent_dir(path: &Path) -> PathBuf {

@@ -1,0 +1,513 @@
+//! The `lightmesh` binary run for real, each test in a fresh folder under
+//! Cargo's target temporary directory: outputs, exit codes, messages, atomic
+//! writes. Resolutions are tiny so the whole file runs in a few seconds.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use lightmesh_core::film::linear_to_srgb8;
+
+/// A fresh, empty folder, removed again when the test is done.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(test: &str) -> Self {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+        let path = Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("cli-{test}-{}-{n}", std::process::id()));
+        let _ = fs::remove_dir_all(&path);
+        fs::create_dir_all(&path).unwrap();
+        TempDir(path)
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+
+    fn write(&self, name: &str, text: &str) -> PathBuf {
+        let p = self.path(name);
+        fs::write(&p, text).unwrap();
+        p
+    }
+
+    /// Names of the files in the folder, sorted (hidden ones included).
+    fn files(&self) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(&self.0)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// Runs `lightmesh args...` in this folder.
+    fn run(&self, args: &[&str]) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_lightmesh"))
+            .args(args)
+            .current_dir(&self.0)
+            .output()
+            .expect("the lightmesh binary runs")
+    }
+
+    /// Like [`TempDir::run`], on Linux under a 1 GiB address-space limit: a
+    /// render that allocated in proportion to an absurd resolution would
+    /// abort (or, for one merely too large, not start to render for hours)
+    /// instead of exiting 2. Pass `--threads 1` so that thread stacks and
+    /// malloc arenas stay well under the limit.
+    fn run_limited(&self, args: &[&str]) -> Output {
+        if !cfg!(target_os = "linux") {
+            return self.run(args);
+        }
+        Command::new("sh")
+            .arg("-c")
+            .arg(r#"ulimit -v 1048576 && exec "$0" "$@""#)
+            .arg(env!("CARGO_BIN_EXE_lightmesh"))
+            .args(args)
+            .current_dir(&self.0)
+            .output()
+            .expect("sh runs")
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_success(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        stdout(o),
+        stderr(o)
+    );
+}
+
+/// Exit code 2, one `error:` line on stderr mentioning every one of `parts`, no panic.
+fn assert_input_error(o: &Output, parts: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr:\n{err}");
+    assert!(!err.contains("panicked"), "panicked:\n{err}");
+    assert!(err.starts_with("error: "), "no `error:` prefix:\n{err}");
+    for p in parts {
+        assert!(err.contains(p), "{err:?} does not mention {p:?}");
+    }
+}
+
+/// No file whose name marks it as an unfinished write.
+fn assert_no_partial(dir: &TempDir) {
+    let files = dir.files();
+    assert!(
+        !files.iter().any(|f| f.contains(".partial.")),
+        "leftover temporary file: {files:?}"
+    );
+}
+
+fn read_png(path: &Path) -> image::RgbImage {
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8()
+}
+
+/// Width, height and interleaved linear RGB of an EXR file.
+fn read_exr(path: &Path) -> (usize, usize, Vec<f32>) {
+    let img = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |size, _| (size.width(), vec![0.0f32; 3 * size.area()]),
+        |(w, px): &mut (usize, Vec<f32>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            let i = 3 * (pos.y() * *w + pos.x());
+            px[i..i + 3].copy_from_slice(&[r, g, b]);
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let size = img.layer_data.size;
+    (
+        size.width(),
+        size.height(),
+        img.layer_data.channel_data.pixels.1,
+    )
+}
+
+/// A small native scene: ground quad, a mirror sphere, a box, two lights.
+const SCENE_TOML: &str = r#"
+[camera]
+position = [0, 3.2, 9.5]
+look_at = [0, 0.9, 0]
+width = 40
+height = 30
+
+[materials.ground]
+albedo = [0.75, 0.75, 0.75]
+
+[materials.mirror]
+albedo = [0.1, 0.1, 0.1]
+ks = 0.6
+n = 100
+kr = 0.8
+
+[materials.red]
+albedo = [0.8, 0.12, 0.1]
+ks = 0.4
+n = 40
+
+[[objects]]
+type = "quad"
+material = "ground"
+size = [40, 40]
+
+[[objects]]
+type = "sphere"
+material = "mirror"
+center = [0, 1, 0]
+radius = 1
+
+[[objects]]
+type = "box"
+material = "red"
+half_extents = [0.5, 0.5, 0.5]
+transform = { rotate_y_deg = 30, translate = [-2, 0.5, 1] }
+
+[[lights]]
+position = [4, 7, 5]
+intensity = 160
+
+[[lights]]
+position = [-6, 5, 3]
+color = [0.55, 0.65, 1.0]
+intensity = 70
+"#;
+
+#[test]
+fn render_without_arguments_writes_lightmesh_png() {
+    let dir = TempDir::new("default");
+    let o = dir.run(&["render"]);
+    assert_success(&o);
+    let out = stdout(&o);
+    assert!(out.contains("640x480"), "{out}");
+    assert!(out.contains("Mrays/s"), "no rays per second in:\n{out}");
+    assert!(out.contains("lightmesh.png"), "{out}");
+    let img = read_png(&dir.path("lightmesh.png"));
+    assert_eq!(img.dimensions(), (640, 480));
+    assert!(img.pixels().any(|p| p.0 != [0, 0, 0]), "all black");
+    assert_eq!(dir.files(), ["lightmesh.png"]);
+}
+
+#[test]
+fn exr_holds_the_linear_values_of_the_png() {
+    let dir = TempDir::new("exr");
+    let size = ["--width", "64", "--height", "48"];
+    assert_success(&dir.run(&[&["render", "many", "-o", "x.exr"][..], &size].concat()));
+    assert_success(&dir.run(&[&["render", "many", "-o", "x.png"][..], &size].concat()));
+    let (w, h, linear) = read_exr(&dir.path("x.exr"));
+    assert_eq!((w, h), (64, 48));
+    let png = read_png(&dir.path("x.png"));
+    assert_eq!(png.dimensions(), (64, 48));
+    let encoded: Vec<u8> = linear.iter().map(|&v| linear_to_srgb8(v)).collect();
+    assert_eq!(encoded, png.into_raw());
+    assert!(linear.iter().any(|&v| v > 0.0) && linear.iter().all(|v| v.is_finite()));
+    assert_no_partial(&dir);
+}
+
+#[test]
+fn one_side_keeps_the_aspect_ratio() {
+    let dir = TempDir::new("aspect");
+    assert_success(&dir.run(&["render", "--width", "320", "-o", "w.png"]));
+    assert_eq!(read_png(&dir.path("w.png")).dimensions(), (320, 240));
+    assert_success(&dir.run(&["render", "--height", "24", "-o", "h.png"]));
+    assert_eq!(read_png(&dir.path("h.png")).dimensions(), (32, 24));
+}
+
+#[test]
+fn spp_must_be_a_square() {
+    let dir = TempDir::new("spp");
+    assert_success(&dir.run(&["render", "--width", "16", "--spp", "4", "-o", "a.png"]));
+    assert_eq!(read_png(&dir.path("a.png")).dimensions(), (16, 12));
+    let o = dir.run(&["render", "--width", "16", "--spp", "3", "-o", "b.png"]);
+    assert_input_error(&o, &["--spp", "3", "square"]);
+    assert!(!dir.path("b.png").exists());
+}
+
+#[test]
+fn stats_json_has_resolution_rays_and_times() {
+    let dir = TempDir::new("stats");
+    let o = dir.run(&[
+        "render", "--width", "16", "--height", "12", "--spp", "4", "--stats", "s.json", "-o",
+        "a.png", "--quiet",
+    ]);
+    assert_success(&o);
+    assert_eq!(stdout(&o), "", "--quiet printed something");
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap())
+            .expect("stats are JSON");
+    assert_eq!(s["scene"], "base");
+    assert_eq!(
+        (s["width"].as_u64(), s["height"].as_u64()),
+        (Some(16), Some(12))
+    );
+    assert_eq!(s["spp"], 4);
+    let rays = &s["rays"];
+    let count = |k: &str| {
+        rays[k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("rays.{k} in {s}"))
+    };
+    assert_eq!(count("camera"), 16 * 12 * 4);
+    assert!(count("shadow") > 0);
+    assert_eq!(
+        count("total"),
+        count("camera") + count("shadow") + count("reflection")
+    );
+    assert!(rays["rays_per_second"].as_f64().unwrap() > 0.0);
+    let times = &s["time_s"];
+    for k in ["load", "build", "render", "write", "total"] {
+        let t = times[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("time_s.{k} in {s}"));
+        assert!(
+            t >= 0.0 && t <= times["total"].as_f64().unwrap(),
+            "time_s.{k} = {t}"
+        );
+    }
+    assert_no_partial(&dir);
+}
+
+#[test]
+fn thread_count_does_not_change_the_image() {
+    let dir = TempDir::new("threads");
+    dir.write("scene.toml", SCENE_TOML);
+    let leaves = lightmesh_scene::builtin("leaves").unwrap();
+    dir.write(
+        "leaves.json",
+        &lightmesh_scene::to_reference_json(&leaves).unwrap(),
+    );
+    for (scene, size) in [("base", "48"), ("scene.toml", "40"), ("leaves.json", "48")] {
+        let mut images = Vec::new();
+        for threads in ["1", "2"] {
+            let out = format!("{scene}-{threads}.png");
+            let o = dir.run(&[
+                "render",
+                scene,
+                "--width",
+                size,
+                "--threads",
+                threads,
+                "-o",
+                &out,
+            ]);
+            assert_success(&o);
+            assert!(stdout(&o).contains(&format!("{threads} threads")));
+            images.push(fs::read(dir.path(&out)).unwrap());
+        }
+        assert!(images[0] == images[1], "{scene}: images differ");
+    }
+}
+
+#[test]
+fn scenes_lists_the_builtins() {
+    let dir = TempDir::new("scenes");
+    let o = dir.run(&["scenes"]);
+    assert_success(&o);
+    let out = stdout(&o);
+    let names: Vec<&str> = out
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert_eq!(names, ["base", "many", "leaves", "street"], "{out}");
+}
+
+#[test]
+fn missing_scene_file() {
+    let dir = TempDir::new("missing");
+    assert_input_error(
+        &dir.run(&["render", "nope.toml"]),
+        &["nope.toml", "not found"],
+    );
+    assert_eq!(dir.files(), Vec::<String>::new());
+}
+
+#[test]
+fn malformed_toml_names_file_line_and_column() {
+    let dir = TempDir::new("malformed");
+    dir.write(
+        "bad.toml",
+        "[camera]\nposition = [0, 1, 5]\n[materials.red\n",
+    );
+    assert_input_error(&dir.run(&["render", "bad.toml"]), &["bad.toml:3:"]);
+}
+
+#[test]
+fn unknown_builtin_lists_the_builtins() {
+    let dir = TempDir::new("unknown");
+    assert_input_error(
+        &dir.run(&["render", "bsae"]),
+        &["bsae", "not a built-in", "base, many, leaves, street"],
+    );
+}
+
+#[test]
+fn non_finite_numbers_in_toml() {
+    let dir = TempDir::new("nonfinite");
+    let nan = SCENE_TOML.replace("radius = 1", "radius = nan");
+    dir.write("nan.toml", &nan);
+    let line = nan.lines().position(|l| l == "radius = nan").unwrap() + 1;
+    assert_input_error(
+        &dir.run(&["render", "nan.toml"]),
+        &[&format!("nan.toml:{line}:"), "radius", "NaN", "finite"],
+    );
+    dir.write(
+        "inf.toml",
+        &SCENE_TOML.replace("intensity = 160", "intensity = inf"),
+    );
+    assert_input_error(
+        &dir.run(&["render", "inf.toml"]),
+        &["inf.toml:", "lights[0].intensity", "inf", "finite"],
+    );
+    dir.write(
+        "ninf.toml",
+        &SCENE_TOML.replace("[0, 1, 0]", "[0, -inf, 0]"),
+    );
+    assert_input_error(
+        &dir.run(&["render", "ninf.toml"]),
+        &["ninf.toml:", "center"],
+    );
+    assert_eq!(dir.files(), ["inf.toml", "nan.toml", "ninf.toml"]);
+}
+
+#[test]
+fn absurd_resolution_is_refused_before_allocating() {
+    let dir = TempDir::new("absurd");
+    for (args, size) in [
+        (&["--width", "1000000"][..], "1000000x750000"),
+        (
+            &["--width", "30000", "--height", "30000"][..],
+            "30000x30000",
+        ),
+        (&["--height", "0"][..], "1x0"),
+    ] {
+        let o = dir.run_limited(&[&["render", "--threads", "1"][..], args].concat());
+        assert_input_error(&o, &["--width/--height", "resolution", size]);
+    }
+    assert_eq!(dir.files(), Vec::<String>::new());
+}
+
+#[test]
+fn unsupported_output_format() {
+    let dir = TempDir::new("jpg");
+    assert_input_error(
+        &dir.run(&["render", "--width", "8", "-o", "out.jpg"]),
+        &["out.jpg", "unsupported output format"],
+    );
+    assert_input_error(
+        &dir.run(&["render", "--width", "8", "-o", "out"]),
+        &["out", "unsupported output format"],
+    );
+    assert_eq!(dir.files(), Vec::<String>::new());
+}
+
+#[test]
+fn output_folder_must_exist() {
+    let dir = TempDir::new("nodir");
+    let target = dir.path("no_such_dir").join("x.png");
+    let o = dir.run(&["render", "--width", "8", "-o", target.to_str().unwrap()]);
+    assert_input_error(&o, &["x.png", "no_such_dir", "does not exist"]);
+    fs::create_dir(dir.path("d.png")).unwrap();
+    let o = dir.run(&["render", "--width", "8", "-o", "d.png"]);
+    assert_input_error(&o, &["d.png", "folder"]);
+}
+
+#[test]
+fn stats_folder_must_exist_before_rendering() {
+    let dir = TempDir::new("statsdir");
+    let o = dir.run(&[
+        "render",
+        "--width",
+        "8",
+        "-o",
+        "a.png",
+        "--stats",
+        "no_such_dir/s.json",
+    ]);
+    assert_input_error(&o, &["--stats", "no_such_dir", "does not exist"]);
+    assert_eq!(dir.files(), Vec::<String>::new(), "rendered anyway");
+}
+
+#[test]
+fn zero_threads() {
+    let dir = TempDir::new("threads0");
+    assert_input_error(
+        &dir.run(&["render", "--width", "8", "--threads", "0"]),
+        &["--threads", "at least 1"],
+    );
+    assert_eq!(dir.files(), Vec::<String>::new());
+}
+
+#[test]
+fn failed_render_leaves_no_output() {
+    let dir = TempDir::new("atomic");
+    dir.write("bad.toml", &SCENE_TOML.replace("radius = 1", "radius = -1"));
+    for out in ["out.png", "out.exr"] {
+        let o = dir.run(&["render", "bad.toml", "-o", out, "--stats", "s.json"]);
+        assert_input_error(&o, &["bad.toml:", "radius"]);
+    }
+    assert_eq!(dir.files(), ["bad.toml"]);
+}
+
+#[test]
+fn failed_render_keeps_an_existing_output() {
+    let dir = TempDir::new("keep");
+    dir.write("bad.toml", &SCENE_TOML.replace("radius = 1", "radius = -1"));
+    dir.write("out.png", "an earlier image");
+    dir.write("s.json", "earlier stats");
+    for args in [
+        &["bad.toml"][..],
+        &["base", "--spp", "3"][..],
+        &["base", "--width", "1000000", "--threads", "1"][..],
+        &["base", "--threads", "0"][..],
+    ] {
+        let args = [
+            &["render"][..],
+            args,
+            &["-o", "out.png", "--stats", "s.json"],
+        ]
+        .concat();
+        let o = if args.contains(&"1000000") {
+            dir.run_limited(&args)
+        } else {
+            dir.run(&args)
+        };
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert_eq!(
+            fs::read_to_string(dir.path("out.png")).unwrap(),
+            "an earlier image"
+        );
+        assert_eq!(
+            fs::read_to_string(dir.path("s.json")).unwrap(),
+            "earlier stats"
+        );
+    }
+    assert_eq!(dir.files(), ["bad.toml", "out.png", "s.json"]);
+}
+
+#[test]
+fn successful_render_replaces_the_output_and_leaves_no_temporary() {
+    let dir = TempDir::new("replace");
+    dir.write("out.png", "an earlier image");
+    assert_success(&dir.run(&[
+        "render", "--width", "8", "-o", "out.png", "--stats", "s.json",
+    ]));
+    assert_eq!(read_png(&dir.path("out.png")).dimensions(), (8, 6));
+    assert_eq!(dir.files(), ["out.png", "s.json"]);
+}
