@@ -1,19 +1,103 @@
 //! The same scenes and rays through Embree 3 (Debian's `libembree-dev`, via the
-//! `embree3` crate), for a side-by-side throughput comparison. Every object is
-//! flattened into world space: Embree gets a single-level scene, the most
-//! favourable layout for it.
+//! `embree3` crate), for a side-by-side throughput comparison, in two layouts:
+//! [`Embree::build`] flattens every object into world space (a single-level
+//! scene, the most favourable layout for Embree), [`Embree::build_instanced`]
+//! gives Embree the same two levels as lightmesh (one instance per object over
+//! one scene per distinct mesh).
 
 use embree3::{
     BufferUsage, BuildQuality, Device, Format, GeometryKind, IntersectContext, Ray as ERay, RayHit,
     Scene as EScene,
 };
+use lightmesh_core::glam::Mat4;
 use lightmesh_core::prelude::*;
 
 pub struct Embree {
     scene: EScene<'static>,
+    /// Scenes instanced by `scene` (two-level layout); kept alive with it.
+    _children: Vec<EScene<'static>>,
+}
+
+/// A mesh's triangles, with vertices mapped by `m`.
+fn mesh_geometry(device: &Device, mesh: &TriangleMesh, m: Affine3A) -> embree3::Geometry<'static> {
+    let mut g = device
+        .create_geometry(GeometryKind::TRIANGLE)
+        .expect("geometry");
+    let verts: Vec<[f32; 3]> = mesh
+        .positions
+        .iter()
+        .map(|p| m.transform_point3(*p).to_array())
+        .collect();
+    g.set_new_buffer::<[f32; 3]>(BufferUsage::VERTEX, 0, Format::FLOAT3, 12, verts.len())
+        .expect("vertex buffer")
+        .copy_from_slice(&verts);
+    g.set_new_buffer::<[u32; 3]>(BufferUsage::INDEX, 0, Format::UINT3, 12, mesh.indices.len())
+        .expect("index buffer")
+        .copy_from_slice(&mesh.indices);
+    g.commit()
+}
+
+fn sphere_geometry(device: &Device, c: Vec3, r: f32) -> embree3::Geometry<'static> {
+    let mut g = device
+        .create_geometry(GeometryKind::SPHERE_POINT)
+        .expect("geometry");
+    g.set_new_buffer::<[f32; 4]>(BufferUsage::VERTEX, 0, Format::FLOAT4, 16, 1)
+        .expect("sphere buffer")
+        .copy_from_slice(&[[c.x, c.y, c.z, r]]);
+    g.commit()
 }
 
 impl Embree {
+    /// Two levels, like lightmesh's `SceneAccel`: one Embree scene per distinct
+    /// mesh (shared meshes once), one instance per object with its transform.
+    pub fn build_instanced(scene: &Scene) -> Embree {
+        let device = Device::new().expect("Embree device");
+        let mut top = device.create_scene().expect("Embree scene");
+        top.set_build_quality(BuildQuality::HIGH);
+        let mut children: Vec<EScene<'static>> = Vec::new();
+        let mut by_mesh: Vec<(*const TriangleMesh, usize)> = Vec::new();
+        for o in &scene.objects {
+            let child = match &o.shape {
+                Shape::Mesh(mesh) if mesh.indices.is_empty() => continue,
+                Shape::Mesh(mesh) => {
+                    let ptr = std::sync::Arc::as_ptr(mesh);
+                    match by_mesh.iter().find(|(p, _)| *p == ptr) {
+                        Some(&(_, i)) => i,
+                        None => {
+                            let mut s = device.create_scene().expect("Embree scene");
+                            s.set_build_quality(BuildQuality::HIGH);
+                            s.attach_geometry(&mesh_geometry(&device, mesh, Affine3A::IDENTITY));
+                            s.commit();
+                            children.push(s);
+                            by_mesh.push((ptr, children.len() - 1));
+                            children.len() - 1
+                        }
+                    }
+                }
+                Shape::Sphere(sp) => {
+                    let mut s = device.create_scene().expect("Embree scene");
+                    s.attach_geometry(&sphere_geometry(&device, sp.center, sp.radius));
+                    s.commit();
+                    children.push(s);
+                    children.len() - 1
+                }
+            };
+            let mut inst = device
+                .create_geometry(GeometryKind::INSTANCE)
+                .expect("instance");
+            inst.set_instanced_scene(&children[child]);
+            inst.set_transform(0, &Mat4::from(o.world_from_object).to_cols_array());
+            let inst = inst.commit();
+            top.attach_geometry(&inst);
+        }
+        top.commit();
+        Embree {
+            scene: top,
+            _children: children,
+        }
+    }
+
+    /// Every object flattened into world space: one level.
     pub fn build(scene: &Scene) -> Embree {
         let device = Device::new().expect("Embree device");
         let mut es = device.create_scene().expect("Embree scene");
@@ -21,55 +105,21 @@ impl Embree {
         for o in &scene.objects {
             let m = o.world_from_object;
             match &o.shape {
+                Shape::Mesh(mesh) if mesh.indices.is_empty() => {}
                 Shape::Mesh(mesh) => {
-                    if mesh.indices.is_empty() {
-                        continue;
-                    }
-                    let mut g = device
-                        .create_geometry(GeometryKind::TRIANGLE)
-                        .expect("geometry");
-                    let verts: Vec<[f32; 3]> = mesh
-                        .positions
-                        .iter()
-                        .map(|p| m.transform_point3(*p).to_array())
-                        .collect();
-                    g.set_new_buffer::<[f32; 3]>(
-                        BufferUsage::VERTEX,
-                        0,
-                        Format::FLOAT3,
-                        12,
-                        verts.len(),
-                    )
-                    .expect("vertex buffer")
-                    .copy_from_slice(&verts);
-                    g.set_new_buffer::<[u32; 3]>(
-                        BufferUsage::INDEX,
-                        0,
-                        Format::UINT3,
-                        12,
-                        mesh.indices.len(),
-                    )
-                    .expect("index buffer")
-                    .copy_from_slice(&mesh.indices);
-                    let g = g.commit();
-                    es.attach_geometry(&g);
+                    es.attach_geometry(&mesh_geometry(&device, mesh, m));
                 }
                 Shape::Sphere(s) => {
-                    let mut g = device
-                        .create_geometry(GeometryKind::SPHERE_POINT)
-                        .expect("geometry");
-                    let c = m.transform_point3(s.center);
                     let r = s.radius * m.matrix3.x_axis.length();
-                    g.set_new_buffer::<[f32; 4]>(BufferUsage::VERTEX, 0, Format::FLOAT4, 16, 1)
-                        .expect("sphere buffer")
-                        .copy_from_slice(&[[c.x, c.y, c.z, r]]);
-                    let g = g.commit();
-                    es.attach_geometry(&g);
+                    es.attach_geometry(&sphere_geometry(&device, m.transform_point3(s.center), r));
                 }
             }
         }
         es.commit();
-        Embree { scene: es }
+        Embree {
+            scene: es,
+            _children: Vec::new(),
+        }
     }
 
     #[inline]

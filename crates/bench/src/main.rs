@@ -38,8 +38,8 @@ enum Cmd {
         /// Worker threads for tracing.
         #[arg(long, default_value_t = 2)]
         threads: usize,
-        /// Timed repetitions; the fastest is reported.
-        #[arg(long, default_value_t = 3)]
+        /// Timed repetitions (each contender in turn); the fastest of each is reported.
+        #[arg(long, default_value_t = 5)]
         repeat: usize,
         /// Only the workloads whose name contains this.
         #[arg(long)]
@@ -90,7 +90,7 @@ fn time_rays(
     pool: &rayon::ThreadPool,
     rays: &RaySet,
     repeat: usize,
-    f: impl Fn(&Ray, f32) -> bool + Sync,
+    f: &(dyn Fn(&Ray, f32) -> bool + Sync),
 ) -> (f64, u64) {
     let mut best = f64::INFINITY;
     let mut hits = 0;
@@ -116,11 +116,16 @@ fn workloads(only: Option<&str>, rays: usize) -> Vec<(Workload, SceneAccel, f64)
         let accel = SceneAccel::build(&w.scene);
         out.push((w, accel, t.elapsed().as_secs_f64()));
     }
-    for name in ["base", "many", "leaves", "street"] {
+    for name in ["base", "many", "leaves", "street", "street flattened"] {
         if !wanted(name) {
             continue;
         }
-        let scene = lightmesh_scene::builtin(name).expect("built-in scene");
+        let scene = match name {
+            "street flattened" => {
+                workload::flattened(&lightmesh_scene::builtin("street").expect("street"))
+            }
+            _ => lightmesh_scene::builtin(name).expect("built-in scene"),
+        };
         let t = Instant::now();
         let accel = SceneAccel::build(&scene);
         let build = t.elapsed().as_secs_f64();
@@ -134,49 +139,78 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize) {
     let pool = pool(threads);
     println!("threads: {threads}, best of {repeat} runs; Mrays/s = rays / wall-clock seconds");
     println!(
-        "{:<18} {:>9} {:>6} {:>10} {:>10} {:>10} {:>7} {:>8}",
-        "workload", "tris", "query", "rays", "ours", "embree", "ratio", "agree"
+        "{:<18} {:>9} {:>7} {:>9} {:>8} {:>8} {:>6} {:>8} {:>6} {:>8}",
+        "workload",
+        "tris",
+        "query",
+        "rays",
+        "ours",
+        "em-flat",
+        "ratio",
+        "em-2lvl",
+        "ratio",
+        "agree"
     );
     for (w, accel, _build) in workloads(only, rays) {
         #[cfg(feature = "embree")]
         let em = embree::Embree::build(&w.scene);
+        #[cfg(feature = "embree")]
+        let em2 = embree::Embree::build_instanced(&w.scene);
         let tris = w.scene.triangle_count();
         for (query, set) in [("closest", &w.closest), ("occlude", &w.occlusion)] {
-            let n = set.rays.len() as f64;
-            let (t_ours, hits_ours) = match query {
-                "closest" => time_rays(&pool, set, repeat, |r, t| accel.intersect(r, t).is_some()),
-                _ => time_rays(&pool, set, repeat, |r, t| accel.occluded(r, t)),
-            };
-            let ours = n / t_ours / 1e6;
+            let closest = query == "closest";
+            // The contenders, timed in turn within each repetition so that
+            // machine noise reaches all of them alike.
+            type Tracer<'a> = Box<dyn Fn(&Ray, f32) -> bool + Sync + 'a>;
+            let mut tracers: Vec<Tracer> = Vec::new();
+            if closest {
+                tracers.push(Box::new(|r: &Ray, t| accel.intersect(r, t).is_some()));
+            } else {
+                tracers.push(Box::new(|r: &Ray, t| accel.occluded(r, t)));
+            }
             #[cfg(feature = "embree")]
-            let (embree_col, ratio_col, agree_col) = {
-                let (t_em, hits_em) = match query {
-                    "closest" => time_rays(&pool, set, repeat, |r, t| em.intersect(r, t).is_some()),
-                    _ => time_rays(&pool, set, repeat, |r, t| em.occluded(r, t)),
-                };
-                let emr = n / t_em / 1e6;
-                let agree = 1.0 - (hits_ours as f64 - hits_em as f64).abs() / n;
-                (
-                    format!("{emr:.2}"),
-                    format!("{:.2}x", ours / emr),
-                    format!("{:.3}%", agree * 100.0),
-                )
-            };
-            #[cfg(not(feature = "embree"))]
-            let (embree_col, ratio_col, agree_col) = {
-                let _ = hits_ours;
-                ("-".to_string(), "-".to_string(), "-".to_string())
-            };
+            for e in [&em, &em2] {
+                if closest {
+                    tracers.push(Box::new(move |r: &Ray, t| e.intersect(r, t).is_some()));
+                } else {
+                    tracers.push(Box::new(move |r: &Ray, t| e.occluded(r, t)));
+                }
+            }
+            let mut best = vec![f64::INFINITY; tracers.len()];
+            let mut hits = vec![0u64; tracers.len()];
+            for _ in 0..repeat.max(1) {
+                for (k, f) in tracers.iter().enumerate() {
+                    let (t, h) = time_rays(&pool, set, 1, f.as_ref());
+                    best[k] = best[k].min(t);
+                    hits[k] = h;
+                }
+            }
+            let n = set.rays.len() as f64;
+            let mrays: Vec<f64> = best.iter().map(|t| n / t / 1e6).collect();
+            let mut cols = vec!["-".to_string(); 5];
+            if mrays.len() == 3 {
+                cols[0] = format!("{:.2}", mrays[1]);
+                cols[1] = format!("{:.2}x", mrays[0] / mrays[1]);
+                cols[2] = format!("{:.2}", mrays[2]);
+                cols[3] = format!("{:.2}x", mrays[0] / mrays[2]);
+                let disagree = hits[1..]
+                    .iter()
+                    .map(|&h| (h as f64 - hits[0] as f64).abs())
+                    .fold(0.0, f64::max);
+                cols[4] = format!("{:.3}%", 100.0 * (1.0 - disagree / n));
+            }
             println!(
-                "{:<18} {:>9} {:>6} {:>10} {:>10.2} {:>10} {:>7} {:>8}",
+                "{:<18} {:>9} {:>7} {:>9} {:>8.2} {:>8} {:>6} {:>8} {:>6} {:>8}",
                 w.name,
                 tris,
                 query,
                 set.rays.len(),
-                ours,
-                embree_col,
-                ratio_col,
-                agree_col
+                mrays[0],
+                cols[0],
+                cols[1],
+                cols[2],
+                cols[3],
+                cols[4]
             );
         }
     }
@@ -225,7 +259,7 @@ fn segment_lengths(name: &str, threads: usize, count: usize) {
                 })
                 .collect(),
         };
-        let (t, hits) = time_rays(&pool, &set, 3, |r, t| accel.occluded(r, t));
+        let (t, hits) = time_rays(&pool, &set, 3, &|r, t| accel.occluded(r, t));
         println!(
             "{:>7.0}% {:>10.2} {:>12.1} {:>9.1}%",
             frac * 100.0,

@@ -155,3 +155,38 @@ pub fn camera_workload(
         occlusion: RaySet { rays: occlusion },
     }
 }
+
+/// The scene with every object baked into one world-space mesh (spheres are
+/// kept): the single-level layout, to measure what the two levels cost.
+pub fn flattened(scene: &Scene) -> Scene {
+    let mut mesh = TriangleMesh::default();
+    let mut objects = Vec::new();
+    for o in &scene.objects {
+        match &o.shape {
+            Shape::Mesh(m) => {
+                let base = mesh.positions.len() as u32;
+                mesh.positions.extend(
+                    m.positions
+                        .iter()
+                        .map(|p| o.world_from_object.transform_point3(*p)),
+                );
+                mesh.indices
+                    .extend(m.indices.iter().map(|t| t.map(|i| i + base)));
+            }
+            Shape::Sphere(_) => objects.push(o.clone()),
+        }
+    }
+    objects.insert(
+        0,
+        Object {
+            name: "flattened".into(),
+            shape: Shape::Mesh(std::sync::Arc::new(mesh)),
+            material: 0,
+            world_from_object: Affine3A::IDENTITY,
+        },
+    );
+    Scene {
+        objects,
+        ..scene.clone()
+    }
+}

@@ -300,7 +300,11 @@ impl MeshBvh {
     }
 
     #[inline(always)]
-    fn intersect_pre<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+    fn intersect_pre<B: BoxTest>(
+        &self,
+        pre: &RayPre<B>,
+        t_max: f32,
+    ) -> Option<(f32, u32, f32, f32)> {
         let (ray, sh) = (&pre.ray, &pre.shear);
         let mut best = None;
         self.bvh.traverse_closest::<B>(
@@ -429,7 +433,11 @@ impl Instance {
     /// Nearest hit in object space: `(t, prim, b1, b2)`.
     #[inline(always)]
     /// `pre` is the world-space ray; an identity instance reuses its constants.
-    fn intersect_with<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+    fn intersect_with<B: BoxTest>(
+        &self,
+        pre: &RayPre<B>,
+        t_max: f32,
+    ) -> Option<(f32, u32, f32, f32)> {
         match &self.blas {
             Blas::Mesh(m) if self.placement.identity => m.intersect_pre(pre, t_max),
             Blas::Mesh(m) => m.intersect_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
@@ -444,7 +452,9 @@ impl Instance {
         match &self.blas {
             Blas::Mesh(m) if self.placement.identity => m.occluded_pre(pre, t_max),
             Blas::Mesh(m) => m.occluded_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
-            Blas::Sphere(s) => s.intersect(&self.placement.object_ray(&pre.ray), t_max).is_some(),
+            Blas::Sphere(s) => s
+                .intersect(&self.placement.object_ray(&pre.ray), t_max)
+                .is_some(),
         }
     }
 }

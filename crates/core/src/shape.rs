@@ -121,10 +121,12 @@ impl RayShear {
         };
         let kx = (kz + 1) % 3;
         let ky = (kx + 1) % 3;
-        let dz = d[kz];
+        // One division per ray; the shear is consistent for all triangles a ray
+        // meets, which is all that watertightness needs.
+        let inv_dz = 1.0 / d[kz];
         Self {
             k: [kx, ky, kz],
-            s: [-d[kx] / dz, -d[ky] / dz, 1.0 / dz],
+            s: [-d[kx] * inv_dz, -d[ky] * inv_dz, inv_dz],
         }
     }
 }

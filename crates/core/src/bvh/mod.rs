@@ -118,7 +118,8 @@ pub trait BoxTest: Copy {
 /// stand-in for the infinity would give `0` and wrongly cull the box.
 #[inline(always)]
 fn slab_inverse(d: Vec3) -> Vec3 {
-    Vec3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z)
+    // One 4-lane division instead of three scalar ones.
+    (glam::Vec3A::ONE / glam::Vec3A::from(d)).into()
 }
 
 /// Per-ray constants for box tests with 4-wide SSE.
