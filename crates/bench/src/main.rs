@@ -50,7 +50,7 @@ enum Cmd {
     },
     /// Occlusion cost against segment length, 1% to 100% of the scene diagonal (criterion *).
     Segments {
-        /// Built-in scene to measure.
+        /// Built-in scene to measure, or `sparse` (100k tiny random triangles).
         #[arg(long, default_value = "street")]
         scene: String,
         #[arg(long, default_value_t = 2)]
@@ -224,48 +224,83 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize) {
 /// directions above the surface, of lengths from 1% to 100% of the scene diagonal.
 fn segment_lengths(name: &str, threads: usize, count: usize) {
     let pool = pool(threads);
-    let scene = lightmesh_scene::builtin(name).expect("built-in scene");
+    let sparse = name == "sparse";
+    let scene = if sparse {
+        // 100k triangles of 2 mm in a unit cube: uniform density and a mean free
+        // path of several metres, so segments are mostly clear at every length.
+        workload::random_triangles(100_000, 0.002, 5)
+    } else {
+        lightmesh_scene::builtin(name).expect("a built-in scene or `sparse`")
+    };
     let accel = pool.install(|| SceneAccel::build(&scene));
     let diag = accel.bounds().diagonal();
-    let w = camera_workload(name, scene, &accel, 1);
-    // Surface points and their normals: the starts of the shadow segments.
-    let starts: Vec<(Vec3, Vec3)> = w
-        .occlusion
-        .rays
-        .iter()
-        .map(|(r, t)| (r.o, (r.at(*t) - r.o).normalize()))
-        .collect();
+    // Segment end points: random points in the cube (sparse), or surface points
+    // seen by the camera (built-in scenes).
+    let starts: Vec<(Vec3, Vec3)> = if sparse {
+        let mut rng = Rng::new(9);
+        (0..4096).map(|_| (rng.vec3(), Vec3::Y)).collect()
+    } else {
+        let w = camera_workload(name, scene, &accel, 1);
+        w.occlusion
+            .rays
+            .iter()
+            .map(|(r, t)| (r.o, (r.at(*t) - r.o).normalize()))
+            .collect()
+    };
     println!(
         "scene {name}: diagonal {diag:.1} m, {} threads, {count} segments per length",
         threads
     );
     println!(
-        "{:>8} {:>10} {:>12} {:>10}",
-        "length", "metres", "ns/segment", "occluded"
+        "{:>8} {:>10} {:>10} {:>13} {:>13} {:>13}",
+        "length", "metres", "occluded", "ns/seg (all)", "ns/seg clear", "ns/seg occl."
     );
     let mut rng = Rng::new(3);
     for frac in [0.01f32, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0] {
         let len = frac * diag;
-        let set = RaySet {
-            rays: (0..count)
-                .map(|k| {
-                    let (o, towards) = starts[k % starts.len()];
-                    // A random direction in the hemisphere of the light direction.
-                    let mut d = rng.direction();
-                    if d.dot(towards) < 0.0 {
-                        d = -d;
-                    }
-                    (Ray::new(o, d), len)
-                })
-                .collect(),
+        // From one surface point seen by the camera towards another at least
+        // `len` away, cut to `len`: segments that run through the scene rather
+        // than leave it at once.
+        let mut all: Vec<(Ray, f32)> = Vec::with_capacity(count);
+        let mut tries = 0usize;
+        while all.len() < count && tries < count * 64 {
+            tries += 1;
+            let (p, _) = starts[(rng.next_u64() % starts.len() as u64) as usize];
+            let (q, _) = starts[(rng.next_u64() % starts.len() as u64) as usize];
+            let d = q - p;
+            if d.length() >= len {
+                all.push((Ray::new(p, d.normalize()), len));
+            }
+        }
+        if all.len() < count / 10 {
+            println!(
+                "{:>7.0}% {:>10.2}  (too few point pairs this far apart)",
+                frac * 100.0,
+                len
+            );
+            continue;
+        }
+        // Split by outcome: a clear segment is traversed over its whole length,
+        // which is where criterion (*) shows.
+        let (occluded, clear): (Vec<(Ray, f32)>, Vec<(Ray, f32)>) =
+            all.iter().partition(|(r, t)| accel.occluded(r, *t));
+        let time = |rays: Vec<(Ray, f32)>| {
+            if rays.is_empty() {
+                return f64::NAN;
+            }
+            let n = rays.len();
+            let (t, _) = time_rays(&pool, &RaySet { rays }, 3, &|r, t| accel.occluded(r, t));
+            t * 1e9 * threads as f64 / n as f64
         };
-        let (t, hits) = time_rays(&pool, &set, 3, &|r, t| accel.occluded(r, t));
+        let share = occluded.len() as f64 * 100.0 / all.len() as f64;
         println!(
-            "{:>7.0}% {:>10.2} {:>12.1} {:>9.1}%",
+            "{:>7.0}% {:>10.2} {:>9.1}% {:>13.1} {:>13.1} {:>13.1}",
             frac * 100.0,
             len,
-            t * 1e9 * threads as f64 / count as f64,
-            hits as f64 * 100.0 / count as f64
+            share,
+            time(all),
+            time(clear),
+            time(occluded),
         );
     }
 }
