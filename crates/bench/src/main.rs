@@ -222,6 +222,9 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize) {
 
 /// Criterion (*): segments from surface points seen by the camera, in random
 /// directions above the surface, of lengths from 1% to 100% of the scene diagonal.
+/// A ray and its `t_max`.
+type Segment = (Ray, f32);
+
 fn segment_lengths(name: &str, threads: usize, count: usize) {
     let pool = pool(threads);
     let sparse = name == "sparse";
@@ -282,7 +285,7 @@ fn segment_lengths(name: &str, threads: usize, count: usize) {
         }
         // Split by outcome: a clear segment is traversed over its whole length,
         // which is where criterion (*) shows.
-        let (occluded, clear): (Vec<(Ray, f32)>, Vec<(Ray, f32)>) =
+        let (occluded, clear): (Vec<Segment>, Vec<Segment>) =
             all.iter().partition(|(r, t)| accel.occluded(r, *t));
         let time = |rays: Vec<(Ray, f32)>| {
             if rays.is_empty() {
