@@ -116,7 +116,14 @@ fn workloads(only: Option<&str>, rays: usize) -> Vec<(Workload, SceneAccel, f64)
         let accel = SceneAccel::build(&w.scene);
         out.push((w, accel, t.elapsed().as_secs_f64()));
     }
-    for name in ["base", "many", "leaves", "street", "street flattened"] {
+    for name in [
+        "base",
+        "many",
+        "leaves",
+        "street",
+        "street flattened",
+        "street static",
+    ] {
         if !wanted(name) {
             continue;
         }
@@ -124,6 +131,11 @@ fn workloads(only: Option<&str>, rays: usize) -> Vec<(Workload, SceneAccel, f64)
             "street flattened" => {
                 workload::flattened(&lightmesh_scene::builtin("street").expect("street"))
             }
+            // Static objects (identity transforms) merged into one, the rest instanced.
+            "street static" => workload::flattened_where(
+                &lightmesh_scene::builtin("street").expect("street"),
+                |o| o.world_from_object == Affine3A::IDENTITY,
+            ),
             _ => lightmesh_scene::builtin(name).expect("built-in scene"),
         };
         let t = Instant::now();

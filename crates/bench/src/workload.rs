@@ -159,11 +159,16 @@ pub fn camera_workload(
 /// The scene with every object baked into one world-space mesh (spheres are
 /// kept): the single-level layout, to measure what the two levels cost.
 pub fn flattened(scene: &Scene) -> Scene {
+    flattened_where(scene, |_| true)
+}
+
+/// Like [`flattened`], for the objects that `pick` selects; the others stay as they are.
+pub fn flattened_where(scene: &Scene, pick: impl Fn(&Object) -> bool) -> Scene {
     let mut mesh = TriangleMesh::default();
     let mut objects = Vec::new();
     for o in &scene.objects {
         match &o.shape {
-            Shape::Mesh(m) => {
+            Shape::Mesh(m) if pick(o) => {
                 let base = mesh.positions.len() as u32;
                 mesh.positions.extend(
                     m.positions
@@ -173,7 +178,7 @@ pub fn flattened(scene: &Scene) -> Scene {
                 mesh.indices
                     .extend(m.indices.iter().map(|t| t.map(|i| i + base)));
             }
-            Shape::Sphere(_) => objects.push(o.clone()),
+            _ => objects.push(o.clone()),
         }
     }
     objects.insert(

@@ -325,8 +325,20 @@ impl MeshBvh {
                 best = Some((t, block.prim[k], b1, b2));
                 Some(t)
             },
+            #[inline(always)]
+            |first| self.prefetch_block(first),
         );
         best
+    }
+
+    #[inline(always)]
+    fn prefetch_block(&self, first: u32) {
+        if let Some(b) = self.blocks.get(first as usize) {
+            crate::simd::prefetch(
+                b as *const TriBlock as *const u8,
+                std::mem::size_of::<TriBlock>(),
+            );
+        }
     }
 
     #[inline(always)]
@@ -347,6 +359,8 @@ impl MeshBvh {
                     .valid
                     != 0
             },
+            #[inline(always)]
+            |first| self.prefetch_block(first),
         )
     }
 }
@@ -606,6 +620,22 @@ impl Accelerator for SceneAccel {
 }
 
 impl SceneAccel {
+    /// Starts loading the instance at top-level leaf `first` and the root node of
+    /// its bottom-level structure.
+    #[inline(always)]
+    fn prefetch_instance(&self, first: u32) {
+        let Some(&i) = self.top_order.get(first as usize) else {
+            return;
+        };
+        if let Some(inst) = self.instances.get(i as usize) {
+            if let Blas::Mesh(m) = &inst.blas {
+                if let Some(root) = m.bvh.nodes.first() {
+                    crate::simd::prefetch(root as *const _ as *const u8, 128);
+                }
+            }
+        }
+    }
+
     avx_dispatch!(fn intersect_dispatch / intersect_avx2 -> Option<Hit> => intersect_with);
     avx_dispatch!(fn occluded_dispatch / occluded_avx2 -> bool => occluded_with);
 
@@ -650,6 +680,8 @@ impl SceneAccel {
                 }
                 found.then_some(t_best)
             },
+            #[inline(always)]
+            |first| self.prefetch_instance(first),
         );
         best
     }
@@ -675,6 +707,8 @@ impl SceneAccel {
                 }
                 false
             },
+            #[inline(always)]
+            |first| self.prefetch_instance(first),
         )
     }
 }

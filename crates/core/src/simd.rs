@@ -455,6 +455,28 @@ impl std::ops::Mul for F32x8 {
     }
 }
 
+/// Hints the CPU to start loading `bytes` bytes at `p` into cache. Never faults.
+#[inline(always)]
+pub fn prefetch(p: *const u8, bytes: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut off = 0;
+        while off < bytes {
+            // SAFETY: prefetch is a hint and never faults, whatever the address.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    p.wrapping_add(off) as *const i8,
+                )
+            };
+            off += 64;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = (p, bytes);
+    }
+}
+
 /// Whether this CPU runs the AVX2 traversal (checked once, then cached by std).
 #[inline(always)]
 pub fn has_avx2() -> bool {

@@ -307,6 +307,22 @@ impl Bvh4 {
         self.nodes.is_empty()
     }
 
+    /// Starts loading the children a ray is about to visit: inner nodes here,
+    /// leaves through the owner's `prefetch_leaf`. Traversal of large trees
+    /// waits on memory more than it computes.
+    #[inline(always)]
+    fn prefetch_children(&self, node: &Node4, mut mask: u32, prefetch_leaf: &mut impl FnMut(u32)) {
+        while mask != 0 {
+            let c = node.child[mask.trailing_zeros() as usize];
+            mask &= mask - 1;
+            if c & LEAF_BIT != 0 {
+                prefetch_leaf(leaf_range(c).0);
+            } else if let Some(n) = self.nodes.get(c as usize) {
+                crate::simd::prefetch(n as *const Node4 as *const u8, std::mem::size_of::<Node4>());
+            }
+        }
+    }
+
     /// Closest-hit traversal. `leaf(first, count, t_max)` tests a leaf's items and
     /// returns the new closest distance if it found a nearer hit.
     #[inline(always)]
@@ -315,6 +331,7 @@ impl Bvh4 {
         rb: &B,
         mut t_max: f32,
         mut leaf: impl FnMut(u32, u32, f32) -> Option<f32>,
+        mut prefetch_leaf: impl FnMut(u32),
     ) {
         if self.nodes.is_empty() {
             return;
@@ -334,6 +351,7 @@ impl Bvh4 {
                 let node = &self.nodes[current as usize];
                 let (tn, mask) = rb.test(node, t_max);
                 if mask != 0 {
+                    self.prefetch_children(node, mask, &mut prefetch_leaf);
                     let k0 = mask.trailing_zeros() as usize;
                     let rest = mask & (mask - 1);
                     if rest == 0 {
@@ -399,6 +417,7 @@ impl Bvh4 {
         rb: &B,
         t_max: f32,
         mut leaf: impl FnMut(u32, u32) -> bool,
+        mut prefetch_leaf: impl FnMut(u32),
     ) -> bool {
         if self.nodes.is_empty() {
             return false;
@@ -416,6 +435,7 @@ impl Bvh4 {
                 let node = &self.nodes[current as usize];
                 let (_, mut mask) = rb.test(node, t_max);
                 if mask != 0 {
+                    self.prefetch_children(node, mask, &mut prefetch_leaf);
                     current = node.child[mask.trailing_zeros() as usize];
                     mask &= mask - 1;
                     while mask != 0 {
