@@ -1,7 +1,7 @@
 //! The scene's two-level acceleration structure.
 //!
 //! Bottom level: one [`MeshBvh`] per distinct triangle mesh (shared meshes are
-//! built once) and analytic spheres. Top level: a [`Bvh4`] over the world
+//! built once) and analytic spheres. Top level: a [`Bvh`] over the world
 //! bounds of the instances, each an object-space structure plus a transform.
 //! Moving an object changes only its instance transform and the top level
 //! ([`SceneAccel::set_transform`]); no bottom-level structure is rebuilt.
@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Mat3A, Vec3};
 
 use crate::bvh::build::LeafKind;
-use crate::bvh::{BoxTest, Bvh4, LeafSink, RayBoxes};
+use crate::bvh::{BoxTest, Bvh, LeafSink, RayBoxes};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
 use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
@@ -235,7 +235,7 @@ impl TriBlock {
 /// A wide BVH over one triangle mesh, in the mesh's object space.
 #[derive(Clone, Debug, Default)]
 pub struct MeshBvh {
-    pub bvh: Bvh4,
+    pub bvh: Bvh,
     pub blocks: Vec<TriBlock>,
 }
 
@@ -282,8 +282,8 @@ impl MeshBvh {
             blocks: Vec::new(),
         };
         let bvh = match root {
-            Some(root) => Bvh4::from_binary(&root, &mut sink),
-            None => Bvh4::default(),
+            Some(root) => Bvh::from_binary(&root, &mut sink),
+            None => Bvh::default(),
         };
         Self {
             bvh,
@@ -485,7 +485,7 @@ impl LeafSink for RangeSink {
 #[derive(Clone, Debug)]
 pub struct SceneAccel {
     pub instances: Vec<Instance>,
-    top: Bvh4,
+    top: Bvh,
     /// Instance indices in top-level leaf order.
     top_order: Vec<u32>,
 }
@@ -550,7 +550,7 @@ impl SceneAccel {
     pub fn from_instances(instances: Vec<Instance>) -> Self {
         let mut accel = Self {
             instances,
-            top: Bvh4::default(),
+            top: Bvh::default(),
             top_order: Vec::new(),
         };
         accel.rebuild_top();
@@ -560,7 +560,7 @@ impl SceneAccel {
     /// Rebuilds the top level from the instances' current world bounds.
     pub fn rebuild_top(&mut self) {
         let bounds: Vec<Aabb> = self.instances.iter().map(|i| i.world_bounds).collect();
-        let (top, order) = Bvh4::build(&bounds, LeafKind::Single, &mut RangeSink);
+        let (top, order) = Bvh::build(&bounds, LeafKind::Single, &mut RangeSink);
         self.top = top;
         self.top_order = order;
     }
@@ -575,11 +575,11 @@ impl SceneAccel {
         self.top.bounds
     }
 
-    pub fn top_level(&self) -> &Bvh4 {
+    pub fn top_level(&self) -> &Bvh {
         &self.top
     }
 
-    /// Validates both levels (see [`Bvh4::validate`]) and that every triangle and
+    /// Validates both levels (see [`Bvh::validate`]) and that every triangle and
     /// instance sits in exactly one leaf.
     pub fn validate(&self) -> Result<(), String> {
         let mut seen = vec![0u32; self.instances.len()];

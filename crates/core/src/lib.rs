@@ -14,7 +14,7 @@
 //! - [`accel`]: the two-level acceleration structure (per-object BVHs under a
 //!   top-level BVH over instances) whose segment tests cost in proportion to
 //!   segment length, the paper's criterion (*).
-//! - [`bvh`]: the 4-wide SAH BVH used at both levels.
+//! - [`bvh`]: the 8-wide SAH BVH used at both levels (AVX2 where the CPU has it).
 //!
 //! ```
 //! use lightmesh_core::prelude::*;

@@ -1,4 +1,4 @@
-//! A minimal 4-wide `f32` vector for BVH node and triangle tests.
+//! Minimal 4-wide (SSE) and 8-wide (AVX) `f32` vectors for BVH node and triangle tests.
 //!
 //! On x86_64 it wraps SSE2 (part of the x86_64 baseline, so no runtime
 //! detection is needed); elsewhere it falls back to plain arrays, which LLVM

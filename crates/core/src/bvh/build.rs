@@ -1,5 +1,5 @@
 //! Binned SAH construction of a binary BVH, built in parallel with rayon, and
-//! its collapse into the 4-wide layout that traversal uses.
+//! its collapse into the 8-wide layout that traversal uses.
 
 use glam::Vec3;
 
@@ -34,7 +34,7 @@ impl LeafKind {
 /// Past this depth the SAH is abandoned for median splits, which bounds the
 /// depth of any tree (and so the traversal stack) whatever the input.
 const MAX_SAH_DEPTH: u32 = 64;
-/// Relative cost of a node visit against one 4-wide primitive test.
+/// Relative cost of a node visit against one primitive block test.
 const COST_TRAVERSAL: f32 = 1.0;
 const COST_LEAF_BLOCK: f32 = 1.2;
 

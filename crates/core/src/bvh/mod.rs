@@ -1,11 +1,13 @@
-//! The 4-wide bounding volume hierarchy used at both levels of the scene's
+//! The 8-wide bounding volume hierarchy used at both levels of the scene's
 //! acceleration structure.
 //!
 //! Construction: binned SAH over primitive bounds ([`build`]), built in
-//! parallel, then collapsed from binary into 4-wide nodes. Traversal tests a
-//! ray against the four child boxes of a node at once (SSE on x86_64) and, for
-//! closest-hit queries, visits children front to back and culls stacked nodes
-//! whose entry distance lies beyond the nearest hit found so far.
+//! parallel, then collapsed from binary into 8-wide nodes. Traversal tests a
+//! ray against the eight child boxes of a node at once (one AVX2 pass where the
+//! CPU has it, two SSE halves otherwise, with identical results), prefetches
+//! the children it is about to visit, and, for closest-hit queries, visits
+//! children front to back and culls stacked nodes whose entry distance lies
+//! beyond the nearest hit found so far.
 //!
 //! The cost of a segment test grows with the number of nodes whose boxes the
 //! segment meets, so short segments are cheap: criterion (*) of the paper.
@@ -37,14 +39,14 @@ pub const WIDTH: usize = 8;
 /// `bounds[2 * axis]` are the children's minima on `axis`, `bounds[2 * axis + 1]` the maxima.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-pub struct Node4 {
+pub struct Node {
     pub bounds: [[f32; WIDTH]; 6],
     pub child: [u32; WIDTH],
 }
 
-const _: () = assert!(std::mem::size_of::<Node4>() == 256 && WIDTH % 4 == 0);
+const _: () = assert!(std::mem::size_of::<Node>() == 256 && WIDTH % 4 == 0);
 
-impl Node4 {
+impl Node {
     fn empty() -> Self {
         Self {
             bounds: [
@@ -106,7 +108,7 @@ pub trait BoxTest: Copy {
     type Lanes: crate::simd::Lanes;
     fn new(ray: &Ray) -> Self;
     /// Entry distances of the children and the mask of those the ray meets in `[0, t_max]`.
-    fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32);
+    fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32);
 }
 
 /// The reciprocal direction for slab tests: exact, with `1 / +-0 = +-inf`.
@@ -127,7 +129,7 @@ fn slab_inverse(d: Vec3) -> Vec3 {
 pub struct RayBoxes {
     o: [F32x4; 3],
     inv: [F32x4; 3],
-    /// Index into `Node4::bounds` of the near plane on each axis.
+    /// Index into `Node::bounds` of the near plane on each axis.
     near: [usize; 3],
 }
 
@@ -155,7 +157,7 @@ impl BoxTest for RayBoxes {
     /// Entry distances of the children and the mask of those the ray meets in
     /// `[0, t_max]`, four lanes at a time.
     #[inline(always)]
-    fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32) {
+    fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32) {
         let b = &node.bounds;
         let mut tn_out = [0f32; WIDTH];
         let mut mask = 0u32;
@@ -214,7 +216,7 @@ impl BoxTest for RayBoxesAvx {
     }
 
     #[inline(always)]
-    fn test(&self, node: &Node4, t_max: f32) -> ([f32; WIDTH], u32) {
+    fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32) {
         use crate::simd::F32x8;
         const _: () = assert!(WIDTH == 8);
         let b = &node.bounds;
@@ -237,8 +239,8 @@ impl BoxTest for RayBoxesAvx {
 /// leaf index means belongs to its owner (a triangle block, or a range of
 /// instances).
 #[derive(Clone, Debug, Default)]
-pub struct Bvh4 {
-    pub nodes: Vec<Node4>,
+pub struct Bvh {
+    pub nodes: Vec<Node>,
     pub bounds: Aabb,
 }
 
@@ -249,7 +251,7 @@ pub trait LeafSink {
     fn leaf(&mut self, first: u32, count: u32) -> (u32, u32);
 }
 
-impl Bvh4 {
+impl Bvh {
     /// Builds from primitive bounds. Returns the BVH and the primitive order that
     /// leaf ranges (before `sink` maps them) refer to.
     pub fn build(
@@ -265,10 +267,10 @@ impl Bvh4 {
         (bvh, order)
     }
 
-    /// Collapses a binary tree into 4-wide nodes.
+    /// Collapses a binary tree into wide nodes.
     pub fn from_binary(root: &Node2, sink: &mut impl LeafSink) -> Self {
         let mut bvh = Self {
-            nodes: vec![Node4::empty()],
+            nodes: vec![Node::empty()],
             bounds: root.bounds(),
         };
         bvh.flatten(root, 0, sink);
@@ -277,7 +279,7 @@ impl Bvh4 {
 
     fn flatten(&mut self, node: &Node2, at: usize, sink: &mut impl LeafSink) {
         let kids = wide_children(node, WIDTH);
-        let mut out = Node4::empty();
+        let mut out = Node::empty();
         let mut pending = Vec::new();
         for (slot, kid) in kids.iter().enumerate() {
             match kid {
@@ -291,7 +293,7 @@ impl Bvh4 {
                 }
                 Node2::Inner { bounds, .. } => {
                     let index = self.nodes.len();
-                    self.nodes.push(Node4::empty());
+                    self.nodes.push(Node::empty());
                     out.set_child(slot, *bounds, index as u32);
                     pending.push((*kid, index));
                 }
@@ -311,14 +313,14 @@ impl Bvh4 {
     /// leaves through the owner's `prefetch_leaf`. Traversal of large trees
     /// waits on memory more than it computes.
     #[inline(always)]
-    fn prefetch_children(&self, node: &Node4, mut mask: u32, prefetch_leaf: &mut impl FnMut(u32)) {
+    fn prefetch_children(&self, node: &Node, mut mask: u32, prefetch_leaf: &mut impl FnMut(u32)) {
         while mask != 0 {
             let c = node.child[mask.trailing_zeros() as usize];
             mask &= mask - 1;
             if c & LEAF_BIT != 0 {
                 prefetch_leaf(leaf_range(c).0);
             } else if let Some(n) = self.nodes.get(c as usize) {
-                crate::simd::prefetch(n as *const Node4 as *const u8, std::mem::size_of::<Node4>());
+                crate::simd::prefetch(n as *const Node as *const u8, std::mem::size_of::<Node>());
             }
         }
     }
