@@ -69,6 +69,9 @@ struct RenderArgs {
     quiet: bool,
 }
 
+/// Largest `--threads` accepted.
+const MAX_THREADS: usize = 1024;
+
 /// Errors sorted by who must act: bad input (exit 2) or anything else (exit 1).
 enum CliError {
     Input(String),
@@ -172,8 +175,8 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(n) = args.threads {
-            if n == 0 {
-                return Err(input("--threads: must be at least 1"));
+            if n == 0 || n > MAX_THREADS {
+                return Err(input(format!("--threads: {n} is not in 1..={MAX_THREADS}")));
             }
             b = b.num_threads(n);
         }
@@ -208,10 +211,20 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let t = Instant::now();
     let rows_done = AtomicUsize::new(0);
     let result = std::thread::scope(|s| {
-        let job = s.spawn(|| pool.install(|| render_rrta(&scene, &accel, &settings, &rows_done)));
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let (scene, accel, settings, rows_done, pool) =
+            (&scene, &accel, &settings, &rows_done, &pool);
+        let job = s.spawn(move || {
+            let r = pool.install(|| render_rrta(scene, accel, settings, rows_done));
+            let _ = done_tx.send(());
+            r
+        });
         let mut bar: Option<ProgressBar> = None;
-        while !job.is_finished() {
-            std::thread::sleep(Duration::from_millis(50));
+        // Wake when the render ends (no polling delay for short renders) or
+        // every 100 ms to move the bar.
+        while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+            done_rx.recv_timeout(Duration::from_millis(100))
+        {
             if args.quiet || t.elapsed() < Duration::from_secs(1) {
                 continue;
             }

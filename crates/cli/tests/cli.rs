@@ -449,7 +449,12 @@ fn zero_threads() {
     let dir = TempDir::new("threads0");
     assert_input_error(
         &dir.run(&["render", "--width", "8", "--threads", "0"]),
-        &["--threads", "at least 1"],
+        &["--threads", "1..=1024"],
+    );
+    // An absurd count is refused before any thread is started.
+    assert_input_error(
+        &dir.run(&["render", "--width", "8", "--threads", "100000"]),
+        &["--threads", "100000"],
     );
     assert_eq!(dir.files(), Vec::<String>::new());
 }
