@@ -54,27 +54,26 @@ impl Embree {
         let device = Device::new().expect("Embree device");
         let mut top = device.create_scene().expect("Embree scene");
         top.set_build_quality(BuildQuality::HIGH);
-        let mut children: Vec<EScene<'static>> = Vec::new();
-        let mut by_mesh: Vec<(*const TriangleMesh, usize)> = Vec::new();
-        for o in &scene.objects {
-            let child = match &o.shape {
-                Shape::Mesh(mesh) if mesh.indices.is_empty() => continue,
-                Shape::Mesh(mesh) => {
-                    let ptr = std::sync::Arc::as_ptr(mesh);
-                    match by_mesh.iter().find(|(p, _)| *p == ptr) {
-                        Some(&(_, i)) => i,
-                        None => {
-                            let mut s = device.create_scene().expect("Embree scene");
-                            s.set_build_quality(BuildQuality::HIGH);
-                            s.attach_geometry(&mesh_geometry(&device, mesh, Affine3A::IDENTITY));
-                            s.commit();
-                            children.push(s);
-                            by_mesh.push((ptr, children.len() - 1));
-                            children.len() - 1
-                        }
-                    }
+        let (meshes, slot_of) = lightmesh_core::accel::distinct_meshes(&scene.objects);
+        // One child scene per distinct mesh, then one per sphere.
+        let mut children: Vec<EScene<'static>> = meshes
+            .iter()
+            .map(|mesh| {
+                let mut s = device.create_scene().expect("Embree scene");
+                s.set_build_quality(BuildQuality::HIGH);
+                if !mesh.indices.is_empty() {
+                    s.attach_geometry(&mesh_geometry(&device, mesh, Affine3A::IDENTITY));
                 }
-                Shape::Sphere(sp) => {
+                s.commit();
+                s
+            })
+            .collect();
+        for (o, slot) in scene.objects.iter().zip(slot_of) {
+            let child = match (&o.shape, slot) {
+                (Shape::Mesh(mesh), _) if mesh.indices.is_empty() => continue,
+                (Shape::Mesh(_), Some(i)) => i,
+                (Shape::Mesh(_), None) => unreachable!("every mesh object has a slot"),
+                (Shape::Sphere(sp), _) => {
                     let mut s = device.create_scene().expect("Embree scene");
                     s.attach_geometry(&sphere_geometry(&device, sp.center, sp.radius));
                     s.commit();

@@ -44,15 +44,15 @@ macro_rules! avx_dispatch {
 /// A ray with its per-ray constants (box test and triangle shear), computed
 /// once and shared by every structure the ray visits in the same space.
 #[derive(Clone, Copy)]
-pub struct RayPre<B: BoxTest> {
-    pub ray: Ray,
+pub(crate) struct RayPre<B: BoxTest> {
+    ray: Ray,
     boxes: B,
     shear: RayShear,
 }
 
 impl<B: BoxTest> RayPre<B> {
     #[inline(always)]
-    pub fn new(ray: &Ray) -> Self {
+    pub(crate) fn new(ray: &Ray) -> Self {
         Self {
             ray: *ray,
             boxes: B::new(ray),
@@ -83,6 +83,10 @@ pub trait Accelerator: Sync {
     /// Whether anything lies on the segment `0 < t < t_max`; cheaper than
     /// `intersect` because it stops at the first hit.
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+    /// Where object `object` is placed *in this structure*. Shading takes
+    /// placements from here, so a structure whose objects were moved
+    /// ([`SceneAccel::set_transform`]) shades them where they now are.
+    fn placement(&self, object: u32) -> Placement;
 }
 
 /// Triangles per leaf block: one 8-lane AVX test, or two 4-lane SSE tests.
@@ -494,32 +498,7 @@ pub struct SceneAccel {
 /// objects (the same `Arc`) built once.
 pub fn build_blas(objects: &[Object]) -> Vec<Blas> {
     use rayon::prelude::*;
-    let mut unique: Vec<*const TriangleMesh> = Vec::new();
-    let mut slot_of = Vec::with_capacity(objects.len());
-    for o in objects {
-        slot_of.push(match &o.shape {
-            Shape::Mesh(m) => {
-                let ptr = Arc::as_ptr(m);
-                Some(unique.iter().position(|&p| p == ptr).unwrap_or_else(|| {
-                    unique.push(ptr);
-                    unique.len() - 1
-                }))
-            }
-            Shape::Sphere(_) => None,
-        });
-    }
-    let meshes: Vec<&Arc<TriangleMesh>> = unique
-        .iter()
-        .map(|&p| {
-            objects
-                .iter()
-                .find_map(|o| match &o.shape {
-                    Shape::Mesh(m) if Arc::as_ptr(m) == p => Some(m),
-                    _ => None,
-                })
-                .expect("pointer came from these objects")
-        })
-        .collect();
+    let (meshes, slot_of) = distinct_meshes(objects);
     let built: Vec<Arc<MeshBvh>> = meshes
         .par_iter()
         .map(|m| Arc::new(MeshBvh::build(m)))
@@ -528,11 +507,29 @@ pub fn build_blas(objects: &[Object]) -> Vec<Blas> {
         .iter()
         .zip(slot_of)
         .map(|(o, slot)| match (&o.shape, slot) {
-            (Shape::Sphere(s), _) => Blas::Sphere(*s),
             (Shape::Mesh(_), Some(i)) => Blas::Mesh(built[i].clone()),
-            (Shape::Mesh(_), None) => unreachable!(),
+            (Shape::Sphere(s), _) => Blas::Sphere(*s),
+            (Shape::Mesh(_), None) => unreachable!("every mesh object has a slot"),
         })
         .collect()
+}
+
+/// The distinct meshes of `objects` (one per `Arc`, in first-use order) and,
+/// for each object, the index of its mesh among them (`None` for spheres).
+pub fn distinct_meshes(objects: &[Object]) -> (Vec<Arc<TriangleMesh>>, Vec<Option<usize>>) {
+    let mut index_of: std::collections::HashMap<*const TriangleMesh, usize> = Default::default();
+    let mut meshes = Vec::new();
+    let slots = objects
+        .iter()
+        .map(|o| match &o.shape {
+            Shape::Mesh(m) => Some(*index_of.entry(Arc::as_ptr(m)).or_insert_with(|| {
+                meshes.push(m.clone());
+                meshes.len() - 1
+            })),
+            Shape::Sphere(_) => None,
+        })
+        .collect();
+    (meshes, slots)
 }
 
 impl SceneAccel {
@@ -565,9 +562,18 @@ impl SceneAccel {
         self.top_order = order;
     }
 
-    /// Moves one instance and rebuilds only the top level.
+    /// Moves one object (instance `instance` is scene object `instance`) and
+    /// rebuilds only the top level; no bottom-level structure is touched.
+    /// Shading follows, since it takes placements from [`Accelerator::placement`].
     pub fn set_transform(&mut self, instance: usize, world_from_object: Affine3A) {
-        self.instances[instance].set_transform(world_from_object);
+        self.set_transforms(&[(instance, world_from_object)]);
+    }
+
+    /// Moves several objects and rebuilds the top level once.
+    pub fn set_transforms(&mut self, moves: &[(usize, Affine3A)]) {
+        for &(i, m) in moves {
+            self.instances[i].set_transform(m);
+        }
         self.rebuild_top();
     }
 
@@ -617,9 +623,25 @@ impl Accelerator for SceneAccel {
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.occluded_dispatch(ray, t_max)
     }
+
+    fn placement(&self, object: u32) -> Placement {
+        self.instances[object as usize].placement
+    }
 }
 
 impl SceneAccel {
+    /// [`Accelerator::intersect`] through the 4-lane SSE (or portable) traversal
+    /// whatever the CPU: the path that CPUs without AVX2 run. Tests compare it
+    /// with the dispatched path, which must give the same result bit for bit.
+    pub fn intersect_portable(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        self.intersect_with::<RayBoxes>(ray, t_max)
+    }
+
+    /// [`Accelerator::occluded`] through the 4-lane SSE (or portable) traversal.
+    pub fn occluded_portable(&self, ray: &Ray, t_max: f32) -> bool {
+        self.occluded_with::<RayBoxes>(ray, t_max)
+    }
+
     /// Starts loading the instance at top-level leaf `first` and the root node of
     /// its bottom-level structure.
     #[inline(always)]
@@ -756,6 +778,10 @@ impl Accelerator for BruteForce<'_> {
             t
         });
         best
+    }
+
+    fn placement(&self, object: u32) -> Placement {
+        Placement::new(self.scene.objects[object as usize].world_from_object)
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {

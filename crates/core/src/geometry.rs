@@ -116,37 +116,11 @@ impl Aabb {
         }
         out
     }
-
-    /// Slab test; returns the entry and exit distances if the ray meets the box
-    /// within `[0, t_max]`.
-    pub fn intersect(&self, ray: &Ray, t_max: f32) -> Option<(f32, f32)> {
-        let inv = safe_inverse(ray.d);
-        let t0 = (self.min - ray.o) * inv;
-        let t1 = (self.max - ray.o) * inv;
-        let near = t0.min(t1).max_element().max(0.0);
-        let far = t0.max(t1).min_element().min(t_max) * ROBUST_FAR;
-        (near <= far).then_some((near, far))
-    }
 }
 
 /// Slab far distances are scaled by `1 + 2 gamma(3)` so that rounding never
 /// culls a box that the ray really meets (Ize 2013, pbrt-v4 `Bounds3::IntersectP`).
 pub const ROBUST_FAR: f32 = 1.0 + 2.0 * 3.0 * f32::EPSILON * 0.5 / (1.0 - 3.0 * f32::EPSILON * 0.5);
-
-/// Reciprocal direction with zero components replaced by a tiny signed value,
-/// so that slab tests never compute `0 * inf`.
-#[inline]
-pub fn safe_inverse(d: Vec3) -> Vec3 {
-    const TINY: f32 = 1e-30;
-    let fix = |x: f32| {
-        if x.abs() < TINY {
-            if x.is_sign_negative() { -TINY } else { TINY }
-        } else {
-            x
-        }
-    };
-    Vec3::new(1.0 / fix(d.x), 1.0 / fix(d.y), 1.0 / fix(d.z))
-}
 
 /// Relative size of the offset that moves a spawned ray's origin off its surface.
 ///
@@ -192,23 +166,6 @@ pub fn spawn_segment(p: Vec3, n_geom: Vec3, target: Vec3, scale: f32) -> (Ray, f
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn box_slab_test_handles_axis_parallel_rays() {
-        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
-        let r = Ray::new(Vec3::new(0.5, 0.5, -1.0), Vec3::Z);
-        let (near, far) = b.intersect(&r, f32::INFINITY).unwrap();
-        assert!((near - 1.0).abs() < 1e-6 && (far - 2.0).abs() < 1e-5);
-        // Grazing the face plane x = 0 exactly still counts as a hit.
-        let r = Ray::new(Vec3::new(0.0, 0.5, -1.0), Vec3::Z);
-        assert!(b.intersect(&r, f32::INFINITY).is_some());
-        let r = Ray::new(Vec3::new(1.5, 0.5, -1.0), Vec3::Z);
-        assert!(b.intersect(&r, f32::INFINITY).is_none());
-        assert!(
-            b.intersect(&Ray::new(Vec3::new(0.5, 0.5, -1.0), Vec3::Z), 0.5)
-                .is_none()
-        );
-    }
 
     #[test]
     fn offset_goes_to_the_side_of_the_direction() {

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::accel::{Accelerator, Hit, Placement, surface_at};
+use crate::accel::{Accelerator, Hit, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
 use crate::scene::{Material, PointLight, Scene, ValidationError, validate_resolution};
@@ -86,7 +86,9 @@ impl std::ops::Add for RayCounts {
 /// squared distance `d2`.
 #[inline]
 pub fn light_radiance(light: &PointLight, d2: f32) -> Vec3 {
-    light.color * (light.intensity / (PI * d2))
+    // Capped at f32::MAX: an overflow to infinity would meet a zero channel of
+    // the colour or reflectance and give NaN; the cap gives a bright pixel.
+    light.color * (light.intensity / (PI * d2)).min(f32::MAX)
 }
 
 /// `Q(i, P)` of the paper without `Li`: the Lambert and unnormalised Phong terms,
@@ -135,26 +137,16 @@ impl ShadingPoint {
 pub struct Whitted<'a, A: Accelerator> {
     pub scene: &'a Scene,
     pub accel: &'a A,
-    placements: Vec<Placement>,
 }
 
 impl<'a, A: Accelerator> Whitted<'a, A> {
     pub fn new(scene: &'a Scene, accel: &'a A) -> Self {
-        Self {
-            scene,
-            accel,
-            placements: Placement::of_scene(scene),
-        }
+        Self { scene, accel }
     }
 
     /// The shading point of `hit` for `ray`.
     pub fn shading_point(&self, ray: &Ray, hit: &Hit) -> ShadingPoint {
-        let s = surface_at(
-            self.scene,
-            &self.placements[hit.instance as usize],
-            hit,
-            ray,
-        );
+        let s = surface_at(self.scene, &self.accel.placement(hit.instance), hit, ray);
         let v = -ray.d;
         let (n_geom, n) = if s.n_geom.dot(v) < 0.0 {
             (-s.n_geom, -s.n_shading)

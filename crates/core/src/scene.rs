@@ -80,6 +80,9 @@ pub const MAX_IMAGE_SIDE: u32 = 32_768;
 pub const MAX_PIXELS: u64 = 1 << 27;
 /// Largest `max_depth`.
 pub const MAX_DEPTH: u32 = 64;
+/// Most vertices or triangles in one mesh, and most objects in a scene: what
+/// the BVH's 28-bit leaf references can address.
+pub const MAX_MESH_ELEMENTS: usize = 1 << 28;
 
 /// Something in a scene that cannot be rendered; `path` says where, in the
 /// terms of the scene model (`objects[3].radius`), for the loader to map to
@@ -193,6 +196,15 @@ impl Scene {
                 return Err(err(p("albedo"), "has a negative component"));
             }
         }
+        if self.objects.len() > MAX_MESH_ELEMENTS {
+            return Err(err(
+                "objects",
+                format!(
+                    "{} objects exceed the limit of {MAX_MESH_ELEMENTS}",
+                    self.objects.len()
+                ),
+            ));
+        }
         for (i, o) in self.objects.iter().enumerate() {
             let p = |f: &str| format!("objects[{i}] ({}).{f}", o.name);
             if o.material as usize >= self.materials.len() {
@@ -205,8 +217,11 @@ impl Scene {
             if !(m.matrix3.is_finite() && m.translation.is_finite()) {
                 return Err(err(p("transform"), "is not finite"));
             }
+            // Relative test: tiny but uniform scales are fine, a flattened axis is not.
             let det = m.matrix3.determinant();
-            if det.abs() <= 1e-12 || !det.is_finite() {
+            let scale =
+                m.matrix3.x_axis.length() * m.matrix3.y_axis.length() * m.matrix3.z_axis.length();
+            if !(det.is_finite() && det.abs() > 1e-6 * scale && m.inverse().matrix3.is_finite()) {
                 return Err(err(p("transform"), "is singular (zero scale?)"));
             }
             match &o.shape {
@@ -220,8 +235,23 @@ impl Scene {
                     }
                 }
                 Shape::Mesh(mesh) => {
-                    if mesh.positions.len() > u32::MAX as usize / 2 {
-                        return Err(err(p("vertices"), "too many vertices"));
+                    if mesh.positions.len() > MAX_MESH_ELEMENTS {
+                        return Err(err(
+                            p("vertices"),
+                            format!(
+                                "{} vertices exceed the limit of {MAX_MESH_ELEMENTS}",
+                                mesh.positions.len()
+                            ),
+                        ));
+                    }
+                    if mesh.indices.len() > MAX_MESH_ELEMENTS {
+                        return Err(err(
+                            p("triangles"),
+                            format!(
+                                "{} triangles exceed the limit of {MAX_MESH_ELEMENTS}",
+                                mesh.indices.len()
+                            ),
+                        ));
                     }
                     for (k, v) in mesh.positions.iter().enumerate() {
                         finite3(&p(&format!("vertices[{k}]")), *v)?;

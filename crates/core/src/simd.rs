@@ -259,41 +259,42 @@ mod imp {
 
 pub use imp::F32x4;
 
-/// Eight `f32` lanes on AVX, for 8-wide node tests. Only reached through
-/// functions compiled with `#[target_feature(enable = "avx2")]` after a
-/// runtime check ([`has_avx2`]).
+/// Eight `f32` lanes on AVX, for 8-wide node tests. Crate-private: every use
+/// is inside a function compiled with `#[target_feature(enable = "avx2")]`
+/// that is only called after a runtime check ([`has_avx2`]), in
+/// `accel::avx_dispatch!`. Its safe methods would be unsound anywhere else.
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy, Debug)]
 #[repr(transparent)]
-pub struct F32x8(std::arch::x86_64::__m256);
+pub(crate) struct F32x8(std::arch::x86_64::__m256);
 
 #[cfg(target_arch = "x86_64")]
 #[allow(unused_unsafe)]
 impl F32x8 {
     // SAFETY (all methods): callers run only after `has_avx2()` returned true.
     #[inline(always)]
-    pub fn splat(v: f32) -> Self {
+    pub(crate) fn splat(v: f32) -> Self {
         unsafe { Self(std::arch::x86_64::_mm256_set1_ps(v)) }
     }
     #[inline(always)]
-    pub fn load(a: &[f32; 8]) -> Self {
+    pub(crate) fn load(a: &[f32; 8]) -> Self {
         unsafe { Self(std::arch::x86_64::_mm256_loadu_ps(a.as_ptr())) }
     }
     #[inline(always)]
-    pub fn store(self, a: &mut [f32; 8]) {
+    pub(crate) fn store(self, a: &mut [f32; 8]) {
         unsafe { std::arch::x86_64::_mm256_storeu_ps(a.as_mut_ptr(), self.0) }
     }
     /// Same NaN rule as SSE: returns `b` where either lane is NaN.
     #[inline(always)]
-    pub fn min(self, b: Self) -> Self {
+    pub(crate) fn min(self, b: Self) -> Self {
         unsafe { Self(std::arch::x86_64::_mm256_min_ps(self.0, b.0)) }
     }
     #[inline(always)]
-    pub fn max(self, b: Self) -> Self {
+    pub(crate) fn max(self, b: Self) -> Self {
         unsafe { Self(std::arch::x86_64::_mm256_max_ps(self.0, b.0)) }
     }
     #[inline(always)]
-    pub fn le_mask(self, b: Self) -> u32 {
+    pub(crate) fn le_mask(self, b: Self) -> u32 {
         use std::arch::x86_64::*;
         unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, b.0)) as u32 }
     }
@@ -301,7 +302,7 @@ impl F32x8 {
 
 /// The lane operations that the triangle test needs, over 4 or 8 lanes, so that
 /// one generic test serves SSE and AVX.
-pub trait Lanes: Copy {
+pub(crate) trait Lanes: Copy {
     const N: usize;
     fn splat(v: f32) -> Self;
     /// Loads the first `N` floats of `a` (panics if it is shorter).

@@ -30,6 +30,10 @@ impl Accelerator for MeshOnly {
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.0.occluded(ray, t_max)
     }
+
+    fn placement(&self, _object: u32) -> Placement {
+        Placement::new(Affine3A::IDENTITY)
+    }
 }
 
 fn close(a: f32, b: f32) -> bool {
@@ -777,4 +781,50 @@ fn axis_parallel_rays_in_a_face_plane_match_brute_force() {
         }
     }
     assert_eq!(check_all("grazing", &scene, &rays), 4);
+}
+
+/// Nested slabs shrinking geometrically towards the origin: SAH splits peel
+/// one level at a time, the deepest kind of tree the builder makes. The stack
+/// bound must hold (validate checks it) and traversal must agree with brute force.
+#[test]
+fn geometrically_nested_slabs_stay_within_the_traversal_stack() {
+    let (levels, per, ratio) = (50, 1024, 1.0 / 6.0);
+    let mut positions = Vec::new();
+    let mut s = 1.0f32;
+    for _ in 0..levels {
+        let h = s / 2.0;
+        for j in 0..per {
+            let x = s * (0.5 + 0.5 * j as f32 / per as f32);
+            positions.extend([
+                Vec3::new(x, -h, -h),
+                Vec3::new(x, h, -h),
+                Vec3::new(x, 0.0, h),
+            ]);
+        }
+        s *= ratio;
+    }
+    let n = positions.len() as u32 / 3;
+    let indices = (0..n).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let mesh = Arc::new(TriangleMesh::new(positions, indices));
+    let scene = geometry_scene(vec![mesh_object("slabs", &mesh, 0, Affine3A::IDENTITY)]);
+    let accel = SceneAccel::build(&scene);
+    accel.validate().unwrap();
+    let brute = BruteForce { scene: &scene };
+    let mut rng = Rng::new(5);
+    for k in 0..200 {
+        // From just off the origin towards +x, through every level.
+        let o = Vec3::new(-1e-3, rng.range(-1e-4, 1e-4), rng.range(-1e-4, 1e-4));
+        let d = (Vec3::X + rng.unit_vector() * 0.05).normalize();
+        let ray = Ray::new(o, d);
+        let (a, b) = (
+            accel.intersect(&ray, f32::INFINITY),
+            brute.intersect(&ray, f32::INFINITY),
+        );
+        assert_eq!(a.map(|h| h.t), b.map(|h| h.t), "ray {k}");
+        assert_eq!(
+            accel.occluded(&ray, 2.0),
+            brute.occluded(&ray, 2.0),
+            "ray {k}"
+        );
+    }
 }

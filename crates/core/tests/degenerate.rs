@@ -174,3 +174,37 @@ fn cancelling_and_inward_vertex_normals_render_without_nan() {
     let (film, _) = render_scene(&ball_with_normals(Some(normals)));
     assert_sound("cancelling normals", &film);
 }
+
+#[test]
+fn an_absurdly_bright_light_gives_bright_pixels_not_nan() {
+    // Li overflows f32 this close to a 3e38 W/sr light; a zero channel of the
+    // albedo must stay zero instead of becoming 0 * inf = NaN.
+    let floor_mesh = Arc::new(floor(5.0, 0.0));
+    let mut s = scene(
+        vec![mesh_object("floor", &floor_mesh, 0, Affine3A::IDENTITY)],
+        vec![Material::diffuse("magenta", Vec3::new(1.0, 0.0, 1.0))],
+        vec![light(Vec3::new(0.0, 0.1, 0.0), 3e38)],
+    );
+    s.camera = Camera {
+        position: Vec3::new(0.0, 0.05, 0.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Z,
+        hfov_deg: 20.0,
+        width: 4,
+        height: 4,
+    };
+    s.validate().unwrap();
+    let accel = SceneAccel::build(&s);
+    let (film, _) = render(
+        &s,
+        &accel,
+        &RenderSettings::for_scene(&s),
+        &std::sync::atomic::AtomicUsize::new(0),
+    )
+    .unwrap();
+    for p in &film.pixels {
+        assert!(!p.is_nan(), "{p}");
+        assert_eq!(p.y, 0.0);
+        assert!(p.x > 1.0 && p.z > 1.0, "{p}");
+    }
+}

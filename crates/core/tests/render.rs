@@ -197,3 +197,98 @@ fn the_accelerator_does_not_change_the_image() {
     assert!(differ <= a.pixels.len() / 100, "{differ} pixels differ");
     assert!(ca.shadow.abs_diff(cb.shadow) <= ca.shadow / 100);
 }
+
+/// The SSE (portable) traversal, whatever the CPU: what machines without AVX2 run.
+struct Portable<'a>(&'a SceneAccel);
+
+impl Accelerator for Portable<'_> {
+    fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        self.0.intersect_portable(ray, t_max)
+    }
+    fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.0.occluded_portable(ray, t_max)
+    }
+    fn placement(&self, object: u32) -> lightmesh_core::accel::Placement {
+        self.0.placement(object)
+    }
+}
+
+#[test]
+fn the_portable_traversal_gives_the_same_hits_and_image() {
+    let scene = busy_scene(3000);
+    let accel = SceneAccel::build(&scene);
+    let portable = Portable(&accel);
+    let mut rng = Rng::new(91);
+    let bounds = accel.bounds();
+    for k in 0..20_000 {
+        let o = rng.in_box(bounds);
+        let d = rng.unit_vector();
+        let t_max = if k % 2 == 0 {
+            f32::INFINITY
+        } else {
+            rng.range(0.01, 10.0)
+        };
+        let ray = Ray::new(o, d);
+        assert_eq!(
+            accel.intersect(&ray, t_max),
+            portable.intersect(&ray, t_max),
+            "ray {k}: {ray:?}"
+        );
+        assert_eq!(
+            accel.occluded(&ray, t_max),
+            portable.occluded(&ray, t_max),
+            "ray {k}: {ray:?}"
+        );
+    }
+    let settings = RenderSettings {
+        width: 96,
+        height: 72,
+        spp: 1,
+    };
+    let (a, ca) = render(&scene, &accel, &settings, &AtomicUsize::new(0)).unwrap();
+    let (b, cb) = render(&scene, &portable, &settings, &AtomicUsize::new(0)).unwrap();
+    assert_eq!(ca, cb);
+    assert!(
+        a.pixels == b.pixels,
+        "the two traversals give different images"
+    );
+}
+
+#[test]
+fn moving_an_object_in_the_accelerator_moves_it_in_the_image() {
+    // A white floor at y = 0 under a light at 2 m; the camera looks straight down.
+    let floor_mesh = Arc::new(floor(5.0, 0.0));
+    let mut scene = scene(
+        vec![mesh_object("floor", &floor_mesh, 0, Affine3A::IDENTITY)],
+        vec![Material::diffuse("white", Vec3::ONE)],
+        vec![light(Vec3::new(0.0, 2.0, 0.0), 10.0)],
+    );
+    scene.camera = Camera {
+        position: Vec3::new(0.0, 1.5, 0.0),
+        look_at: Vec3::ZERO,
+        up: Vec3::Z,
+        hfov_deg: 10.0,
+        width: 3,
+        height: 3,
+    };
+    let mut accel = SceneAccel::build(&scene);
+    let settings = RenderSettings::for_scene(&scene);
+    let centre = |accel: &SceneAccel| {
+        let (film, _) = render(&scene, accel, &settings, &AtomicUsize::new(0)).unwrap();
+        film.get(1, 1).x
+    };
+    let before = centre(&accel);
+    assert!(
+        (before - 10.0 / (4.0 * std::f32::consts::PI)).abs() < 1e-3,
+        "{before}"
+    );
+    // Raise the floor by 0.5 m through the accelerator alone: the light is now
+    // 1.5 m away, so the centre brightens by (2 / 1.5)^2.
+    accel.set_transform(0, Affine3A::from_translation(Vec3::new(0.0, 0.5, 0.0)));
+    let after = centre(&accel);
+    let expected = 10.0 / (std::f32::consts::PI * 1.5 * 1.5);
+    assert!(
+        (after - expected).abs() < 1e-3,
+        "{after} instead of {expected}"
+    );
+}

@@ -216,3 +216,32 @@ fn sample_counts_must_be_square() {
         assert_eq!(counts.camera, 16 * spp as u64);
     }
 }
+
+#[test]
+fn tiny_scales_pass_and_singular_transforms_do_not() {
+    let mesh = Arc::new(floor(1.0, 0.0));
+    let ok = [
+        Affine3A::from_scale(Vec3::splat(1e-5)),
+        Affine3A::from_scale(Vec3::splat(1e4)),
+        // Very thin along one axis, but invertible.
+        Affine3A::from_scale(Vec3::new(1.0, 1e-9, 1.0)),
+    ];
+    for m in ok {
+        let s = geometry_scene(vec![mesh_object("m", &mesh, 0, m)]);
+        assert!(s.validate().is_ok(), "{m:?} was refused");
+    }
+    let singular = [
+        Affine3A::from_scale(Vec3::new(1.0, 0.0, 1.0)),
+        // Two axes almost parallel: the determinant is tiny against the axis lengths.
+        Affine3A::from_mat3(glam::Mat3::from_cols(
+            Vec3::X,
+            Vec3::new(1.0, 1e-9, 0.0),
+            Vec3::Z,
+        )),
+    ];
+    for m in singular {
+        let s = geometry_scene(vec![mesh_object("m", &mesh, 0, m)]);
+        let e = s.validate().unwrap_err();
+        assert!(e.path.contains("transform"), "{e}");
+    }
+}

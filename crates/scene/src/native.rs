@@ -723,8 +723,8 @@ impl TransformDesc {
                 translation: t,
             }
         };
-        let det = m.matrix3.determinant();
-        if !(det.is_finite() && det.abs() > 1e-12) {
+        // A zero scale; the relative test below catches nearly parallel axes.
+        if m.matrix3.determinant() == 0.0 {
             return Err(Invalid::new(path, "is singular (a zero scale?)").at(span));
         }
         // Entries must survive rounding to f32, and so must the determinant
@@ -737,11 +737,22 @@ impl TransformDesc {
         {
             to_f32(x).map_err(|e| Invalid::new(path, e).at(span.clone()))?;
         }
-        let det32 = m.matrix3.as_mat3().determinant();
-        if !(det32.is_finite() && det32.abs() > 1e-12) {
+        // The same relative test as `Scene::validate`: tiny uniform scales are
+        // fine, (nearly) parallel axes are not.
+        let m32 = m.matrix3.as_mat3();
+        let det32 = m32.determinant();
+        let lengths = m32.x_axis.length() * m32.y_axis.length() * m32.z_axis.length();
+        if !(det32.is_finite() && lengths.is_finite() && m32.inverse().is_finite()) {
             return Err(Invalid::new(
                 path,
                 "scales by too much or too little to be inverted in single precision",
+            )
+            .at(span));
+        }
+        if det32.abs() <= 1e-6 * lengths {
+            return Err(Invalid::new(
+                path,
+                "is singular or nearly so (a zero scale, or axes nearly parallel)",
             )
             .at(span));
         }

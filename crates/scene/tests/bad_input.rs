@@ -544,7 +544,12 @@ fn bad_transforms() {
         "scenes/bad.toml:10:13: objects[0] (\"sphere_0\").transform: scales by too much",
         &[],
     );
-    let e = toml_err(&obj("{ scale = 1e-5 }"));
+    // A tiny uniform scale is not singular.
+    lightmesh_scene::parse_toml(&obj("{ scale = 1e-5 }"), "scenes/ok.toml").unwrap();
+    // Nearly parallel axes are.
+    let e = toml_err(&obj(
+        "{ matrix = [[1, 1, 0, 0], [0, 1e-9, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]] }",
+    ));
     check(&e, "scenes/bad.toml:10:13:", &["transform: is singular"]);
 }
 

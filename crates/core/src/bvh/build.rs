@@ -33,7 +33,7 @@ impl LeafKind {
 }
 /// Past this depth the SAH is abandoned for median splits, which bounds the
 /// depth of any tree (and so the traversal stack) whatever the input.
-const MAX_SAH_DEPTH: u32 = 64;
+pub const MAX_SAH_DEPTH: u32 = 64;
 /// Relative cost of a node visit against one primitive block test.
 const COST_TRAVERSAL: f32 = 1.0;
 const COST_LEAF_BLOCK: f32 = 1.2;

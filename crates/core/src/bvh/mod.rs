@@ -26,8 +26,11 @@ const COUNT_SHIFT: u32 = 28;
 const INDEX_MASK: u32 = (1 << COUNT_SHIFT) - 1;
 /// Child slot that holds nothing; its box is empty, so it is never entered.
 const EMPTY_CHILD: u32 = u32::MAX;
-/// Traversal stack size; build depth is bounded so that this never overflows.
-pub const STACK_SIZE: usize = 320;
+/// Traversal stack size. A node pushes at most `WIDTH - 1` entries, and the
+/// binary tree is at most `MAX_SAH_DEPTH` SAH levels deep plus at most 33
+/// median-split levels (below 2^32 primitives), so no path can need more.
+/// `Bvh::validate` checks the bound on the built tree.
+pub const STACK_SIZE: usize = (WIDTH - 1) * (build::MAX_SAH_DEPTH as usize + 34);
 
 /// Children per node. Eight children halve the depth of a 4-wide tree, so a
 /// ray visits about half as many nodes; each node's boxes are tested four lanes
@@ -103,7 +106,7 @@ fn encode_leaf(first: u32, count: u32) -> u32 {
 /// A ray's test against the child boxes of a node; implemented for SSE
 /// (two 4-wide halves) and AVX (one 8-wide pass). Both compute the same
 /// operations in the same order, so they give identical results.
-pub trait BoxTest: Copy {
+pub(crate) trait BoxTest: Copy {
     /// The lane type that leaf tests use alongside this box test.
     type Lanes: crate::simd::Lanes;
     fn new(ray: &Ray) -> Self;
@@ -114,10 +117,13 @@ pub trait BoxTest: Copy {
 /// The reciprocal direction for slab tests: exact, with `1 / +-0 = +-inf`.
 ///
 /// A plane through the origin of a ray with a zero component then gives
-/// `0 * inf = NaN`, and the min/max chains of the box tests are ordered so that
-/// SSE's rule (a NaN operand yields the second operand) drops that plane: the
-/// ray counts as inside the slab, which is right for closed boxes. A finite
-/// stand-in for the infinity would give `0` and wrongly cull the box.
+/// `0 * inf = NaN`. SSE's min/max return their second operand when either is
+/// NaN, and the chains in the box tests are ordered so that a NaN never
+/// survives to the comparison: it drops its own plane, and at worst the plane
+/// before it in the chain, which only widens the slab (an extra node visit,
+/// never a missed hit). The ray then counts as inside the slab, which is right
+/// for closed boxes. A finite stand-in for the infinity would give `0` and
+/// wrongly cull the box.
 #[inline(always)]
 fn slab_inverse(d: Vec3) -> Vec3 {
     // One 4-lane division instead of three scalar ones.
@@ -126,7 +132,7 @@ fn slab_inverse(d: Vec3) -> Vec3 {
 
 /// Per-ray constants for box tests with 4-wide SSE.
 #[derive(Clone, Copy)]
-pub struct RayBoxes {
+pub(crate) struct RayBoxes {
     o: [F32x4; 3],
     inv: [F32x4; 3],
     /// Index into `Node::bounds` of the near plane on each axis.
@@ -186,7 +192,7 @@ impl BoxTest for RayBoxes {
 /// Per-ray constants for box tests with 8-wide AVX.
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
-pub struct RayBoxesAvx {
+pub(crate) struct RayBoxesAvx {
     o: [crate::simd::F32x8; 3],
     inv: [crate::simd::F32x8; 3],
     near: [usize; 3],
@@ -328,7 +334,7 @@ impl Bvh {
     /// Closest-hit traversal. `leaf(first, count, t_max)` tests a leaf's items and
     /// returns the new closest distance if it found a nearer hit.
     #[inline(always)]
-    pub fn traverse_closest<B: BoxTest>(
+    pub(crate) fn traverse_closest<B: BoxTest>(
         &self,
         rb: &B,
         mut t_max: f32,
@@ -414,7 +420,7 @@ impl Bvh {
 
     /// Any-hit traversal: stops at the first leaf for which `leaf` returns true.
     #[inline(always)]
-    pub fn traverse_any<B: BoxTest>(
+    pub(crate) fn traverse_any<B: BoxTest>(
         &self,
         rb: &B,
         t_max: f32,
@@ -458,17 +464,28 @@ impl Bvh {
     }
 
     /// Checks the structural invariants: every child box lies inside its parent's
-    /// box, every inner node is reached exactly once, and `count_leaf` sees every
-    /// leaf. Returns a description of the first violation.
+    /// box, every inner node is reached exactly once, no path can overflow the
+    /// traversal stack, and `count_leaf` sees every leaf. Returns a description
+    /// of the first violation.
     pub fn validate(&self, mut count_leaf: impl FnMut(u32, u32)) -> Result<(), String> {
         if self.nodes.is_empty() {
             return Ok(());
         }
         let mut seen = vec![false; self.nodes.len()];
+        // `pushed`: stack entries that traversal may hold on reaching the node,
+        // the sum of (children - 1) over the nodes above it.
         let mut stack = vec![(0u32, self.bounds, 0usize)];
-        while let Some((index, parent, depth)) = stack.pop() {
-            if depth * 3 + 4 > STACK_SIZE {
-                return Err(format!("node {index} is too deep ({depth})"));
+        while let Some((index, parent, pushed)) = stack.pop() {
+            let children = self.nodes[index as usize]
+                .child
+                .iter()
+                .filter(|&&c| c != EMPTY_CHILD)
+                .count();
+            let pushed_here = pushed + children.saturating_sub(1);
+            if pushed_here > STACK_SIZE {
+                return Err(format!(
+                    "node {index} may need {pushed_here} stack entries (at most {STACK_SIZE})"
+                ));
             }
             let i = index as usize;
             if seen[i] {
@@ -491,7 +508,7 @@ impl Bvh {
                     let (first, count) = leaf_range(c);
                     count_leaf(first, count);
                 } else {
-                    stack.push((c, b, depth + 1));
+                    stack.push((c, b, pushed_here));
                 }
             }
         }
