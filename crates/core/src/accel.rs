@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Mat3A, Vec3};
 
 use crate::bvh::build::LeafKind;
-use crate::bvh::{BoxTest, Bvh, LeafSink, RayBoxes};
+use crate::bvh::{BoxTest, Bvh, LeafSink, RayBoxesSse};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
 use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
@@ -30,7 +30,7 @@ macro_rules! avx_dispatch {
                 // SAFETY: the CPU supports AVX2, checked just above.
                 return unsafe { self.$avx(ray, t_max) };
             }
-            self.$with::<RayBoxes>(ray, t_max)
+            self.$with::<RayBoxesSse>(ray, t_max)
         }
 
         #[cfg(target_arch = "x86_64")]
@@ -634,12 +634,12 @@ impl SceneAccel {
     /// whatever the CPU: the path that CPUs without AVX2 run. Tests compare it
     /// with the dispatched path, which must give the same result bit for bit.
     pub fn intersect_portable(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        self.intersect_with::<RayBoxes>(ray, t_max)
+        self.intersect_with::<RayBoxesSse>(ray, t_max)
     }
 
     /// [`Accelerator::occluded`] through the 4-lane SSE (or portable) traversal.
     pub fn occluded_portable(&self, ray: &Ray, t_max: f32) -> bool {
-        self.occluded_with::<RayBoxes>(ray, t_max)
+        self.occluded_with::<RayBoxesSse>(ray, t_max)
     }
 
     /// Starts loading the instance at top-level leaf `first` and the root node of

@@ -268,38 +268,6 @@ pub use imp::F32x4;
 #[repr(transparent)]
 pub(crate) struct F32x8(std::arch::x86_64::__m256);
 
-#[cfg(target_arch = "x86_64")]
-#[allow(unused_unsafe)]
-impl F32x8 {
-    // SAFETY (all methods): callers run only after `has_avx2()` returned true.
-    #[inline(always)]
-    pub(crate) fn splat(v: f32) -> Self {
-        unsafe { Self(std::arch::x86_64::_mm256_set1_ps(v)) }
-    }
-    #[inline(always)]
-    pub(crate) fn load(a: &[f32; 8]) -> Self {
-        unsafe { Self(std::arch::x86_64::_mm256_loadu_ps(a.as_ptr())) }
-    }
-    #[inline(always)]
-    pub(crate) fn store(self, a: &mut [f32; 8]) {
-        unsafe { std::arch::x86_64::_mm256_storeu_ps(a.as_mut_ptr(), self.0) }
-    }
-    /// Same NaN rule as SSE: returns `b` where either lane is NaN.
-    #[inline(always)]
-    pub(crate) fn min(self, b: Self) -> Self {
-        unsafe { Self(std::arch::x86_64::_mm256_min_ps(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub(crate) fn max(self, b: Self) -> Self {
-        unsafe { Self(std::arch::x86_64::_mm256_max_ps(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub(crate) fn le_mask(self, b: Self) -> u32 {
-        use std::arch::x86_64::*;
-        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, b.0)) as u32 }
-    }
-}
-
 /// The lane operations that the triangle test needs, over 4 or 8 lanes, so that
 /// one generic test serves SSE and AVX.
 pub(crate) trait Lanes: Copy {
@@ -318,6 +286,11 @@ pub(crate) trait Lanes: Copy {
     fn lt_mask(self, b: Self) -> u32;
     fn gt_mask(self, b: Self) -> u32;
     fn eq_mask(self, b: Self) -> u32;
+    fn le_mask(self, b: Self) -> u32;
+    /// Returns `b` where either lane is NaN (SSE's rule, which the box tests rely on).
+    fn min(self, b: Self) -> Self;
+    /// Returns `b` where either lane is NaN.
+    fn max(self, b: Self) -> Self;
 }
 
 impl Lanes for F32x4 {
@@ -370,6 +343,18 @@ impl Lanes for F32x4 {
     fn eq_mask(self, b: Self) -> u32 {
         F32x4::eq_mask(self, b)
     }
+    #[inline(always)]
+    fn le_mask(self, b: Self) -> u32 {
+        F32x4::le_mask(self, b)
+    }
+    #[inline(always)]
+    fn min(self, b: Self) -> Self {
+        F32x4::min(self, b)
+    }
+    #[inline(always)]
+    fn max(self, b: Self) -> Self {
+        F32x4::max(self, b)
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -379,7 +364,7 @@ impl Lanes for F32x8 {
     // SAFETY (all methods): reached only after `has_avx2()` returned true.
     #[inline(always)]
     fn splat(v: f32) -> Self {
-        F32x8::splat(v)
+        unsafe { Self(std::arch::x86_64::_mm256_set1_ps(v)) }
     }
     #[inline(always)]
     fn load(a: &[f32]) -> Self {
@@ -397,11 +382,11 @@ impl Lanes for F32x8 {
     }
     #[inline(always)]
     fn sub(self, b: Self) -> Self {
-        self - b
+        unsafe { Self(std::arch::x86_64::_mm256_sub_ps(self.0, b.0)) }
     }
     #[inline(always)]
     fn mul(self, b: Self) -> Self {
-        self * b
+        unsafe { Self(std::arch::x86_64::_mm256_mul_ps(self.0, b.0)) }
     }
     #[inline(always)]
     fn xor(self, b: Self) -> Self {
@@ -432,27 +417,18 @@ impl Lanes for F32x8 {
         use std::arch::x86_64::*;
         unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(self.0, b.0)) as u32 }
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[allow(unused_unsafe)]
-impl std::ops::Sub for F32x8 {
-    type Output = Self;
     #[inline(always)]
-    fn sub(self, b: Self) -> Self {
-        // SAFETY: reached only after `has_avx2()` returned true.
-        unsafe { Self(std::arch::x86_64::_mm256_sub_ps(self.0, b.0)) }
+    fn le_mask(self, b: Self) -> u32 {
+        use std::arch::x86_64::*;
+        unsafe { _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, b.0)) as u32 }
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[allow(unused_unsafe)]
-impl std::ops::Mul for F32x8 {
-    type Output = Self;
     #[inline(always)]
-    fn mul(self, b: Self) -> Self {
-        // SAFETY: reached only after `has_avx2()` returned true.
-        unsafe { Self(std::arch::x86_64::_mm256_mul_ps(self.0, b.0)) }
+    fn min(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_min_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn max(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_max_ps(self.0, b.0)) }
     }
 }
 

@@ -17,7 +17,7 @@ pub mod build;
 use glam::Vec3;
 
 use crate::geometry::{Aabb, ROBUST_FAR, Ray};
-use crate::simd::F32x4;
+use crate::simd::{F32x4, Lanes};
 use build::{Node2, wide_children};
 
 /// Marks a leaf child. Bits 28..30 hold `count - 1`, bits 0..27 the first index.
@@ -130,114 +130,65 @@ fn slab_inverse(d: Vec3) -> Vec3 {
     (glam::Vec3A::ONE / glam::Vec3A::from(d)).into()
 }
 
-/// Per-ray constants for box tests with 4-wide SSE.
+/// Per-ray constants for the box test, over 4 lanes (SSE, two passes per node)
+/// or 8 (AVX, one pass). Both do the same operations in the same order, so
+/// they give identical results.
 #[derive(Clone, Copy)]
-pub(crate) struct RayBoxes {
-    o: [F32x4; 3],
-    inv: [F32x4; 3],
+pub(crate) struct RayBoxes<L: Lanes> {
+    o: [L; 3],
+    inv: [L; 3],
     /// Index into `Node::bounds` of the near plane on each axis.
     near: [usize; 3],
 }
 
-impl BoxTest for RayBoxes {
-    type Lanes = F32x4;
+/// The box test every CPU runs.
+pub(crate) type RayBoxesSse = RayBoxes<F32x4>;
+/// The box test of CPUs with AVX2 (only behind `accel`'s runtime check).
+#[cfg(target_arch = "x86_64")]
+pub(crate) type RayBoxesAvx = RayBoxes<crate::simd::F32x8>;
+
+impl<L: Lanes> BoxTest for RayBoxes<L> {
+    type Lanes = L;
+
     #[inline(always)]
     fn new(ray: &Ray) -> Self {
         let inv = slab_inverse(ray.d);
         let near = |a: usize| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
         Self {
-            o: [
-                F32x4::splat(ray.o.x),
-                F32x4::splat(ray.o.y),
-                F32x4::splat(ray.o.z),
-            ],
-            inv: [
-                F32x4::splat(inv.x),
-                F32x4::splat(inv.y),
-                F32x4::splat(inv.z),
-            ],
+            o: [L::splat(ray.o.x), L::splat(ray.o.y), L::splat(ray.o.z)],
+            inv: [L::splat(inv.x), L::splat(inv.y), L::splat(inv.z)],
             near: [near(0), near(1), near(2)],
         }
     }
 
     /// Entry distances of the children and the mask of those the ray meets in
-    /// `[0, t_max]`, four lanes at a time.
+    /// `[0, t_max]`, `L::N` lanes at a time. No closures in here: a closure
+    /// does not inherit the caller's AVX target feature, and its intrinsics
+    /// would then not inline.
     #[inline(always)]
     fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32) {
         let b = &node.bounds;
+        let [n0, n1, n2] = self.near;
         let mut tn_out = [0f32; WIDTH];
         let mut mask = 0u32;
-        let zero = F32x4::splat(0.0);
-        let tmax = F32x4::splat(t_max);
-        let robust = F32x4::splat(ROBUST_FAR);
-        for c in 0..WIDTH / 4 {
-            let t = |a: usize, plane: usize| {
-                (F32x4::load_slice(&b[plane][4 * c..]) - self.o[a]) * self.inv[a]
-            };
-            let nx = t(0, self.near[0]);
-            let ny = t(1, self.near[1]);
-            let nz = t(2, self.near[2]);
-            let fx = t(0, self.near[0] ^ 1);
-            let fy = t(1, self.near[1] ^ 1);
-            let fz = t(2, self.near[2] ^ 1);
+        let zero = L::splat(0.0);
+        let tmax = L::splat(t_max);
+        let robust = L::splat(ROBUST_FAR);
+        let mut c = 0;
+        while c < WIDTH {
+            let nx = L::load(&b[n0][c..]).sub(self.o[0]).mul(self.inv[0]);
+            let ny = L::load(&b[n1][c..]).sub(self.o[1]).mul(self.inv[1]);
+            let nz = L::load(&b[n2][c..]).sub(self.o[2]).mul(self.inv[2]);
+            let fx = L::load(&b[n0 ^ 1][c..]).sub(self.o[0]).mul(self.inv[0]);
+            let fy = L::load(&b[n1 ^ 1][c..]).sub(self.o[1]).mul(self.inv[1]);
+            let fz = L::load(&b[n2 ^ 1][c..]).sub(self.o[2]).mul(self.inv[2]);
             let tn = nx.max(ny).max(nz.max(zero));
-            let tf = fx.min(fy).min(fz.min(tmax)) * robust;
-            mask |= tn.le_mask(tf) << (4 * c);
-            tn.store_slice(&mut tn_out[4 * c..]);
+            let tf = fx.min(fy).min(fz.min(tmax)).mul(robust);
+            mask |= tn.le_mask(tf) << c;
+            tn.store(&mut tn_out[c..]);
+            c += L::N;
         }
         (tn_out, mask)
-    }
-}
-
-/// Per-ray constants for box tests with 8-wide AVX.
-#[cfg(target_arch = "x86_64")]
-#[derive(Clone, Copy)]
-pub(crate) struct RayBoxesAvx {
-    o: [crate::simd::F32x8; 3],
-    inv: [crate::simd::F32x8; 3],
-    near: [usize; 3],
-}
-
-#[cfg(target_arch = "x86_64")]
-impl BoxTest for RayBoxesAvx {
-    type Lanes = crate::simd::F32x8;
-    #[inline(always)]
-    fn new(ray: &Ray) -> Self {
-        use crate::simd::F32x8;
-        let inv = slab_inverse(ray.d);
-        let near = |a: usize| if inv[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
-        Self {
-            o: [
-                F32x8::splat(ray.o.x),
-                F32x8::splat(ray.o.y),
-                F32x8::splat(ray.o.z),
-            ],
-            inv: [
-                F32x8::splat(inv.x),
-                F32x8::splat(inv.y),
-                F32x8::splat(inv.z),
-            ],
-            near: [near(0), near(1), near(2)],
-        }
-    }
-
-    #[inline(always)]
-    fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32) {
-        use crate::simd::F32x8;
-        const _: () = assert!(WIDTH == 8);
-        let b = &node.bounds;
-        // Written out: a closure would not inherit the caller's AVX target feature.
-        let nx = (F32x8::load(&b[self.near[0]]) - self.o[0]) * self.inv[0];
-        let ny = (F32x8::load(&b[self.near[1]]) - self.o[1]) * self.inv[1];
-        let nz = (F32x8::load(&b[self.near[2]]) - self.o[2]) * self.inv[2];
-        let fx = (F32x8::load(&b[self.near[0] ^ 1]) - self.o[0]) * self.inv[0];
-        let fy = (F32x8::load(&b[self.near[1] ^ 1]) - self.o[1]) * self.inv[1];
-        let fz = (F32x8::load(&b[self.near[2] ^ 1]) - self.o[2]) * self.inv[2];
-        let tn = nx.max(ny).max(nz.max(F32x8::splat(0.0)));
-        let tf = fx.min(fy).min(fz.min(F32x8::splat(t_max))) * F32x8::splat(ROBUST_FAR);
-        let mut out = [0f32; WIDTH];
-        tn.store(&mut out);
-        (out, tn.le_mask(tf))
     }
 }
 
