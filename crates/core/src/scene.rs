@@ -205,6 +205,8 @@ impl Scene {
                 ),
             ));
         }
+        // A mesh shared by several objects (the same `Arc`) is checked once.
+        let mut checked: std::collections::HashSet<*const TriangleMesh> = Default::default();
         for (i, o) in self.objects.iter().enumerate() {
             let p = |f: &str| format!("objects[{i}] ({}).{f}", o.name);
             if o.material as usize >= self.materials.len() {
@@ -234,6 +236,7 @@ impl Scene {
                         ));
                     }
                 }
+                Shape::Mesh(mesh) if !checked.insert(Arc::as_ptr(mesh)) => {}
                 Shape::Mesh(mesh) => {
                     if mesh.positions.len() > MAX_MESH_ELEMENTS {
                         return Err(err(
