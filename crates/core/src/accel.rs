@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Mat3A, Vec3};
 
 use crate::bvh::build::LeafKind;
-use crate::bvh::{BoxTest, Bvh, LeafSink, RayBoxesSse};
+use crate::bvh::{BoxTest, Bvh, LeafSink, Node, RayBoxesSse};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
 use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
@@ -431,21 +431,51 @@ pub struct Instance {
     pub blas: Blas,
     pub placement: Placement,
     pub world_bounds: Aabb,
+    /// For a transformed mesh: the root node of its BVH with every child box
+    /// mapped to world space. Most rays that enter an instance's box miss all
+    /// of the root's children (78 % of entries on `street`); testing this copy
+    /// with the world ray culls them before the ray is transformed.
+    world_root: Option<Box<Node>>,
 }
 
 impl Instance {
     pub fn new(blas: Blas, world_from_object: Affine3A) -> Self {
-        let world_bounds = blas.bounds().transformed(&world_from_object);
-        Self {
+        let mut inst = Self {
             blas,
-            placement: Placement::new(world_from_object),
-            world_bounds,
-        }
+            placement: Placement::new(Affine3A::IDENTITY),
+            world_bounds: Aabb::EMPTY,
+            world_root: None,
+        };
+        inst.set_transform(world_from_object);
+        inst
     }
 
     pub fn set_transform(&mut self, world_from_object: Affine3A) {
         self.placement = Placement::new(world_from_object);
-        self.world_bounds = self.blas.bounds().transformed(&world_from_object);
+        self.world_root = match &self.blas {
+            Blas::Mesh(m) if !self.placement.identity => m
+                .bvh
+                .nodes
+                .first()
+                .map(|root| Box::new(root.transformed(&world_from_object))),
+            _ => None,
+        };
+        // The union of the root's children in world space is at least as tight
+        // as the transformed box of the whole mesh.
+        self.world_bounds = match &self.world_root {
+            Some(root) => root.bounds_of_children(),
+            None => self.blas.bounds().transformed(&world_from_object),
+        };
+    }
+
+    /// Whether the world ray can meet this instance at all: false when it misses
+    /// every child of the root (tested in world space, before any transform).
+    #[inline(always)]
+    fn may_hit<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
+        match &self.world_root {
+            Some(root) => pre.boxes.test(root, t_max).1 != 0,
+            None => true,
+        }
     }
 
     /// Nearest hit in object space: `(t, prim, b1, b2)`.
@@ -456,6 +486,9 @@ impl Instance {
         pre: &RayPre<B>,
         t_max: f32,
     ) -> Option<(f32, u32, f32, f32)> {
+        if !self.may_hit(pre, t_max) {
+            return None;
+        }
         match &self.blas {
             Blas::Mesh(m) if self.placement.identity => m.intersect_pre(pre, t_max),
             Blas::Mesh(m) => m.intersect_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
@@ -467,6 +500,9 @@ impl Instance {
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
+        if !self.may_hit(pre, t_max) {
+            return false;
+        }
         match &self.blas {
             Blas::Mesh(m) if self.placement.identity => m.occluded_pre(pre, t_max),
             Blas::Mesh(m) => m.occluded_with::<B>(&self.placement.object_ray(&pre.ray), t_max),

@@ -72,6 +72,29 @@ impl Node {
         self.child[slot] = child;
     }
 
+    /// This node with every child box mapped by `m` (the box of its eight
+    /// transformed corners); empty slots stay empty.
+    pub fn transformed(&self, m: &glam::Affine3A) -> Node {
+        let mut out = *self;
+        for slot in 0..WIDTH {
+            if self.child[slot] != EMPTY_CHILD {
+                out.set_child(
+                    slot,
+                    self.child_bounds(slot).transformed(m),
+                    self.child[slot],
+                );
+            }
+        }
+        out
+    }
+
+    /// The union of the children's boxes.
+    pub fn bounds_of_children(&self) -> Aabb {
+        (0..WIDTH)
+            .filter(|&k| self.child[k] != EMPTY_CHILD)
+            .fold(Aabb::EMPTY, |b, k| b.union(self.child_bounds(k)))
+    }
+
     /// Bounds of child `slot`.
     pub fn child_bounds(&self, slot: usize) -> Aabb {
         Aabb::new(
