@@ -51,6 +51,7 @@ pub mod camera;
 pub mod film;
 pub mod geometry;
 pub mod integrator;
+pub mod rng;
 pub mod scene;
 pub mod shape;
 pub mod simd;
