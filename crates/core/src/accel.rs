@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Mat3A, Vec3};
 
 use crate::bvh::build::LeafKind;
-use crate::bvh::{BoxTest, Bvh, LeafSink, Node, RayBoxesSse};
+use crate::bvh::{BoxTest, Bvh, LeafSink, RayBoxesSse};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Object, Scene, Shape};
 use crate::shape::{RayShear, Sphere, TriangleMesh, edges_f64, intersect_triangle};
@@ -300,19 +300,22 @@ impl MeshBvh {
 
     #[inline(always)]
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
-        self.intersect_pre(&RayPre::<B>::new(ray), t_max)
+        self.intersect_pre(&RayPre::<B>::new(ray), 0, t_max)
     }
 
+    /// Nearest hit in the subtree `start` (0 = the whole tree).
     #[inline(always)]
     fn intersect_pre<B: BoxTest>(
         &self,
         pre: &RayPre<B>,
+        start: u32,
         t_max: f32,
     ) -> Option<(f32, u32, f32, f32)> {
         let (ray, sh) = (&pre.ray, &pre.shear);
         let mut best = None;
         self.bvh.traverse_closest::<B>(
             &pre.boxes,
+            start,
             t_max,
             #[inline(always)]
             |first, _, t_max| {
@@ -347,14 +350,16 @@ impl MeshBvh {
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
-        self.occluded_pre(&RayPre::<B>::new(ray), t_max)
+        self.occluded_pre(&RayPre::<B>::new(ray), 0, t_max)
     }
 
+    /// Whether anything in the subtree `start` (0 = the whole tree) blocks the segment.
     #[inline(always)]
-    fn occluded_pre<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
+    fn occluded_pre<B: BoxTest>(&self, pre: &RayPre<B>, start: u32, t_max: f32) -> bool {
         let (ray, sh) = (&pre.ray, &pre.shear);
         self.bvh.traverse_any::<B>(
             &pre.boxes,
+            start,
             t_max,
             #[inline(always)]
             |first, _| {
@@ -374,15 +379,6 @@ impl MeshBvh {
 pub enum Blas {
     Mesh(Arc<MeshBvh>),
     Sphere(Sphere),
-}
-
-impl Blas {
-    fn bounds(&self) -> Aabb {
-        match self {
-            Blas::Mesh(m) => m.bvh.bounds,
-            Blas::Sphere(s) => s.bounds(),
-        }
-    }
 }
 
 /// Where an object sits: its transform, the inverse, and the normal matrix.
@@ -431,11 +427,6 @@ pub struct Instance {
     pub blas: Blas,
     pub placement: Placement,
     pub world_bounds: Aabb,
-    /// For a transformed mesh: the root node of its BVH with every child box
-    /// mapped to world space. Most rays that enter an instance's box miss all
-    /// of the root's children (78 % of entries on `street`); testing this copy
-    /// with the world ray culls them before the ray is transformed.
-    world_root: Option<Box<Node>>,
 }
 
 impl Instance {
@@ -444,7 +435,6 @@ impl Instance {
             blas,
             placement: Placement::new(Affine3A::IDENTITY),
             world_bounds: Aabb::EMPTY,
-            world_root: None,
         };
         inst.set_transform(world_from_object);
         inst
@@ -452,46 +442,57 @@ impl Instance {
 
     pub fn set_transform(&mut self, world_from_object: Affine3A) {
         self.placement = Placement::new(world_from_object);
-        self.world_root = match &self.blas {
-            Blas::Mesh(m) if !self.placement.identity => m
-                .bvh
-                .nodes
-                .first()
-                .map(|root| Box::new(root.transformed(&world_from_object))),
-            _ => None,
-        };
         // The union of the root's children in world space is at least as tight
         // as the transformed box of the whole mesh.
-        self.world_bounds = match &self.world_root {
-            Some(root) => root.bounds_of_children(),
-            None => self.blas.bounds().transformed(&world_from_object),
-        };
+        self.world_bounds = self
+            .top_entries()
+            .iter()
+            .fold(Aabb::EMPTY, |b, (_, e)| b.union(*e));
     }
 
-    /// Whether the world ray can meet this instance at all: false when it misses
-    /// every child of the root (tested in world space, before any transform).
-    #[inline(always)]
-    fn may_hit<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
-        match &self.world_root {
-            Some(root) => pre.boxes.test(root, t_max).1 != 0,
-            None => true,
+    /// What the top level holds for this instance: each child of its BVH's root,
+    /// with the child's box in world space, or the whole shape (`start` 0).
+    /// Most segments that enter an instance's box miss every child of the root
+    /// (78 % of entries on `street`); with the children in the top level they
+    /// are culled there, before any ray is transformed.
+    pub fn top_entries(&self) -> Vec<(u32, Aabb)> {
+        let m = &self.placement.world_from_object;
+        let world = |b: Aabb| {
+            if self.placement.identity {
+                b
+            } else {
+                b.transformed(m)
+            }
+        };
+        match &self.blas {
+            Blas::Mesh(mesh) => match mesh.bvh.nodes.first() {
+                Some(root) => (0..crate::bvh::WIDTH)
+                    .filter(|&k| root.child[k] != crate::bvh::EMPTY_CHILD)
+                    .map(|k| (root.child[k], world(root.child_bounds(k))))
+                    .collect(),
+                None => Vec::new(),
+            },
+            Blas::Sphere(s) => vec![(0, world(s.bounds()))],
         }
     }
 
-    /// Nearest hit in object space: `(t, prim, b1, b2)`.
+    /// Nearest hit in object space, `(t, prim, b1, b2)`, within the subtree
+    /// `start` of its BVH. `pre` is the world-space ray; an identity instance
+    /// reuses its constants.
     #[inline(always)]
-    /// `pre` is the world-space ray; an identity instance reuses its constants.
     fn intersect_with<B: BoxTest>(
         &self,
         pre: &RayPre<B>,
+        start: u32,
         t_max: f32,
     ) -> Option<(f32, u32, f32, f32)> {
-        if !self.may_hit(pre, t_max) {
-            return None;
-        }
         match &self.blas {
-            Blas::Mesh(m) if self.placement.identity => m.intersect_pre(pre, t_max),
-            Blas::Mesh(m) => m.intersect_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
+            Blas::Mesh(m) if self.placement.identity => m.intersect_pre(pre, start, t_max),
+            Blas::Mesh(m) => m.intersect_pre(
+                &RayPre::<B>::new(&self.placement.object_ray(&pre.ray)),
+                start,
+                t_max,
+            ),
             Blas::Sphere(s) => s
                 .intersect(&self.placement.object_ray(&pre.ray), t_max)
                 .map(|t| (t, 0, 0.0, 0.0)),
@@ -499,13 +500,14 @@ impl Instance {
     }
 
     #[inline(always)]
-    fn occluded_with<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> bool {
-        if !self.may_hit(pre, t_max) {
-            return false;
-        }
+    fn occluded_with<B: BoxTest>(&self, pre: &RayPre<B>, start: u32, t_max: f32) -> bool {
         match &self.blas {
-            Blas::Mesh(m) if self.placement.identity => m.occluded_pre(pre, t_max),
-            Blas::Mesh(m) => m.occluded_with::<B>(&self.placement.object_ray(&pre.ray), t_max),
+            Blas::Mesh(m) if self.placement.identity => m.occluded_pre(pre, start, t_max),
+            Blas::Mesh(m) => m.occluded_pre(
+                &RayPre::<B>::new(&self.placement.object_ray(&pre.ray)),
+                start,
+                t_max,
+            ),
             Blas::Sphere(s) => s
                 .intersect(&self.placement.object_ray(&pre.ray), t_max)
                 .is_some(),
@@ -526,8 +528,10 @@ impl LeafSink for RangeSink {
 pub struct SceneAccel {
     pub instances: Vec<Instance>,
     top: Bvh,
-    /// Instance indices in top-level leaf order.
-    top_order: Vec<u32>,
+    /// The top level's items in leaf order: `(instance, start)`, where `start`
+    /// is the subtree of the instance's BVH (a child of its root) or 0 for the
+    /// whole shape. See [`Instance::top_entries`].
+    top_order: Vec<(u32, u32)>,
 }
 
 /// Bottom-level structures for a scene's objects, with meshes shared between
@@ -592,10 +596,17 @@ impl SceneAccel {
 
     /// Rebuilds the top level from the instances' current world bounds.
     pub fn rebuild_top(&mut self) {
-        let bounds: Vec<Aabb> = self.instances.iter().map(|i| i.world_bounds).collect();
+        let mut items = Vec::with_capacity(self.instances.len());
+        let mut bounds = Vec::with_capacity(self.instances.len());
+        for (i, inst) in self.instances.iter().enumerate() {
+            for (start, b) in inst.top_entries() {
+                items.push((i as u32, start));
+                bounds.push(b);
+            }
+        }
         let (top, order) = Bvh::build(&bounds, LeafKind::Single, &mut RangeSink);
         self.top = top;
-        self.top_order = order;
+        self.top_order = order.iter().map(|&k| items[k as usize]).collect();
     }
 
     /// Moves one object (instance `instance` is scene object `instance`) and
@@ -627,15 +638,21 @@ impl SceneAccel {
         let mut seen = vec![0u32; self.instances.len()];
         self.top.validate(|first, count| {
             for k in first..first + count {
-                seen[self.top_order[k as usize] as usize] += 1;
+                seen[self.top_order[k as usize].0 as usize] += 1;
             }
         })?;
         for (i, (inst, n)) in self.instances.iter().zip(&seen).enumerate() {
-            // The build leaves out instances whose bounds are empty or not finite.
-            let b = inst.world_bounds;
-            let expected = u32::from(!b.is_empty() && b.min.is_finite() && b.max.is_finite());
+            // One entry per child of the root (or one for a sphere); the build
+            // leaves out entries whose bounds are empty or not finite.
+            let expected = inst
+                .top_entries()
+                .iter()
+                .filter(|(_, b)| !b.is_empty() && b.min.is_finite() && b.max.is_finite())
+                .count() as u32;
             if *n != expected {
-                return Err(format!("instance {i} is in {n} top-level leaves"));
+                return Err(format!(
+                    "instance {i} is in {n} top-level leaves, not {expected}"
+                ));
             }
             if let Blas::Mesh(m) = &inst.blas {
                 let mut blocks = vec![0u32; m.blocks.len()];
@@ -678,18 +695,15 @@ impl SceneAccel {
         self.occluded_with::<RayBoxesSse>(ray, t_max)
     }
 
-    /// Starts loading the instance at top-level leaf `first` and the root node of
-    /// its bottom-level structure.
+    /// Starts loading the instance at top-level leaf `first`.
     #[inline(always)]
     fn prefetch_instance(&self, first: u32) {
-        let Some(&i) = self.top_order.get(first as usize) else {
-            return;
-        };
-        if let Some(inst) = self.instances.get(i as usize) {
-            if let Blas::Mesh(m) = &inst.blas {
-                if let Some(root) = m.bvh.nodes.first() {
-                    crate::simd::prefetch(root as *const _ as *const u8, 128);
-                }
+        if let Some(&(i, _)) = self.top_order.get(first as usize) {
+            if let Some(inst) = self.instances.get(i as usize) {
+                crate::simd::prefetch(
+                    inst as *const Instance as *const u8,
+                    std::mem::size_of::<Instance>(),
+                );
             }
         }
     }
@@ -703,7 +717,7 @@ impl SceneAccel {
         if let [only] = self.instances.as_slice() {
             // One object: its own structure is the whole scene.
             return only
-                .intersect_with::<B>(&pre, t_max)
+                .intersect_with::<B>(&pre, 0, t_max)
                 .map(|(t, prim, b1, b2)| Hit {
                     t,
                     instance: 0,
@@ -715,15 +729,16 @@ impl SceneAccel {
         let mut best = None;
         self.top.traverse_closest::<B>(
             &pre.boxes,
+            0,
             t_max,
             #[inline(always)]
             |first, count, t_max| {
                 let mut t_best = t_max;
                 let mut found = false;
                 for k in first..first + count {
-                    let i = self.top_order[k as usize];
+                    let (i, start) = self.top_order[k as usize];
                     if let Some((t, prim, b1, b2)) =
-                        self.instances[i as usize].intersect_with::<B>(&pre, t_best)
+                        self.instances[i as usize].intersect_with::<B>(&pre, start, t_best)
                     {
                         t_best = t;
                         found = true;
@@ -748,18 +763,19 @@ impl SceneAccel {
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
         let pre = RayPre::<B>::new(ray);
         if let [only] = self.instances.as_slice() {
-            return only.occluded_with::<B>(&pre, t_max);
+            return only.occluded_with::<B>(&pre, 0, t_max);
         }
         self.top.traverse_any::<B>(
             &pre.boxes,
+            0,
             t_max,
             #[inline(always)]
             |first, count| {
                 // A plain loop: an iterator adaptor's closure would not inherit
                 // the AVX target feature, and its intrinsics would not inline.
                 for k in first..first + count {
-                    let i = self.top_order[k as usize] as usize;
-                    if self.instances[i].occluded_with::<B>(&pre, t_max) {
+                    let (i, start) = self.top_order[k as usize];
+                    if self.instances[i as usize].occluded_with::<B>(&pre, start, t_max) {
                         return true;
                     }
                 }

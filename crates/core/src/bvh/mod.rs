@@ -25,7 +25,7 @@ pub const LEAF_BIT: u32 = 1 << 31;
 const COUNT_SHIFT: u32 = 28;
 const INDEX_MASK: u32 = (1 << COUNT_SHIFT) - 1;
 /// Child slot that holds nothing; its box is empty, so it is never entered.
-const EMPTY_CHILD: u32 = u32::MAX;
+pub const EMPTY_CHILD: u32 = u32::MAX;
 /// Traversal stack size. A node pushes at most `WIDTH - 1` entries, and the
 /// binary tree is at most `MAX_SAH_DEPTH` SAH levels deep plus at most 33
 /// median-split levels (below 2^32 primitives), so no path can need more.
@@ -70,29 +70,6 @@ impl Node {
             self.bounds[2 * axis + 1][slot] = b.max[axis];
         }
         self.child[slot] = child;
-    }
-
-    /// This node with every child box mapped by `m` (the box of its eight
-    /// transformed corners); empty slots stay empty.
-    pub fn transformed(&self, m: &glam::Affine3A) -> Node {
-        let mut out = *self;
-        for slot in 0..WIDTH {
-            if self.child[slot] != EMPTY_CHILD {
-                out.set_child(
-                    slot,
-                    self.child_bounds(slot).transformed(m),
-                    self.child[slot],
-                );
-            }
-        }
-        out
-    }
-
-    /// The union of the children's boxes.
-    pub fn bounds_of_children(&self) -> Aabb {
-        (0..WIDTH)
-            .filter(|&k| self.child[k] != EMPTY_CHILD)
-            .fold(Aabb::EMPTY, |b, k| b.union(self.child_bounds(k)))
     }
 
     /// Bounds of child `slot`.
@@ -305,12 +282,14 @@ impl Bvh {
         }
     }
 
-    /// Closest-hit traversal. `leaf(first, count, t_max)` tests a leaf's items and
+    /// Closest-hit traversal from `start` (0 = the root; or a child reference
+    /// of some node, inner or leaf, to traverse that subtree only). `leaf(first, count, t_max)` tests a leaf's items and
     /// returns the new closest distance if it found a nearer hit.
     #[inline(always)]
     pub(crate) fn traverse_closest<B: BoxTest>(
         &self,
         rb: &B,
+        start: u32,
         mut t_max: f32,
         mut leaf: impl FnMut(u32, u32, f32) -> Option<f32>,
         mut prefetch_leaf: impl FnMut(u32),
@@ -322,7 +301,7 @@ impl Bvh {
         let mut stack_node = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
         let mut stack_t = [std::mem::MaybeUninit::<f32>::uninit(); STACK_SIZE];
         let mut sp = 0usize;
-        let mut current = 0u32;
+        let mut current = start;
         loop {
             if current & LEAF_BIT != 0 {
                 let (first, count) = leaf_range(current);
@@ -397,6 +376,7 @@ impl Bvh {
     pub(crate) fn traverse_any<B: BoxTest>(
         &self,
         rb: &B,
+        start: u32,
         t_max: f32,
         mut leaf: impl FnMut(u32, u32) -> bool,
         mut prefetch_leaf: impl FnMut(u32),
@@ -406,7 +386,7 @@ impl Bvh {
         }
         let mut stack = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
         let mut sp = 0usize;
-        let mut current = 0u32;
+        let mut current = start;
         loop {
             if current & LEAF_BIT != 0 {
                 let (first, count) = leaf_range(current);
