@@ -1,8 +1,10 @@
 //! The scene's two-level acceleration structure.
 //!
 //! Bottom level: one [`MeshBvh`] per distinct triangle mesh (shared meshes are
-//! built once) and analytic spheres. Top level: a [`Bvh`] over the world
-//! bounds of the instances, each an object-space structure plus a transform.
+//! built once) and analytic spheres. Top level: a [`Bvh`] over the children of
+//! every instance's root, with their boxes in world space (an instance is an
+//! object-space structure plus a transform; traversal of it starts at the
+//! child that the top level reached).
 //! Moving an object changes only its instance transform and the top level
 //! ([`SceneAccel::set_transform`]); no bottom-level structure is rebuilt.
 
