@@ -404,15 +404,6 @@ impl Placement {
         }
     }
 
-    /// The placements of every object of a scene, in object order.
-    pub fn of_scene(scene: &Scene) -> Vec<Placement> {
-        scene
-            .objects
-            .iter()
-            .map(|o| Placement::new(o.world_from_object))
-            .collect()
-    }
-
     #[inline(always)]
     pub fn object_ray(&self, ray: &Ray) -> Ray {
         if self.identity {
@@ -489,12 +480,10 @@ impl Instance {
         t_max: f32,
     ) -> Option<(f32, u32, f32, f32)> {
         match &self.blas {
-            Blas::Mesh(m) if self.placement.identity => m.intersect_pre(pre, start, t_max),
-            Blas::Mesh(m) => m.intersect_pre(
-                &RayPre::<B>::new(&self.placement.object_ray(&pre.ray)),
-                start,
-                t_max,
-            ),
+            Blas::Mesh(m) => {
+                let mut local = None;
+                m.intersect_pre(self.local_pre(pre, &mut local), start, t_max)
+            }
             Blas::Sphere(s) => s
                 .intersect(&self.placement.object_ray(&pre.ray), t_max)
                 .map(|t| (t, 0, 0.0, 0.0)),
@@ -504,15 +493,28 @@ impl Instance {
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, pre: &RayPre<B>, start: u32, t_max: f32) -> bool {
         match &self.blas {
-            Blas::Mesh(m) if self.placement.identity => m.occluded_pre(pre, start, t_max),
-            Blas::Mesh(m) => m.occluded_pre(
-                &RayPre::<B>::new(&self.placement.object_ray(&pre.ray)),
-                start,
-                t_max,
-            ),
+            Blas::Mesh(m) => {
+                let mut local = None;
+                m.occluded_pre(self.local_pre(pre, &mut local), start, t_max)
+            }
             Blas::Sphere(s) => s
                 .intersect(&self.placement.object_ray(&pre.ray), t_max)
                 .is_some(),
+        }
+    }
+
+    /// The ray's constants in this instance's object space: the world ones for
+    /// an identity placement (no copy), else computed into `local`.
+    #[inline(always)]
+    fn local_pre<'a, B: BoxTest>(
+        &self,
+        pre: &'a RayPre<B>,
+        local: &'a mut Option<RayPre<B>>,
+    ) -> &'a RayPre<B> {
+        if self.placement.identity {
+            pre
+        } else {
+            local.insert(RayPre::new(&self.placement.object_ray(&pre.ray)))
         }
     }
 }
@@ -628,10 +630,6 @@ impl SceneAccel {
 
     pub fn bounds(&self) -> Aabb {
         self.top.bounds
-    }
-
-    pub fn top_level(&self) -> &Bvh {
-        &self.top
     }
 
     /// Validates both levels (see [`Bvh::validate`]) and that every triangle and

@@ -30,11 +30,6 @@ impl Film {
             .flat_map(|p| [p.x, p.y, p.z].map(linear_to_srgb8))
             .collect()
     }
-
-    /// Interleaved linear `f32` RGB, row-major.
-    pub fn to_rgb_f32(&self) -> Vec<f32> {
-        self.pixels.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
-    }
 }
 
 /// IEC 61966-2-1 sRGB transfer function of a linear value clamped to [0, 1].

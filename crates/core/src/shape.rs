@@ -39,19 +39,6 @@ impl TriangleMesh {
     pub fn triangle_bounds(&self, prim: u32) -> Aabb {
         Aabb::from_points(self.triangle(prim))
     }
-
-    /// Appends `other`, renumbering its indices. Both must agree on having normals.
-    pub fn append(&mut self, other: &TriangleMesh) {
-        let base = self.positions.len() as u32;
-        self.positions.extend_from_slice(&other.positions);
-        match (&mut self.normals, &other.normals) {
-            (Some(n), Some(o)) => n.extend_from_slice(o),
-            (None, None) => {}
-            _ => panic!("TriangleMesh::append: meshes disagree on per-vertex normals"),
-        }
-        self.indices
-            .extend(other.indices.iter().map(|t| t.map(|i| i + base)));
-    }
 }
 
 /// An analytic sphere in object space.
