@@ -82,6 +82,7 @@ pub fn random_triangles(n: usize, size: f32, seed: u64) -> Scene {
         }],
         lights: vec![],
         soft_light_radius: None,
+        light_mesh: Default::default(),
     }
 }
 

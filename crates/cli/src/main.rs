@@ -10,6 +10,7 @@
 //! Exit codes: 0 success, 2 bad input (scene file, arguments, output path),
 //! 1 any other failure (for example a full disk).
 
+mod experiment;
 mod output;
 
 use std::path::PathBuf;
@@ -26,7 +27,7 @@ use serde::Serialize;
 #[command(
     name = "lightmesh",
     version,
-    about = "Renders scenes lit by point lights (RRTA; light meshes to come)."
+    about = "Renders scenes lit by point lights: ray tracing with sharp shadows (RRTA) or soft shadows from light meshes (LMM, LMM1)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -39,6 +40,9 @@ enum Command {
     Render(RenderArgs),
     /// List the built-in scenes.
     Scenes,
+    /// Measurement experiments (`cost-model`: RRTA vs LMM vs LMM1 over lights and resolutions).
+    #[command(subcommand)]
+    Experiment(experiment::Experiment),
 }
 
 #[derive(Args)]
@@ -58,6 +62,12 @@ struct RenderArgs {
     /// Samples per pixel: a square number n*n, traced on a stratified n x n grid.
     #[arg(long, default_value_t = 1)]
     spp: u32,
+    /// Direct light: rrta (sharp shadows, formula 1), lmm (light mesh soft shadows,
+    /// formula 2), lmm1 (lmm without step 3: faster, may leak through thin walls).
+    #[arg(long, default_value = "rrta")]
+    method: Method,
+    #[command(flatten)]
+    mesh: MeshArgs,
     /// Worker threads (default: all cores). The image is the same for any count.
     #[arg(long)]
     threads: Option<usize>,
@@ -67,6 +77,54 @@ struct RenderArgs {
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+}
+
+/// Light mesh parameters; each overrides the scene file's `[light_mesh]`.
+#[derive(Args, Clone, Debug, Default)]
+pub struct MeshArgs {
+    /// Light mesh step h, in scene units (default: the scene's bounding-box diagonal / 400).
+    #[arg(long, value_name = "H", conflicts_with = "penumbra")]
+    pub mesh_step: Option<f32>,
+    /// Interpolation factor kI: light points within r = h * kI are averaged (default 2).
+    #[arg(long, value_name = "KI")]
+    pub mesh_k: Option<f32>,
+    /// Penumbra width instead of a step: r = width / 2, h = r / kI.
+    #[arg(long, value_name = "WIDTH")]
+    pub penumbra: Option<f32>,
+}
+
+impl MeshArgs {
+    /// Applies the overrides to `scene`'s light mesh settings; a bad value is an
+    /// input error naming its flag.
+    pub fn apply(&self, scene: &mut Scene) -> Result<(), String> {
+        let alone = LightMeshSettings {
+            step: self.mesh_step,
+            k: self.mesh_k,
+            penumbra: self.penumbra,
+            ..Default::default()
+        };
+        alone.validate().map_err(|e| {
+            let flag = match e.path.as_str() {
+                "light_mesh.step" => "--mesh-step",
+                "light_mesh.k" => "--mesh-k",
+                _ => "--penumbra",
+            };
+            format!("{flag}: {}", e.message)
+        })?;
+        let m = &mut scene.light_mesh;
+        if self.mesh_step.is_some() {
+            m.step = self.mesh_step;
+            m.penumbra = None;
+        }
+        if self.penumbra.is_some() {
+            m.penumbra = self.penumbra;
+            m.step = None;
+        }
+        if self.mesh_k.is_some() {
+            m.k = self.mesh_k;
+        }
+        Ok(())
+    }
 }
 
 /// Largest `--threads` accepted.
@@ -92,6 +150,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => render(args),
+        Command::Experiment(e) => experiment::run(e),
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
                 println!("{name:<10} {about}");
@@ -125,7 +184,51 @@ struct Stats {
     lights: usize,
     time_s: PhaseTimes,
     rays: RayStats,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    light_mesh: Option<MeshStats>,
     output: String,
+}
+
+/// The paper's statistics of a light mesh render.
+#[derive(Serialize)]
+struct MeshStats {
+    /// Outer level: step h, kI and radius r; then the regions.
+    levels: Vec<LevelStats>,
+    /// Npix: shading points that used the mesh.
+    shading_points: u64,
+    /// N_LM: light points whose masks were computed.
+    computed_points: u64,
+    /// Shadow segments from light points to lights.
+    mask_segments: u64,
+    distinct_masks: u64,
+    storage_bytes: u64,
+    bytes_per_computed_point: f64,
+    mean_candidates_step1: f64,
+    mean_candidates_step2: f64,
+    /// n(kI): mean step-3 segment tests per shading point (0 for lmm1).
+    mean_step3_tests: f64,
+    mean_used: f64,
+    fallback_share: f64,
+    outside_points: u64,
+    /// CPU seconds summed over threads; masks exact, the rest sampled.
+    cpu_time_s: MeshTimes,
+}
+
+#[derive(Serialize)]
+struct LevelStats {
+    name: String,
+    step: f32,
+    k: f32,
+    radius: f32,
+    dims: [u32; 3],
+}
+
+#[derive(Serialize)]
+struct MeshTimes {
+    gather: f64,
+    step3: f64,
+    masks: f64,
+    shading: f64,
 }
 
 #[derive(Serialize)]
@@ -144,6 +247,8 @@ struct RayStats {
     reflection: u64,
     total: u64,
     shading_points: u64,
+    mask: u64,
+    visibility: u64,
     rays_per_second: f64,
 }
 
@@ -186,6 +291,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
 
     // Load.
     let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
+    args.mesh.apply(&mut scene).map_err(input)?;
     let (width, height) = resolution(&scene, args.width, args.height)?;
     scene.camera.width = width;
     scene.camera.height = height;
@@ -193,6 +299,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
         width,
         height,
         spp: args.spp,
+        method: args.method,
     };
     settings
         .validate()
@@ -202,9 +309,18 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
         .map_err(|e| input(format!("{}: {e}", args.scene)))?;
     let t_load = t_start.elapsed();
 
-    // Build the acceleration structure.
+    // Build the acceleration structure, and resolve the light mesh (its
+    // masks are filled lazily while rendering).
     let t = Instant::now();
     let accel = pool.install(|| SceneAccel::build(&scene));
+    let mesh = if args.method.uses_mesh() {
+        Some(
+            LightMesh::new(&scene.light_mesh, scene.bounds(), &scene.lights)
+                .map_err(|e| input(format!("{}: {e}", args.scene)))?,
+        )
+    } else {
+        None
+    };
     let t_build = t.elapsed();
 
     // Render, with a progress bar once the render has taken a second.
@@ -212,10 +328,13 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let rows_done = AtomicUsize::new(0);
     let result = std::thread::scope(|s| {
         let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
-        let (scene, accel, settings, rows_done, pool) =
-            (&scene, &accel, &settings, &rows_done, &pool);
+        let (scene, accel, settings, rows_done, pool, mesh) =
+            (&scene, &accel, &settings, &rows_done, &pool, mesh.as_ref());
         let job = s.spawn(move || {
-            let r = pool.install(|| render_rrta(scene, accel, settings, rows_done));
+            let r = pool.install(|| {
+                lightmesh_core::integrator::render_with(scene, accel, settings, mesh, rows_done)
+                    .map_err(|e| e.to_string())
+            });
             let _ = done_tx.send(());
             r
         });
@@ -246,7 +365,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
         }
         job.join().expect("render thread panicked")
     });
-    let (film, counts) = result.map_err(input)?;
+    let (film, counts, lmm) = result.map_err(input)?;
     let t_render = t.elapsed();
 
     // Write.
@@ -258,7 +377,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let rays_per_second = counts.total() as f64 / t_render.as_secs_f64().max(1e-9);
     let stats = Stats {
         scene: scene.name.clone(),
-        method: "rrta",
+        method: args.method.name(),
         width,
         height,
         spp: args.spp,
@@ -279,8 +398,11 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
             reflection: counts.reflection,
             total: counts.total(),
             shading_points: counts.shading_points,
+            mask: counts.mask,
+            visibility: counts.visibility,
             rays_per_second,
         },
+        light_mesh: mesh.as_ref().map(|m| mesh_stats(m, &lmm)),
         output: args.output.display().to_string(),
     };
     if !args.quiet {
@@ -293,13 +415,40 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn render_rrta(
-    scene: &Scene,
-    accel: &SceneAccel,
-    settings: &RenderSettings,
-    rows_done: &AtomicUsize,
-) -> Result<(Film, RayCounts), String> {
-    lightmesh_core::integrator::render(scene, accel, settings, rows_done).map_err(|e| e.to_string())
+fn mesh_stats(mesh: &LightMesh, s: &LmmStats) -> MeshStats {
+    let mut levels: Vec<LevelStats> = mesh
+        .levels()
+        .iter()
+        .map(|l| LevelStats {
+            name: l.name.clone(),
+            step: l.params.step,
+            k: l.params.k,
+            radius: l.params.radius,
+            dims: l.dims(),
+        })
+        .collect();
+    levels.rotate_right(1);
+    MeshStats {
+        levels,
+        shading_points: s.shading_points,
+        computed_points: s.mesh.computed,
+        mask_segments: s.mesh.segments,
+        distinct_masks: s.mesh.distinct_masks,
+        storage_bytes: s.mesh.bytes,
+        bytes_per_computed_point: s.mesh.bytes as f64 / s.mesh.computed.max(1) as f64,
+        mean_candidates_step1: s.mean_step1(),
+        mean_candidates_step2: s.mean_step2(),
+        mean_step3_tests: s.mean_step3(),
+        mean_used: s.mean_used(),
+        fallback_share: s.fallback_share(),
+        outside_points: s.outside,
+        cpu_time_s: MeshTimes {
+            gather: s.time.gather,
+            step3: s.time.visibility,
+            masks: s.time.masks,
+            shading: s.time.shading,
+        },
+    }
 }
 
 fn print_summary(s: &Stats) {
@@ -314,12 +463,44 @@ fn print_summary(s: &Stats) {
         t.load, t.build, t.render, t.write, t.total
     );
     println!(
-        "rays: {} camera, {} shadow, {} reflection, {} total, {:.2} Mrays/s",
+        "rays: {} camera, {} shadow, {} reflection, {} mask, {} step-3, {} total, {:.2} Mrays/s",
         r.camera,
         r.shadow,
         r.reflection,
+        r.mask,
+        r.visibility,
         r.total,
         r.rays_per_second / 1e6
     );
+    if let Some(m) = &s.light_mesh {
+        let o = &m.levels[0];
+        println!(
+            "light mesh ({}): h {:.4}, kI {}, r {:.4}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} distinct masks, {} bytes ({:.2} per point)",
+            s.method,
+            o.step,
+            o.k,
+            o.radius,
+            m.levels.len() - 1,
+            m.shading_points,
+            m.computed_points,
+            100.0 * m.computed_points as f64 / m.shading_points.max(1) as f64,
+            m.distinct_masks,
+            m.storage_bytes,
+            m.bytes_per_computed_point
+        );
+        println!(
+            "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1)",
+            m.mean_candidates_step1,
+            m.mean_candidates_step2,
+            m.mean_step3_tests,
+            m.mean_used,
+            100.0 * m.fallback_share
+        );
+        let c = &m.cpu_time_s;
+        println!(
+            "  cpu time: masks {:.3} s, gather {:.3} s, step 3 {:.3} s, shading {:.3} s (summed over threads; all but masks sampled)",
+            c.masks, c.gather, c.step3, c.shading
+        );
+    }
     println!("wrote {}", s.output);
 }

@@ -1,9 +1,12 @@
-//! RRTA: Whitted's backward recursive ray tracer with point lights and sharp
-//! shadows, formula (1) of the paper, with the exact shading model of
-//! `shared/scenes/README.md`.
+//! The integrators: Whitted's backward recursive ray tracer with the exact
+//! shading model of `shared/scenes/README.md`, and three ways to get its direct
+//! light ([`Method`]): RRTA's sharp shadows (formula 1), and the light mesh
+//! method LMM (steps 1-6, formula 2) with its preview variant LMM1 (no step 3).
+//! Every shading point, primary or reached by a mirror, uses the chosen method.
 
 use std::f32::consts::PI;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -11,7 +14,53 @@ use rayon::prelude::*;
 use crate::accel::{Accelerator, Hit, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
+use crate::lightmesh::{Candidate, LightMesh, MeshCounters};
 use crate::scene::{Material, PointLight, Scene, ValidationError, validate_resolution};
+
+/// How direct light is computed at a shading point.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Formula (1): one shadow segment per light; sharp shadows.
+    #[default]
+    Rrta,
+    /// The light mesh method, steps 1-6 and formula (2): soft shadows.
+    Lmm,
+    /// LMM without step 3 (no segments from the shading point to light
+    /// points): a cheaper preview that can leak light through thin walls.
+    Lmm1,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::Rrta, Method::Lmm, Method::Lmm1];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rrta => "rrta",
+            Method::Lmm => "lmm",
+            Method::Lmm1 => "lmm1",
+        }
+    }
+
+    pub fn uses_mesh(self) -> bool {
+        self != Method::Rrta
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| format!("unknown method '{s}' (rrta, lmm or lmm1)"))
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Settings of one render; they travel as a value, never as globals.
 #[derive(Clone, Debug, PartialEq)]
@@ -21,6 +70,7 @@ pub struct RenderSettings {
     /// Samples per pixel: a perfect square `n * n` (stratified `n x n` grid of
     /// sub-pixel positions); 1 = the pixel centre.
     pub spp: u32,
+    pub method: Method,
 }
 
 impl RenderSettings {
@@ -30,6 +80,7 @@ impl RenderSettings {
             width: scene.camera.width,
             height: scene.camera.height,
             spp: 1,
+            method: Method::Rrta,
         }
     }
 
@@ -58,15 +109,26 @@ impl RenderSettings {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RayCounts {
     pub camera: u64,
+    /// Shadow segments from shading points to lights (formula 1: every RRTA
+    /// point, and LMM's fallback points).
     pub shadow: u64,
     pub reflection: u64,
     /// Surface points shaded (camera and reflection rays that hit something).
     pub shading_points: u64,
+    /// Shadow segments from light points to lights (mask evaluation).
+    pub mask: u64,
+    /// LMM's step-3 segments from shading points to light points.
+    pub visibility: u64,
 }
 
 impl RayCounts {
     pub fn total(&self) -> u64 {
-        self.camera + self.shadow + self.reflection
+        self.camera + self.shadow + self.reflection + self.mask + self.visibility
+    }
+
+    /// Shadow segments of every kind that end at a light.
+    pub fn to_lights(&self) -> u64 {
+        self.shadow + self.mask
     }
 }
 
@@ -78,6 +140,8 @@ impl std::ops::Add for RayCounts {
             shadow: self.shadow + o.shadow,
             reflection: self.reflection + o.reflection,
             shading_points: self.shading_points + o.shading_points,
+            mask: self.mask + o.mask,
+            visibility: self.visibility + o.visibility,
         }
     }
 }
@@ -89,6 +153,24 @@ pub fn light_radiance(light: &PointLight, d2: f32) -> Vec3 {
     // Capped at f32::MAX: an overflow to infinity would meet a zero channel of
     // the colour or reflectance and give NaN; the cap gives a bright pixel.
     light.color * (light.intensity / (PI * d2)).min(f32::MAX)
+}
+
+/// `Q(i, P)` of the paper for `light` at the shading point `sp` with material
+/// `m`, zero for a light behind the surface's geometric plane (the surface
+/// hides it), and the unit direction to the light. Both formulas use it, so
+/// (2) equals (1) bit for bit where all candidates agree.
+#[inline]
+pub fn light_term(m: &Material, sp: &ShadingPoint, light: &PointLight) -> Vec3 {
+    let to_light = light.position - sp.p;
+    let d2 = to_light.length_squared();
+    if d2 == 0.0 {
+        return Vec3::ZERO;
+    }
+    let w = to_light / d2.sqrt();
+    if sp.n_geom.dot(w) <= 0.0 {
+        return Vec3::ZERO;
+    }
+    reflectance(m, sp.n, w, sp.rv) * light_radiance(light, d2)
 }
 
 /// `Q(i, P)` of the paper without `Li`: the Lambert and unnormalised Phong terms,
@@ -133,15 +215,166 @@ impl ShadingPoint {
     }
 }
 
-/// The Whitted tracer over any accelerator.
+/// Statistics of an LMM or LMM1 render.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LmmStats {
+    /// Shading points that used the light mesh (the paper's Npix).
+    pub shading_points: u64,
+    /// Of these, points outside every mesh level (a user-given box).
+    pub outside: u64,
+    /// Points left with no light point after steps 1-3 (m = 0, step 6): they
+    /// got formula (1). Includes `outside`.
+    pub fallback: u64,
+    /// Sums over shading points of the interpolation set's size after step 1,
+    /// after step 2, and at step 4 (m).
+    pub step1: u64,
+    pub step2: u64,
+    pub used: u64,
+    /// Step-3 segment tests (zero for LMM1).
+    pub step3_tests: u64,
+    pub time: LmmTimes,
+    /// The mesh's counters after the render (N_LM, storage).
+    pub mesh: MeshCounters,
+}
+
+/// CPU seconds (summed over threads) by phase of LMM. `masks` (tracing light
+/// points' shadow segments) is timed exactly; the others are timed on every
+/// 16th shading point and scaled.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LmmTimes {
+    /// Steps 1-2: the light points in the sphere on the seen side.
+    pub gather: f64,
+    /// Step 3: segments from the shading point to light points.
+    pub visibility: f64,
+    /// Mask evaluation: segments from light points to lights.
+    pub masks: f64,
+    /// Mask lookups and formula (2) (or the fallback's formula 1).
+    pub shading: f64,
+}
+
+impl LmmStats {
+    fn merge(&mut self, o: &LmmStats) {
+        self.shading_points += o.shading_points;
+        self.outside += o.outside;
+        self.fallback += o.fallback;
+        self.step1 += o.step1;
+        self.step2 += o.step2;
+        self.used += o.used;
+        self.step3_tests += o.step3_tests;
+    }
+
+    fn mean(&self, v: u64) -> f64 {
+        v as f64 / (self.shading_points.max(1)) as f64
+    }
+
+    /// Mean candidates per shading point after step 1.
+    pub fn mean_step1(&self) -> f64 {
+        self.mean(self.step1)
+    }
+    /// Mean candidates per shading point after step 2.
+    pub fn mean_step2(&self) -> f64 {
+        self.mean(self.step2)
+    }
+    /// Mean step-3 tests per shading point: the paper's n(kI).
+    pub fn mean_step3(&self) -> f64 {
+        self.mean(self.step3_tests)
+    }
+    /// Mean m, the points formula (2) averages.
+    pub fn mean_used(&self) -> f64 {
+        self.mean(self.used)
+    }
+    /// Share of shading points that fell back to formula (1).
+    pub fn fallback_share(&self) -> f64 {
+        self.mean(self.fallback)
+    }
+}
+
+/// Shading points timed for the phase estimates: one in `TIME_EVERY`.
+const TIME_EVERY: u32 = 16;
+
+/// One worker's scratch space and counters (a worker shades one row at a time).
+#[derive(Default)]
+pub struct Worker {
+    pub counts: RayCounts,
+    pub lmm: LmmStats,
+    candidates: Vec<Candidate>,
+    /// Distinct mask ids of the candidates, with their multiplicities.
+    ids: Vec<(u32, u32)>,
+    /// `c_i` of the regrouped formula (2), one per light.
+    per_light: Vec<u32>,
+    tick: u32,
+    timed_points: u64,
+    /// Nanoseconds on timed points: gather, step 3, lookups + formula.
+    timed_ns: [u64; 3],
+    mask_ns: u64,
+}
+
+impl Worker {
+    fn absorb(&mut self, o: &Worker) {
+        self.counts = self.counts + o.counts;
+        self.lmm.merge(&o.lmm);
+        self.timed_points += o.timed_points;
+        for k in 0..3 {
+            self.timed_ns[k] += o.timed_ns[k];
+        }
+        self.mask_ns += o.mask_ns;
+    }
+
+    fn times(&self) -> LmmTimes {
+        let scale = if self.timed_points == 0 {
+            0.0
+        } else {
+            self.lmm.shading_points as f64 / self.timed_points as f64 * 1e-9
+        };
+        LmmTimes {
+            gather: self.timed_ns[0] as f64 * scale,
+            visibility: self.timed_ns[1] as f64 * scale,
+            masks: self.mask_ns as f64 * 1e-9,
+            shading: self.timed_ns[2] as f64 * scale,
+        }
+    }
+}
+
+/// The Whitted tracer over any accelerator, with the direct light of
+/// `method`.
 pub struct Whitted<'a, A: Accelerator> {
     pub scene: &'a Scene,
     pub accel: &'a A,
+    pub method: Method,
+    /// The light mesh, for LMM and LMM1.
+    pub mesh: Option<&'a LightMesh>,
 }
 
 impl<'a, A: Accelerator> Whitted<'a, A> {
+    /// RRTA.
     pub fn new(scene: &'a Scene, accel: &'a A) -> Self {
-        Self { scene, accel }
+        Self {
+            scene,
+            accel,
+            method: Method::Rrta,
+            mesh: None,
+        }
+    }
+
+    /// `method` over `mesh`; LMM and LMM1 need a mesh built for this scene's
+    /// lights.
+    pub fn with_method(
+        scene: &'a Scene,
+        accel: &'a A,
+        method: Method,
+        mesh: Option<&'a LightMesh>,
+    ) -> Self {
+        assert!(
+            !method.uses_mesh() || mesh.is_some_and(|m| m.lights() == scene.lights.len()),
+            "{method} needs a light mesh over the scene's {} lights",
+            scene.lights.len()
+        );
+        Self {
+            scene,
+            accel,
+            method,
+            mesh,
+        }
     }
 
     /// The shading point of `hit` for `ray`.
@@ -164,22 +397,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     }
 
     /// Formula (1) of the paper: `U_RT(P) = sum_i V(i, P) Q(i, P)`, one shadow
-    /// segment per light whose `Q` is not zero. A light behind the surface's
-    /// geometric plane is hidden by the surface itself.
+    /// segment per light whose `Q` is not zero.
     pub fn direct(&self, sp: &ShadingPoint, counts: &mut RayCounts) -> Vec3 {
         let m = &self.scene.materials[sp.material as usize];
         let mut sum = Vec3::ZERO;
         for light in &self.scene.lights {
-            let to_light = light.position - sp.p;
-            let d2 = to_light.length_squared();
-            if d2 == 0.0 {
-                continue;
-            }
-            let w = to_light / d2.sqrt();
-            if sp.n_geom.dot(w) <= 0.0 {
-                continue;
-            }
-            let q = reflectance(m, sp.n, w, sp.rv) * light_radiance(light, d2);
+            let q = light_term(m, sp, light);
             if q == Vec3::ZERO {
                 continue;
             }
@@ -192,49 +415,199 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         sum
     }
 
+    /// Steps 1-6 of LMM (step 3 skipped for LMM1) at `sp`.
+    ///
+    /// Formula (2), `U_LM(P) = (1/m) sum_k sum_{i : N^{x_k}(i) = 1} Q(i, P)`, is
+    /// evaluated regrouped as `sum_i (c_i / m) Q(i, P)`, where `c_i` counts the
+    /// candidates that see light `i`: `Q` once per light, not once per
+    /// candidate and light. Where all candidates agree, `c_i` is 0 or m and
+    /// the sum is formula (1)'s, bit for bit.
+    pub fn direct_lmm(&self, mesh: &LightMesh, sp: &ShadingPoint, w: &mut Worker) -> Vec3 {
+        w.lmm.shading_points += 1;
+        w.tick = w.tick.wrapping_add(1);
+        let timed = w.tick % TIME_EVERY == 0;
+        let t0 = timed.then(Instant::now);
+        let Some(level) = mesh.level_at(sp.p) else {
+            w.lmm.outside += 1;
+            w.lmm.fallback += 1;
+            return self.direct(sp, &mut w.counts);
+        };
+        // Steps 1-2.
+        w.candidates.clear();
+        w.lmm.step1 += mesh.gather(level, sp.p, sp.n_geom, &mut w.candidates) as u64;
+        w.lmm.step2 += w.candidates.len() as u64;
+        let t1 = timed.then(Instant::now);
+        // Step 3 (LMM only): keep the light points visible from P.
+        if self.method == Method::Lmm && !w.candidates.is_empty() {
+            let tests = w.candidates.len() as u64;
+            w.lmm.step3_tests += tests;
+            w.counts.visibility += tests;
+            w.candidates.retain(|c| {
+                let (seg, t_max) = sp.spawn_segment(c.x);
+                !self.accel.occluded(&seg, t_max)
+            });
+        }
+        let t2 = timed.then(Instant::now);
+        // Step 4: D_LM(P) = {x_1 .. x_m}.
+        let m = w.candidates.len() as u32;
+        w.lmm.used += m as u64;
+        let mut mask_ns = 0;
+        let sum = if m == 0 {
+            // Step 6: formula (1).
+            w.lmm.fallback += 1;
+            self.direct(sp, &mut w.counts)
+        } else {
+            // Step 5: formula (2), regrouped.
+            w.ids.clear();
+            for c in &w.candidates {
+                let (id, ns) = mesh.lookup(level, c.cell, self.accel);
+                mask_ns += ns;
+                match w.ids.iter_mut().find(|(i, _)| *i == id) {
+                    Some((_, n)) => *n += 1,
+                    None => w.ids.push((id, 1)),
+                }
+            }
+            self.formula2(mesh, sp, m, w)
+        };
+        w.mask_ns += mask_ns;
+        if let (Some(t0), Some(t1), Some(t2)) = (t0, t1, t2) {
+            let t3 = Instant::now();
+            w.timed_points += 1;
+            w.timed_ns[0] += (t1 - t0).as_nanos() as u64;
+            w.timed_ns[1] += (t2 - t1).as_nanos() as u64;
+            w.timed_ns[2] += ((t3 - t2).as_nanos() as u64).saturating_sub(mask_ns);
+        }
+        sum
+    }
+
+    fn formula2(&self, mesh: &LightMesh, sp: &ShadingPoint, m: u32, w: &mut Worker) -> Vec3 {
+        let mat = &self.scene.materials[sp.material as usize];
+        let lights = &self.scene.lights;
+        let mut sum = Vec3::ZERO;
+        if let [(id, _)] = w.ids[..] {
+            // All candidates share one mask: c_i is m or 0.
+            for (word, bits) in mesh.mask(id).enumerate() {
+                let mut bits = bits;
+                while bits != 0 {
+                    let i = word * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    sum += light_term(mat, sp, &lights[i]);
+                }
+            }
+            return sum;
+        }
+        w.per_light.clear();
+        w.per_light.resize(lights.len(), 0);
+        for &(id, n) in &w.ids {
+            for (word, bits) in mesh.mask(id).enumerate() {
+                let mut bits = bits;
+                while bits != 0 {
+                    let i = word * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    w.per_light[i] += n;
+                }
+            }
+        }
+        let inv_m = 1.0 / m as f32;
+        for (light, &c) in lights.iter().zip(&w.per_light) {
+            if c == 0 {
+                continue;
+            }
+            let q = light_term(mat, sp, light);
+            sum += if c == m { q } else { q * (c as f32 * inv_m) };
+        }
+        sum
+    }
+
     /// Radiance along `ray` at recursion level `depth` (0 = camera ray).
-    pub fn radiance(&self, ray: &Ray, depth: u32, counts: &mut RayCounts) -> Vec3 {
+    pub fn radiance_in(&self, ray: &Ray, depth: u32, w: &mut Worker) -> Vec3 {
         let Some(hit) = self.accel.intersect(ray, f32::INFINITY) else {
             return self.scene.background;
         };
-        counts.shading_points += 1;
+        w.counts.shading_points += 1;
         let sp = self.shading_point(ray, &hit);
-        let mut l = self.direct(&sp, counts);
+        let mut l = match (self.method, self.mesh) {
+            (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, &sp, w),
+            _ => self.direct(&sp, &mut w.counts),
+        };
         let kr = self.scene.materials[sp.material as usize].kr;
         if kr > 0.0 && depth + 1 < self.scene.max_depth {
-            counts.reflection += 1;
+            w.counts.reflection += 1;
             let reflected = sp.spawn_ray(sp.rv);
-            l += self.radiance(&reflected, depth + 1, counts) * kr;
+            l += self.radiance_in(&reflected, depth + 1, w) * kr;
         }
+        l
+    }
+
+    /// [`Whitted::radiance_in`] with fresh scratch space, adding to `counts`.
+    pub fn radiance(&self, ray: &Ray, depth: u32, counts: &mut RayCounts) -> Vec3 {
+        let mut w = Worker::default();
+        let l = self.radiance_in(ray, depth, &mut w);
+        *counts = *counts + w.counts;
         l
     }
 }
 
-/// Renders `scene` with RRTA. Rows are shaded in parallel on the current rayon
-/// pool; every pixel depends only on its own rays, so the image is the same for
-/// any thread count. `rows_done` is bumped once per finished row (for progress).
+/// Renders `scene` with `settings.method`, building a fresh light mesh from
+/// `scene.light_mesh` for LMM and LMM1. See [`render_with`].
 pub fn render<A: Accelerator>(
     scene: &Scene,
     accel: &A,
     settings: &RenderSettings,
     rows_done: &AtomicUsize,
 ) -> Result<(Film, RayCounts), ValidationError> {
+    let mesh = if settings.method.uses_mesh() {
+        Some(LightMesh::new(
+            &scene.light_mesh,
+            scene.bounds(),
+            &scene.lights,
+        )?)
+    } else {
+        None
+    };
+    render_with(scene, accel, settings, mesh.as_ref(), rows_done).map(|(f, c, _)| (f, c))
+}
+
+/// Renders `scene` with `settings.method` over `mesh` (required for LMM and
+/// LMM1, which fill it lazily; a mesh can be reused while geometry and lights
+/// stay put). Rows are shaded in parallel on the current rayon pool; every
+/// pixel depends only on its own rays and on masks that are a function of
+/// their light point alone, so the image is the same for any thread count.
+/// `rows_done` is bumped once per finished row (for progress).
+pub fn render_with<A: Accelerator>(
+    scene: &Scene,
+    accel: &A,
+    settings: &RenderSettings,
+    mesh: Option<&LightMesh>,
+    rows_done: &AtomicUsize,
+) -> Result<(Film, RayCounts, LmmStats), ValidationError> {
     settings.validate()?;
+    if settings.method.uses_mesh() && mesh.is_none_or(|m| m.lights() != scene.lights.len()) {
+        return Err(ValidationError {
+            path: "light_mesh".into(),
+            message: format!(
+                "{} needs a light mesh over the scene's {} lights",
+                settings.method,
+                scene.lights.len()
+            ),
+        });
+    }
+    let before = mesh.map(|m| m.counters()).unwrap_or_default();
     let n = settings.spp_side()?;
     let mut camera = scene.camera.clone();
     camera.width = settings.width;
     camera.height = settings.height;
     let frame = camera.frame();
-    let tracer = Whitted::new(scene, accel);
+    let tracer = Whitted::with_method(scene, accel, settings.method, mesh);
     let mut film = Film::new(settings.width, settings.height);
     let inv_n = 1.0 / n as f32;
     let weight = 1.0 / (n * n) as f32;
-    let counts = film
+    let total = film
         .pixels
         .par_chunks_mut(settings.width as usize)
         .enumerate()
         .map(|(j, row)| {
-            let mut counts = RayCounts::default();
+            let mut w = Worker::default();
             for (i, px) in row.iter_mut().enumerate() {
                 let mut sum = Vec3::ZERO;
                 for sy in 0..n {
@@ -242,15 +615,26 @@ pub fn render<A: Accelerator>(
                         let a = (sx as f32 + 0.5) * inv_n;
                         let b = (sy as f32 + 0.5) * inv_n;
                         let ray = frame.ray(i as u32, j as u32, a, b);
-                        counts.camera += 1;
-                        sum += tracer.radiance(&ray, 0, &mut counts);
+                        w.counts.camera += 1;
+                        sum += tracer.radiance_in(&ray, 0, &mut w);
                     }
                 }
                 *px = sum * weight;
             }
             rows_done.fetch_add(1, Ordering::Relaxed);
-            counts
+            w
         })
-        .reduce(RayCounts::default, |a, b| a + b);
-    Ok((film, counts))
+        .reduce(Worker::default, |mut a, b| {
+            a.absorb(&b);
+            a
+        });
+    let mut counts = total.counts;
+    let mut lmm = total.lmm;
+    lmm.time = total.times();
+    if let Some(mesh) = mesh {
+        let after = mesh.counters();
+        counts.mask = after.segments - before.segments;
+        lmm.mesh = after;
+    }
+    Ok((film, counts, lmm))
 }

@@ -9,8 +9,11 @@
 //! This crate knows nothing of files, serde or GPUs: scenes arrive as
 //! [`scene::Scene`] values and images leave as [`film::Film`]s.
 //!
-//! - [`integrator`]: RRTA, Whitted's recursive ray tracer with sharp shadows,
-//!   formula (1).
+//! - [`integrator`]: Whitted's recursive ray tracer with three ways to light a
+//!   shading point: RRTA's sharp shadows, formula (1); the light mesh method
+//!   LMM, steps 1-6 and formula (2); and LMM1, LMM without step 3.
+//! - [`lightmesh`]: the light mesh itself: a lazily filled, sparse grid of
+//!   light points with per-light visibility masks, and regions of other density.
 //! - [`accel`]: the two-level acceleration structure (per-object BVHs under a
 //!   top-level BVH over instances) whose segment tests cost in proportion to
 //!   segment length, the paper's criterion (*).
@@ -38,6 +41,7 @@
 //!     lights: vec![PointLight { position: Vec3::new(0.0, 2.0, 0.0), color: Vec3::ONE,
 //!                               intensity: 10.0 }],
 //!     soft_light_radius: None,
+//!     light_mesh: Default::default(),
 //! };
 //! let accel = SceneAccel::build(&scene);
 //! let (film, _) = render(&scene, &accel, &RenderSettings::for_scene(&scene),
@@ -51,6 +55,7 @@ pub mod camera;
 pub mod film;
 pub mod geometry;
 pub mod integrator;
+pub mod lightmesh;
 pub mod rng;
 pub mod scene;
 pub mod shape;
@@ -64,7 +69,8 @@ pub mod prelude {
     pub use crate::camera::Camera;
     pub use crate::film::Film;
     pub use crate::geometry::{Aabb, Ray};
-    pub use crate::integrator::{RayCounts, RenderSettings, render};
+    pub use crate::integrator::{LmmStats, Method, RayCounts, RenderSettings, render, render_with};
+    pub use crate::lightmesh::{LightMesh, LightMeshSettings, MeshRegion};
     pub use crate::scene::{Material, Object, PointLight, Scene, Shape};
     pub use crate::shape::{Sphere, TriangleMesh};
     pub use glam::{Affine3A, Vec3};

@@ -6,6 +6,8 @@ use std::sync::Arc;
 use glam::{Affine3A, Vec3};
 
 use crate::camera::Camera;
+use crate::geometry::Aabb;
+use crate::lightmesh::LightMeshSettings;
 use crate::shape::{Sphere, TriangleMesh};
 
 /// Index into [`Scene::materials`].
@@ -72,6 +74,8 @@ pub struct Scene {
     pub lights: Vec<PointLight>,
     /// Radius of the sphere lights of the soft-shadow ground truth, if given.
     pub soft_light_radius: Option<f32>,
+    /// Light mesh parameters for LMM and LMM1 (defaults fit any scene).
+    pub light_mesh: LightMeshSettings,
 }
 
 /// Largest image side and pixel count a render accepts; larger requests are
@@ -176,6 +180,7 @@ impl Scene {
                 format!("{} is not in 1..={MAX_DEPTH}", self.max_depth),
             ));
         }
+        self.light_mesh.validate()?;
         if let Some(r) = self.soft_light_radius {
             if !(r.is_finite() && r >= 0.0) {
                 return Err(err(
@@ -305,6 +310,18 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// World-space bounds of all objects (each object's box through its
+    /// transform, so rotated objects give a conservative box).
+    pub fn bounds(&self) -> Aabb {
+        self.objects.iter().fold(Aabb::EMPTY, |b, o| {
+            let local = match &o.shape {
+                Shape::Mesh(m) => m.bounds(),
+                Shape::Sphere(s) => s.bounds(),
+            };
+            b.union(local.transformed(&o.world_from_object))
+        })
     }
 
     /// Total triangle count over all objects (instances counted each time).

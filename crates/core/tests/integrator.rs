@@ -95,7 +95,8 @@ fn calibration_white_plane_under_a_10_w_sr_light_at_2_m() {
             camera: 1,
             shadow: 1,
             reflection: 0,
-            shading_points: 1
+            shading_points: 1,
+            ..Default::default()
         }
     );
 }
@@ -245,7 +246,8 @@ fn a_mirror_returns_kr_times_what_it_reflects() {
                 camera: 1,
                 shadow: 1,
                 reflection: 1,
-                shading_points: 2
+                shading_points: 2,
+                ..Default::default()
             }
         );
     }

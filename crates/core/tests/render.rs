@@ -142,6 +142,7 @@ fn images_do_not_depend_on_the_thread_count() {
         width: 48,
         height: 36,
         spp: 4,
+        method: Method::Rrta,
     };
     let (film1, counts1) = render_in_pool(&scene, 1, &settings);
 
@@ -180,6 +181,7 @@ fn the_accelerator_does_not_change_the_image() {
         width: 32,
         height: 24,
         spp: 1,
+        method: Method::Rrta,
     };
     let accel = SceneAccel::build(&scene);
     let rows = AtomicUsize::new(0);
@@ -244,6 +246,7 @@ fn the_portable_traversal_gives_the_same_hits_and_image() {
         width: 96,
         height: 72,
         spp: 1,
+        method: Method::Rrta,
     };
     let (a, ca) = render(&scene, &accel, &settings, &AtomicUsize::new(0)).unwrap();
     let (b, cb) = render(&scene, &portable, &settings, &AtomicUsize::new(0)).unwrap();

@@ -167,6 +167,7 @@ fn absurd_resolutions_are_refused_before_allocating() {
             width: w,
             height: h,
             spp: 1,
+            method: Method::Rrta,
         };
         let e = settings.validate().unwrap_err();
         assert!(e.message.contains(&format!("{w}x{h}")), "{e}");
@@ -180,6 +181,7 @@ fn absurd_resolutions_are_refused_before_allocating() {
         width: 4096,
         height: 4096,
         spp: 1,
+        method: Method::Rrta,
     }
     .validate()
     .unwrap();
@@ -194,6 +196,7 @@ fn sample_counts_must_be_square() {
             width: 4,
             height: 4,
             spp,
+            method: Method::Rrta,
         };
         let e = settings.validate().unwrap_err();
         assert_eq!(e.path, "spp", "spp = {spp}: {e}");
@@ -209,6 +212,7 @@ fn sample_counts_must_be_square() {
             width: 4,
             height: 4,
             spp,
+            method: Method::Rrta,
         };
         assert_eq!(settings.spp_side().unwrap(), side);
         let (film, counts) = render(&s, &accel, &settings, &AtomicUsize::new(0)).unwrap();

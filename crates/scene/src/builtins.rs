@@ -83,6 +83,7 @@ impl Parts {
             objects,
             lights: self.lights,
             soft_light_radius,
+            light_mesh: Default::default(),
         }
     }
 }

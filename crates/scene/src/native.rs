@@ -867,6 +867,7 @@ impl SceneFile {
             objects,
             lights,
             soft_light_radius,
+            light_mesh: Default::default(),
         })
     }
 

@@ -406,6 +406,7 @@ fn convert(doc: ReferenceScene) -> Result<Scene, Invalid> {
         objects,
         lights,
         soft_light_radius,
+        light_mesh: Default::default(),
     })
 }
 

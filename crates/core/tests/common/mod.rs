@@ -98,6 +98,7 @@ pub fn scene(objects: Vec<Object>, materials: Vec<Material>, lights: Vec<PointLi
         objects,
         lights,
         soft_light_radius: None,
+        light_mesh: Default::default(),
     }
 }
 

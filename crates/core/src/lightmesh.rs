@@ -1,0 +1,745 @@
+//! The light mesh of the paper (LMM): a uniform grid of light points with step
+//! `h`, each carrying a visibility mask over the lights, interpolated at each
+//! shading point within the radius `r = h * kI` (steps 1-6, formula 2).
+//!
+//! # Storage
+//! A mask is computed only when a shading point first needs it (the paper's
+//! lazy evaluation), exactly once, under parallel rendering, with no lock on
+//! the path that reads a computed mask:
+//!
+//! - Light points live in **bricks** of 4 x 4 x 4 cells under a sparse radix
+//!   tree (64 children per node), allocated when first touched, so memory grows
+//!   with the points used and never with the whole grid.
+//! - A cell is one `AtomicU32`: `0` = not computed, `1` = being computed by some
+//!   thread, `2 + id` = computed, with `id` naming the mask in a table of
+//!   distinct masks. The first thread to move a cell from `0` to `1` traces the
+//!   mask's shadow segments; others that need the same cell meanwhile wait for
+//!   it (a few microseconds), so every mask is traced once.
+//! - Neighbouring light points mostly see the same lights, so masks are
+//!   **interned**: a cell holds 4 bytes whatever the number of lights, and each
+//!   distinct mask (`ceil(nL / 64)` words) is stored once. Interning takes a
+//!   sharded mutex, but only after tracing `nL` segments, never on a read.
+//!
+//! # Variable density
+//! The mesh has an outer level over the scene's bounds (or a given box) and
+//! optional regions, boxes with their own `h` and `kI`. A shading point uses
+//! the smallest region that contains it (a region nested in another overrides
+//! it; between equal volumes the later one wins), else the outer level. Each
+//! level's lattice extends `r` past its box, so points near a region's face
+//! still find a whole interpolation sphere.
+
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::ptr;
+use std::sync::atomic::{AtomicPtr, AtomicU32, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock};
+use std::time::Instant;
+
+use glam::Vec3;
+
+use crate::accel::Accelerator;
+use crate::geometry::{Aabb, Ray};
+use crate::scene::{PointLight, ValidationError};
+
+/// Default `kI`: the interpolation sphere holds about 33 light points, 17 of
+/// them above a flat surface.
+pub const DEFAULT_K: f32 = 2.0;
+/// With no step given, `h` is the outer box's diagonal over this.
+pub const DEFAULT_STEPS_PER_DIAGONAL: f32 = 400.0;
+/// Largest `kI`: the sphere then holds about 17 000 light points.
+pub const MAX_K: f32 = 16.0;
+/// Most light points along one axis of one level (21-bit lattice coordinates).
+pub const MAX_AXIS_POINTS: u64 = 1 << 21;
+
+/// The light mesh parameters of a scene, as a user gives them; resolved into a
+/// [`LightMesh`] by [`LightMesh::new`].
+///
+/// `step` is `h`; `k` is `kI`; `penumbra` asks for a penumbra width instead of a
+/// step (`r = penumbra / 2`, so `h = penumbra / (2 kI)`). Give `step` or
+/// `penumbra`, not both; with neither, `h` is the box's diagonal over
+/// [`DEFAULT_STEPS_PER_DIAGONAL`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LightMeshSettings {
+    pub step: Option<f32>,
+    pub k: Option<f32>,
+    pub penumbra: Option<f32>,
+    /// The box the outer level covers; default: the scene's bounds.
+    pub bounds: Option<Aabb>,
+    pub regions: Vec<MeshRegion>,
+}
+
+/// A box of the scene with its own mesh density. `step`, `k` and `penumbra`
+/// mean what they mean in [`LightMeshSettings`]; what a region leaves out it
+/// takes from the outer level (its `k`, and its `h` unless a penumbra is given).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshRegion {
+    pub name: String,
+    pub bounds: Aabb,
+    pub step: Option<f32>,
+    pub k: Option<f32>,
+    pub penumbra: Option<f32>,
+}
+
+fn err(path: impl Into<String>, message: impl Into<String>) -> ValidationError {
+    ValidationError {
+        path: path.into(),
+        message: message.into(),
+    }
+}
+
+fn positive(path: &str, what: &str, v: Option<f32>) -> Result<(), ValidationError> {
+    match v {
+        Some(x) if !(x.is_finite() && x > 0.0) => Err(err(
+            path,
+            format!("{what} must be a positive finite number, not {x}"),
+        )),
+        _ => Ok(()),
+    }
+}
+
+fn check_k(path: &str, k: Option<f32>) -> Result<(), ValidationError> {
+    positive(path, "the interpolation factor kI", k)?;
+    match k {
+        Some(k) if k > MAX_K => Err(err(
+            path,
+            format!(
+                "kI = {k} is above the largest, {MAX_K} (the sphere would hold millions of points)"
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+fn check_box(path: &str, b: &Aabb) -> Result<(), ValidationError> {
+    if !(b.min.is_finite() && b.max.is_finite()) {
+        return Err(err(
+            path,
+            format!("box {} .. {} is not finite", b.min, b.max),
+        ));
+    }
+    if b.is_empty() {
+        return Err(err(
+            path,
+            format!("box {} .. {} is empty (min above max)", b.min, b.max),
+        ));
+    }
+    Ok(())
+}
+
+impl LightMeshSettings {
+    /// Checks every number; the point counts are checked by [`LightMesh::new`],
+    /// which knows the scene's bounds.
+    pub fn validate(&self) -> Result<(), ValidationError> {
+        positive("light_mesh.step", "the mesh step h", self.step)?;
+        check_k("light_mesh.k", self.k)?;
+        positive("light_mesh.penumbra", "the penumbra width", self.penumbra)?;
+        if self.step.is_some() && self.penumbra.is_some() {
+            return Err(err(
+                "light_mesh.penumbra",
+                "give the mesh step or the penumbra width, not both",
+            ));
+        }
+        if let Some(b) = &self.bounds {
+            check_box("light_mesh.bounds", b)?;
+        }
+        for (i, r) in self.regions.iter().enumerate() {
+            let p = |f: &str| format!("light_mesh.regions[{i}].{f}");
+            check_box(&p("bounds"), &r.bounds)?;
+            positive(&p("step"), "the mesh step h", r.step)?;
+            check_k(&p("k"), r.k)?;
+            positive(&p("penumbra"), "the penumbra width", r.penumbra)?;
+            if r.step.is_some() && r.penumbra.is_some() {
+                return Err(err(
+                    p("penumbra"),
+                    "give the mesh step or the penumbra width, not both",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Bits per axis of a brick (4 x 4 x 4 cells) and of a tree node's fan-out
+/// (4 x 4 x 4 children).
+const BRICK_BITS: u32 = 2;
+const FAN_BITS: u32 = 2;
+const CELLS: usize = 1 << (3 * BRICK_BITS);
+const FAN: usize = 1 << (3 * FAN_BITS);
+
+const EMPTY: u32 = 0;
+const BUSY: u32 = 1;
+const FIRST_ID: u32 = 2;
+
+struct Brick {
+    cells: [AtomicU32; CELLS],
+}
+
+struct Node {
+    children: [AtomicPtr<()>; FAN],
+}
+
+/// A sparse radix tree over one level's lattice: `depth` levels of [`Node`]s
+/// above [`Brick`]s. Children are created on first touch with a
+/// compare-and-swap (the loser frees its copy), so lookups never lock.
+struct Tree {
+    depth: u32,
+    root: Box<Node>,
+    nodes: AtomicUsize,
+    bricks: AtomicUsize,
+}
+
+fn new_node() -> Box<Node> {
+    Box::new(Node {
+        children: std::array::from_fn(|_| AtomicPtr::new(ptr::null_mut())),
+    })
+}
+
+fn new_brick() -> Box<Brick> {
+    Box::new(Brick {
+        cells: std::array::from_fn(|_| AtomicU32::new(EMPTY)),
+    })
+}
+
+impl Tree {
+    /// A tree whose coordinates go up to `max_dim - 1` on every axis.
+    fn new(max_dim: u64) -> Self {
+        let bits = 64 - (max_dim.max(2) - 1).leading_zeros();
+        let depth = bits.saturating_sub(BRICK_BITS).div_ceil(FAN_BITS).max(1);
+        Self {
+            depth,
+            root: new_node(),
+            nodes: AtomicUsize::new(1),
+            bricks: AtomicUsize::new(0),
+        }
+    }
+
+    fn bytes(&self) -> usize {
+        self.nodes.load(Ordering::Relaxed) * size_of::<Node>()
+            + self.bricks.load(Ordering::Relaxed) * size_of::<Brick>()
+    }
+
+    /// The brick holding lattice point `c`, created if absent.
+    fn brick(&self, c: [u32; 3]) -> &Brick {
+        let mut node: &Node = &self.root;
+        for level in (0..self.depth).rev() {
+            let shift = BRICK_BITS + FAN_BITS * level;
+            let m = (1 << FAN_BITS) - 1;
+            let slot = ((c[0] >> shift) & m)
+                | (((c[1] >> shift) & m) << FAN_BITS)
+                | (((c[2] >> shift) & m) << (2 * FAN_BITS));
+            let child = &node.children[slot as usize];
+            let mut p = child.load(Ordering::Acquire);
+            if p.is_null() {
+                let fresh: *mut () = if level == 0 {
+                    Box::into_raw(new_brick()).cast()
+                } else {
+                    Box::into_raw(new_node()).cast()
+                };
+                match child.compare_exchange(
+                    ptr::null_mut(),
+                    fresh,
+                    Ordering::AcqRel,
+                    Ordering::Acquire,
+                ) {
+                    Ok(_) => {
+                        p = fresh;
+                        if level == 0 {
+                            self.bricks.fetch_add(1, Ordering::Relaxed);
+                        } else {
+                            self.nodes.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    Err(winner) => {
+                        // SAFETY: `fresh` came from `Box::into_raw` above and
+                        // was never shared: the exchange failed.
+                        unsafe {
+                            if level == 0 {
+                                drop(Box::from_raw(fresh.cast::<Brick>()));
+                            } else {
+                                drop(Box::from_raw(fresh.cast::<Node>()));
+                            }
+                        }
+                        p = winner;
+                    }
+                }
+            }
+            if level == 0 {
+                // SAFETY: children of level-0 nodes are bricks made by
+                // `Box::into_raw`; they live until the tree is dropped, and the
+                // tree outlives `&self`.
+                return unsafe { &*p.cast::<Brick>() };
+            }
+            // SAFETY: as above, for inner nodes.
+            node = unsafe { &*p.cast::<Node>() };
+        }
+        unreachable!("depth >= 1")
+    }
+}
+
+impl Drop for Tree {
+    fn drop(&mut self) {
+        fn free(node: &mut Node, level: u32) {
+            for child in &mut node.children {
+                let p = *child.get_mut();
+                if p.is_null() {
+                    continue;
+                }
+                // SAFETY: every non-null child came from `Box::into_raw` of the
+                // type its level implies, and is freed exactly once, here.
+                unsafe {
+                    if level == 0 {
+                        drop(Box::from_raw(p.cast::<Brick>()));
+                    } else {
+                        let mut n = Box::from_raw(p.cast::<Node>());
+                        free(&mut n, level - 1);
+                    }
+                }
+            }
+        }
+        free(&mut self.root, self.depth - 1);
+    }
+}
+
+/// Distinct masks, each stored once, addressed by id. Reads are lock-free
+/// (segments of doubling size, published once); interning locks one of a few
+/// shards.
+struct MaskTable {
+    words: usize,
+    segments: [OnceLock<Box<[AtomicU64]>>; 32],
+    shards: [Mutex<HashMap<Box<[u64]>, u32>>; 16],
+    next: AtomicU32,
+}
+
+/// Masks in the first segment; segment `s` holds `SEGMENT0 << s`.
+const SEGMENT0: usize = 256;
+
+fn segment_of(id: usize) -> (usize, usize) {
+    let s = (id / SEGMENT0 + 1).ilog2() as usize;
+    (s, id - SEGMENT0 * ((1 << s) - 1))
+}
+
+impl MaskTable {
+    fn new(lights: usize) -> Self {
+        Self {
+            words: lights.div_ceil(64).max(1),
+            segments: std::array::from_fn(|_| OnceLock::new()),
+            shards: std::array::from_fn(|_| Mutex::new(HashMap::new())),
+            next: AtomicU32::new(0),
+        }
+    }
+
+    fn segment(&self, s: usize) -> &[AtomicU64] {
+        self.segments[s].get_or_init(|| {
+            (0..(SEGMENT0 << s) * self.words)
+                .map(|_| AtomicU64::new(0))
+                .collect()
+        })
+    }
+
+    /// The words of mask `id` (which [`MaskTable::intern`] returned).
+    #[inline]
+    fn get(&self, id: u32) -> &[AtomicU64] {
+        let (s, i) = segment_of(id as usize);
+        let seg = self.segments[s].get().expect("interned ids have segments");
+        &seg[i * self.words..(i + 1) * self.words]
+    }
+
+    fn intern(&self, mask: &[u64]) -> u32 {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        mask.hash(&mut h);
+        let shard = &self.shards[(h.finish() % 16) as usize];
+        let mut map = shard.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(&id) = map.get(mask) {
+            return id;
+        }
+        let id = self.next.fetch_add(1, Ordering::Relaxed);
+        assert!(id < u32::MAX - FIRST_ID, "more than 4e9 distinct masks");
+        let (s, i) = segment_of(id as usize);
+        let seg = self.segment(s);
+        for (w, &m) in mask.iter().enumerate() {
+            seg[i * self.words + w].store(m, Ordering::Relaxed);
+        }
+        map.insert(mask.into(), id);
+        id
+    }
+
+    fn len(&self) -> usize {
+        self.next.load(Ordering::Relaxed) as usize
+    }
+
+    /// Bytes held: the segments, and an estimate of the interning maps (their
+    /// buckets and the boxed key copies).
+    fn bytes(&self) -> usize {
+        let segs: usize = self
+            .segments
+            .iter()
+            .filter_map(|s| s.get())
+            .map(|s| s.len() * 8)
+            .sum();
+        let maps: usize = self
+            .shards
+            .iter()
+            .map(|m| {
+                let m = m.lock().unwrap_or_else(|e| e.into_inner());
+                m.capacity() * (size_of::<(Box<[u64]>, u32)>() + 1) + m.len() * self.words * 8
+            })
+            .sum();
+        segs + maps
+    }
+}
+
+/// The resolved parameters of one mesh level.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LevelParams {
+    /// Mesh step `h`.
+    pub step: f32,
+    /// `kI`.
+    pub k: f32,
+    /// Interpolation radius `r = h kI`.
+    pub radius: f32,
+}
+
+/// One level of the mesh: a lattice `origin + h (i, j, k)` with its storage.
+pub struct Level {
+    pub name: String,
+    /// Where this level applies.
+    pub bounds: Aabb,
+    pub params: LevelParams,
+    origin: Vec3,
+    inv_step: f32,
+    dims: [u32; 3],
+    volume: f32,
+    tree: Tree,
+}
+
+impl Level {
+    fn new(
+        name: String,
+        bounds: Aabb,
+        params: LevelParams,
+        path: &str,
+    ) -> Result<Self, ValidationError> {
+        let h = params.step as f64;
+        // Lattice points sit at `bounds.min + (j + 1/2) h`: half a step off the
+        // box's faces, where the scene's own planes often lie. `pad` more
+        // points on each side cover the interpolation sphere of points on the
+        // box's faces.
+        let pad = params.k.ceil() as f64 + 1.0;
+        let ext = bounds.extent().as_dvec3();
+        let mut dims = [0u32; 3];
+        for (a, d) in dims.iter_mut().enumerate() {
+            let n = (ext[a] / h).ceil() + 2.0 * pad + 1.0;
+            if n.is_nan() || n > MAX_AXIS_POINTS as f64 {
+                let axis = ["x", "y", "z"][a];
+                return Err(err(
+                    path,
+                    format!(
+                        "a mesh step of {} over {} along {axis} makes {n:.3e} light points on that axis; \
+                         the most is {MAX_AXIS_POINTS} (use a larger step or a region)",
+                        params.step, ext[a]
+                    ),
+                ));
+            }
+            *d = n as u32;
+        }
+        let origin = bounds.min + Vec3::splat((0.5 - pad) as f32 * params.step);
+        let max_dim = *dims.iter().max().expect("three axes") as u64;
+        Ok(Self {
+            name,
+            bounds,
+            params,
+            origin,
+            inv_step: 1.0 / params.step,
+            dims,
+            volume: {
+                let e = bounds.extent();
+                e.x * e.y * e.z
+            },
+            tree: Tree::new(max_dim),
+        })
+    }
+
+    /// Lattice points along each axis.
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    /// Position of lattice point `c`.
+    #[inline]
+    pub fn point(&self, c: [u32; 3]) -> Vec3 {
+        self.origin + Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32) * self.params.step
+    }
+}
+
+/// A light point chosen for a shading point: its lattice coordinates and
+/// position.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    pub cell: [u32; 3],
+    pub x: Vec3,
+}
+
+/// Counters of the mesh over its lifetime.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MeshCounters {
+    /// Light points whose masks were computed (the paper's N_LM).
+    pub computed: u64,
+    /// Shadow segments traced from light points to lights.
+    pub segments: u64,
+    /// Distinct masks among the computed ones.
+    pub distinct_masks: u64,
+    pub bricks: u64,
+    pub nodes: u64,
+    /// Bytes of storage held: tree nodes, bricks and the mask table.
+    pub bytes: u64,
+}
+
+/// The light mesh: levels, their sparse storage, and the lights it masks.
+pub struct LightMesh {
+    /// Regions first, smallest first (later first among equal volumes); the
+    /// outer level last.
+    levels: Vec<Level>,
+    lights: Vec<Vec3>,
+    masks: MaskTable,
+    computed: AtomicU64,
+    segments: AtomicU64,
+}
+
+fn resolve(
+    step: Option<f32>,
+    k: Option<f32>,
+    penumbra: Option<f32>,
+    fallback: LevelParams,
+) -> LevelParams {
+    let k = k.unwrap_or(fallback.k);
+    let step = match (step, penumbra) {
+        (Some(h), _) => h,
+        (None, Some(w)) => w / (2.0 * k),
+        (None, None) => fallback.step,
+    };
+    LevelParams {
+        step,
+        k,
+        radius: step * k,
+    }
+}
+
+impl LightMesh {
+    /// Resolves `settings` over a scene whose geometry spans `scene_bounds`,
+    /// for `lights`. Nothing is allocated for the lattice itself.
+    pub fn new(
+        settings: &LightMeshSettings,
+        scene_bounds: Aabb,
+        lights: &[PointLight],
+    ) -> Result<Self, ValidationError> {
+        settings.validate()?;
+        let outer_box = settings.bounds.unwrap_or(scene_bounds);
+        let k = settings.k.unwrap_or(DEFAULT_K);
+        let auto_step = {
+            let d = outer_box.diagonal();
+            if d > 0.0 && d.is_finite() {
+                d / DEFAULT_STEPS_PER_DIAGONAL
+            } else {
+                1.0
+            }
+        };
+        let outer = resolve(
+            settings.step,
+            Some(k),
+            settings.penumbra,
+            LevelParams {
+                step: auto_step,
+                k,
+                radius: auto_step * k,
+            },
+        );
+        let mut levels = Vec::new();
+        for (i, r) in settings.regions.iter().enumerate() {
+            let params = resolve(r.step, r.k, r.penumbra, outer);
+            levels.push(Level::new(
+                r.name.clone(),
+                r.bounds,
+                params,
+                &format!("light_mesh.regions[{i}].step"),
+            )?);
+        }
+        // Smallest first; `sort_by` is stable, so reverse first to put the
+        // later of two equal volumes first.
+        levels.reverse();
+        levels.sort_by(|a, b| a.volume.total_cmp(&b.volume));
+        if !outer_box.is_empty() {
+            let mut outer_level = Level::new("outer".into(), outer_box, outer, "light_mesh.step")?;
+            // Shading points a hair outside the scene's bounds (rounding of the
+            // hit point) still belong to the outer level.
+            if settings.bounds.is_none() {
+                let pad = Vec3::splat(outer.radius);
+                outer_level.bounds = Aabb::new(outer_box.min - pad, outer_box.max + pad);
+            }
+            levels.push(outer_level);
+        }
+        Ok(Self {
+            levels,
+            lights: lights.iter().map(|l| l.position).collect(),
+            masks: MaskTable::new(lights.len()),
+            computed: AtomicU64::new(0),
+            segments: AtomicU64::new(0),
+        })
+    }
+
+    /// The levels, regions first (smallest first), the outer level last.
+    pub fn levels(&self) -> &[Level] {
+        &self.levels
+    }
+
+    /// The outer level's parameters (`None` for an empty scene).
+    pub fn outer(&self) -> Option<LevelParams> {
+        self.levels.last().map(|l| l.params)
+    }
+
+    /// Number of lights the masks cover.
+    pub fn lights(&self) -> usize {
+        self.lights.len()
+    }
+
+    /// Words per mask: `ceil(nL / 64)`.
+    pub fn words(&self) -> usize {
+        self.masks.words
+    }
+
+    /// The level that applies at `p`: the smallest region containing it, else
+    /// the outer level; `None` outside the mesh.
+    pub fn level_at(&self, p: Vec3) -> Option<&Level> {
+        self.levels.iter().find(|l| l.bounds.contains(p))
+    }
+
+    /// Steps 1 and 2 at shading point `p` with geometric normal `n_geom`:
+    /// appends to `out` the light points of `level` with `|x - p| < r` that lie
+    /// on the seen side, `(n_geom, x - p) >= 0`. Returns the size of the step-1
+    /// set.
+    pub fn gather(&self, level: &Level, p: Vec3, n_geom: Vec3, out: &mut Vec<Candidate>) -> u32 {
+        let k = level.params.k;
+        let r2 = level.params.radius * level.params.radius;
+        let u = (p - level.origin) * level.inv_step;
+        let mut lo = [0u32; 3];
+        let mut hi = [0u32; 3];
+        for a in 0..3 {
+            let l = (u[a] - k).ceil().max(0.0);
+            let h = (u[a] + k).floor().min(level.dims[a] as f32 - 1.0);
+            if l.is_nan() || h.is_nan() || l > h {
+                return 0;
+            }
+            lo[a] = l as u32;
+            hi[a] = h as u32;
+        }
+        let mut n1 = 0;
+        for z in lo[2]..=hi[2] {
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    let c = [x, y, z];
+                    let xp = level.point(c);
+                    let d = xp - p;
+                    if d.length_squared() < r2 {
+                        n1 += 1;
+                        if n_geom.dot(d) >= 0.0 {
+                            out.push(Candidate { cell: c, x: xp });
+                        }
+                    }
+                }
+            }
+        }
+        n1
+    }
+
+    /// Step 5's input: the id of light point `c`'s mask in `level`, tracing
+    /// its shadow segments on first use. The mask's words are
+    /// [`LightMesh::mask`]`(id)`.
+    pub fn mask_id<A: Accelerator>(&self, level: &Level, c: [u32; 3], accel: &A) -> u32 {
+        self.lookup(level, c, accel).0
+    }
+
+    /// [`LightMesh::mask_id`], and the nanoseconds this call spent tracing.
+    #[inline]
+    pub(crate) fn lookup<A: Accelerator>(
+        &self,
+        level: &Level,
+        c: [u32; 3],
+        accel: &A,
+    ) -> (u32, u64) {
+        let brick = level.tree.brick(c);
+        let m = (1u32 << BRICK_BITS) - 1;
+        let local = (c[0] & m) | ((c[1] & m) << BRICK_BITS) | ((c[2] & m) << (2 * BRICK_BITS));
+        let cell = &brick.cells[local as usize];
+        let v = cell.load(Ordering::Acquire);
+        if v >= FIRST_ID {
+            return (v - FIRST_ID, 0);
+        }
+        if v == EMPTY
+            && cell
+                .compare_exchange(EMPTY, BUSY, Ordering::Acquire, Ordering::Acquire)
+                .is_ok()
+        {
+            let t = Instant::now();
+            let mask = self.evaluate(level.point(c), accel);
+            let id = self.masks.intern(&mask);
+            cell.store(id + FIRST_ID, Ordering::Release);
+            self.computed.fetch_add(1, Ordering::Relaxed);
+            return (id, t.elapsed().as_nanos() as u64);
+        }
+        // Another thread is tracing this mask: wait for it.
+        let t = Instant::now();
+        let mut spins = 0u32;
+        loop {
+            let v = cell.load(Ordering::Acquire);
+            if v >= FIRST_ID {
+                return (v - FIRST_ID, t.elapsed().as_nanos() as u64);
+            }
+            spins += 1;
+            if spins < 64 {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+
+    /// The words of mask `id`: bit `i % 64` of word `i / 64` is `N^x(i)`.
+    #[inline]
+    pub fn mask(&self, id: u32) -> impl Iterator<Item = u64> + '_ {
+        self.masks.get(id).iter().map(|w| w.load(Ordering::Relaxed))
+    }
+
+    /// `N^x(i) = V(i, x)` for every light: one shadow segment from the free
+    /// point `x` to each light.
+    pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
+        let mut mask = vec![0u64; self.masks.words];
+        for (i, &l) in self.lights.iter().enumerate() {
+            let v = l - x;
+            let len = v.length();
+            let visible = len == 0.0 || !accel.occluded(&Ray::new(x, v / len), len);
+            if visible {
+                mask[i / 64] |= 1 << (i % 64);
+            }
+        }
+        self.segments
+            .fetch_add(self.lights.len() as u64, Ordering::Relaxed);
+        mask
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> MeshCounters {
+        let (mut bricks, mut nodes, mut bytes) = (0, 0, 0);
+        for l in &self.levels {
+            bricks += l.tree.bricks.load(Ordering::Relaxed) as u64;
+            nodes += l.tree.nodes.load(Ordering::Relaxed) as u64;
+            bytes += l.tree.bytes() as u64;
+        }
+        MeshCounters {
+            computed: self.computed.load(Ordering::Relaxed),
+            segments: self.segments.load(Ordering::Relaxed),
+            distinct_masks: self.masks.len() as u64,
+            bricks,
+            nodes,
+            bytes: bytes + self.masks.bytes() as u64 + (size_of::<Self>() as u64),
+        }
+    }
+}
