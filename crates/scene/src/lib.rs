@@ -11,7 +11,8 @@
 //!   `box`, `quad` (alias `plane`) and `instance` (another placement of an
 //!   earlier object's shape, sharing its mesh), each with an optional
 //!   `transform` (translate, rotations about X, Y, Z in degrees, scale, or a
-//!   4x4 matrix); point lights.
+//!   4x4 matrix); point lights; the light mesh's step, `kI`, penumbra
+//!   width, box and regions (`[light_mesh]`).
 //! - **Reference layout, `.json`** ([`reference`](mod@reference)): the plain layout of
 //!   `shared/scenes/*.json`, every value spelt out, meshes and spheres in
 //!   world space, for exchange with other renderers.

@@ -5,10 +5,12 @@
 //! A file is a [`SceneFile`]: top-level settings, a `[camera]`
 //! ([`CameraDesc`]), named `[materials.NAME]` ([`MaterialDesc`]),
 //! `[[objects]]` ([`ObjectDesc`], one of the [`ObjectKind`]s, each with an
-//! optional [`TransformDesc`]) and `[[lights]]` ([`LightDesc`]). Unknown keys
-//! are refused everywhere. Every value keeps its place in the file
-//! ([`Spanned`]), so that errors found after parsing (a negative radius, an
-//! unknown material) still say `file:line:column`.
+//! optional [`TransformDesc`]), `[[lights]]` ([`LightDesc`]) and the light
+//! mesh's `[light_mesh]` ([`LightMeshDesc`], with `[[light_mesh.regions]]`,
+//! [`MeshRegionDesc`]). Unknown keys are refused everywhere. Every value
+//! keeps its place in the file ([`Spanned`]), so that errors found after
+//! parsing (a negative radius, an unknown material, an empty mesh region)
+//! still say `file:line:column`.
 //!
 //! Numbers are read as `f64` and must be finite and within `f32` range: TOML
 //! allows `inf` and `nan`, a scene does not.
@@ -19,7 +21,9 @@ use std::ops::Range;
 use std::sync::Arc;
 
 use lightmesh_core::camera::Camera;
+use lightmesh_core::geometry::Aabb;
 use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3};
+use lightmesh_core::lightmesh::{LightMeshSettings, MeshRegion};
 use lightmesh_core::scene::{
     MAX_DEPTH, MAX_IMAGE_SIDE, Material, Object, PointLight, Scene, Shape, validate_resolution,
 };
@@ -31,7 +35,7 @@ pub use toml::Spanned;
 use crate::error::{Invalid, Location, SceneError, fmt3, key, num as fmt_num, to_f32};
 use crate::mesh::MeshBuilder;
 use crate::reference::unknown_material;
-use crate::validation::{Section, map_validation};
+use crate::validation::{MeshKey, Section, map_validation};
 
 /// A whole scene file. Everything but `[camera]` may be left out.
 ///
@@ -65,6 +69,7 @@ pub struct SceneFile {
     pub objects: Vec<Spanned<ObjectDesc>>,
     #[serde(default)]
     pub lights: Vec<Spanned<LightDesc>>,
+    pub light_mesh: Option<Spanned<LightMeshDesc>>,
 }
 
 /// `[camera]`: a pinhole camera at `position` looking at `look_at`.
@@ -149,6 +154,180 @@ pub struct LightDesc {
     pub color: Option<Spanned<Vec3OrScalar>>,
     /// Radiant intensity in W/sr.
     pub intensity: Spanned<f64>,
+}
+
+/// `[light_mesh]`: the light mesh of LMM and LMM1 (soft shadows), all keys
+/// optional. The mesh step `h` is `step`, or comes from a penumbra width:
+/// `r = penumbra / 2`, `h = r / k` (give one of the two, not both; with
+/// neither, `h` is the box's diagonal / 400). `k` is the interpolation factor
+/// `kI` (`r = h kI`, default 2, at most 16). `bounds` is the box the mesh
+/// covers (default: the scene's bounds). `[[light_mesh.regions]]`
+/// ([`MeshRegionDesc`]) are boxes with their own density. The command line's
+/// `--mesh-step`, `--mesh-k` and `--penumbra` override the outer level.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// [light_mesh]
+/// step = 0.05                                            # h, or instead: penumbra = 0.2
+/// k = 2                                                  # kI: r = h kI
+/// bounds = { min = [-10, 0, -10], max = [10, 5, 10] }    # default: the scene's bounds
+/// "#, "light_mesh.toml")?;
+/// let m = &scene.light_mesh;
+/// assert_eq!((m.step, m.k, m.penumbra), (Some(0.05), Some(2.0), None));
+/// assert_eq!(m.bounds.unwrap().max.y, 5.0);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightMeshDesc {
+    /// `h`, scene units.
+    pub step: Option<Spanned<f64>>,
+    /// `kI`.
+    pub k: Option<Spanned<f64>>,
+    /// Penumbra width, instead of `step`.
+    pub penumbra: Option<Spanned<f64>>,
+    pub bounds: Option<Spanned<BoundsDesc>>,
+    #[serde(default)]
+    pub regions: Vec<Spanned<MeshRegionDesc>>,
+}
+
+/// An axis-aligned box, `{ min = [x, y, z], max = [x, y, z] }`; `min` may not
+/// be above `max` on any axis.
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundsDesc {
+    pub min: Spanned<[f64; 3]>,
+    pub max: Spanned<[f64; 3]>,
+}
+
+/// `[[light_mesh.regions]]`: a box from `min` to `max` with its own mesh
+/// density: `step` or `penumbra`, and `k`, as in `[light_mesh]`. What a region
+/// leaves out comes from the outer level (its `k`, and its `h` unless the
+/// region gives a penumbra). A shading point uses the smallest region that
+/// holds it, else the outer level. `name` (in reports and errors) defaults to
+/// `region_INDEX`.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// [light_mesh]
+/// penumbra = 0.2
+///
+/// [[light_mesh.regions]]
+/// name = "table"
+/// min = [-1, 0, -1]
+/// max = [1, 1.5, 1]
+/// step = 0.02           # or penumbra; k from the outer level
+///
+/// [[light_mesh.regions]]
+/// min = [2, 0, 2]
+/// max = [3, 1, 3]
+/// k = 3                 # h from the outer level
+/// "#, "regions.toml")?;
+/// let r = &scene.light_mesh.regions;
+/// assert_eq!((r[0].name.as_str(), r[0].step, r[0].k), ("table", Some(0.02), None));
+/// assert_eq!((r[1].name.as_str(), r[1].step, r[1].k), ("region_1", None, Some(3.0)));
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshRegionDesc {
+    pub name: Option<String>,
+    pub min: Spanned<[f64; 3]>,
+    pub max: Spanned<[f64; 3]>,
+    pub step: Option<Spanned<f64>>,
+    pub k: Option<Spanned<f64>>,
+    pub penumbra: Option<Spanned<f64>>,
+}
+
+impl LightMeshDesc {
+    /// The core's settings: every number finite and within `f32` range (the
+    /// rest, signs, ranges and `step` with `penumbra`, is
+    /// [`LightMeshSettings::validate`]'s, mapped back to the file).
+    fn to_settings(&self) -> R<LightMeshSettings> {
+        let opt = |v: &Option<Spanned<f64>>, path: &dyn Fn() -> String| -> R<Option<f32>> {
+            v.as_ref()
+                .map(|v| num(v, path).map(|x| x as f32))
+                .transpose()
+        };
+        let aabb =
+            |min: &Spanned<[f64; 3]>, max: &Spanned<[f64; 3]>, p: &dyn Fn(&str) -> String| {
+                Ok::<_, Invalid>(Aabb::new(
+                    vec3(min, || p("min"))?.as_vec3(),
+                    vec3(max, || p("max"))?.as_vec3(),
+                ))
+            };
+        let p = |f: &str| format!("light_mesh.{f}");
+        let mut regions = Vec::with_capacity(self.regions.len());
+        for (i, r) in self.regions.iter().enumerate() {
+            let r = r.get_ref();
+            let name = r.name.clone().unwrap_or_else(|| format!("region_{i}"));
+            let rp = |f: &str| region_path(i, &name, f);
+            regions.push(MeshRegion {
+                bounds: aabb(&r.min, &r.max, &rp)?,
+                step: opt(&r.step, &|| rp("step"))?,
+                k: opt(&r.k, &|| rp("k"))?,
+                penumbra: opt(&r.penumbra, &|| rp("penumbra"))?,
+                name,
+            });
+        }
+        Ok(LightMeshSettings {
+            step: opt(&self.step, &|| p("step"))?,
+            k: opt(&self.k, &|| p("k"))?,
+            penumbra: opt(&self.penumbra, &|| p("penumbra"))?,
+            bounds: self
+                .bounds
+                .as_ref()
+                .map(|b| {
+                    let b = b.get_ref();
+                    aabb(&b.min, &b.max, &|f| p(&format!("bounds.{f}")))
+                })
+                .transpose()?,
+            regions,
+        })
+    }
+
+    /// The span of `key` of the outer level (`None`) or of region `i`; the
+    /// key's table where the key is absent.
+    fn span_of(&self, region: Option<usize>, key: MeshKey, table: Range<usize>) -> Range<usize> {
+        fn s<T>(v: &Option<Spanned<T>>) -> Option<Range<usize>> {
+            v.as_ref().map(|v| v.span())
+        }
+        match region {
+            None => match key {
+                MeshKey::Step => s(&self.step),
+                MeshKey::K => s(&self.k),
+                MeshKey::Penumbra => s(&self.penumbra),
+                MeshKey::Bounds => s(&self.bounds),
+                MeshKey::Other => None,
+            }
+            .unwrap_or(table),
+            Some(i) => match self.regions.get(i) {
+                Some(r) => {
+                    let d = r.get_ref();
+                    match key {
+                        MeshKey::Step => s(&d.step),
+                        MeshKey::K => s(&d.k),
+                        MeshKey::Penumbra => s(&d.penumbra),
+                        MeshKey::Bounds => Some(d.min.span()),
+                        MeshKey::Other => None,
+                    }
+                    .unwrap_or(r.span())
+                }
+                None => table,
+            },
+        }
+    }
+}
+
+/// `light_mesh.regions[i] ("name").field`, as errors name a region's keys.
+fn region_path(i: usize, name: &str, field: &str) -> String {
+    format!("light_mesh.regions[{i}] ({name:?}).{field}")
 }
 
 /// The kind of an `[[objects]]` entry, its `type` key.
@@ -549,11 +728,17 @@ fn header(line: &str) -> Option<Option<(&str, bool)>> {
     Some(bare_key(inner).map(|k| (k, false)))
 }
 
+/// A dotted table name with the blanks around its dots removed.
+fn normalized(name: &str) -> String {
+    name.split('.').map(str::trim).collect::<Vec<_>>().join(".")
+}
+
 /// Best effort at the dotted path of the value at byte `offset` of a TOML
 /// text, for parse errors: the last table header above it (arrays of tables
-/// numbered, `objects[2]`) and the key on its line (`radius = ...`). Only
-/// plain layouts are recognised; anything else gives less or nothing, never
-/// a wrong guess on a standard `key = value` line.
+/// numbered, `objects[2]`, `light_mesh.regions[0]`) and the keys that lead to
+/// the value within that table ([`keys_at`]: `radius`, or `bounds.min` inside
+/// an inline table). Only plain layouts are recognised; anything else gives
+/// less or nothing, never a wrong guess.
 fn toml_path_at(text: &str, offset: usize) -> Option<String> {
     let mut offset = offset.min(text.len());
     while !text.is_char_boundary(offset) {
@@ -561,49 +746,178 @@ fn toml_path_at(text: &str, offset: usize) -> Option<String> {
     }
     let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
     let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
-    // `key = ` just before the value, or before the inside of an array on
-    // the same line (`triangles = [[0, 1, `).
-    let prefix = text[line_start..offset].trim_end();
-    let line_key = prefix.strip_suffix('=').and_then(bare_key).or_else(|| {
-        let (k, v) = prefix.split_once('=')?;
-        let arrayish = v.trim_start().starts_with('[')
-            && v.chars()
-                .all(|c| c.is_ascii_digit() || c.is_whitespace() || "[],.+-eE_infa".contains(c));
-        if arrayish { bare_key(k) } else { None }
-    });
-    // The header: this line if it is one, else the nearest above.
+    // The header: this line if it is one (then no keys), else the nearest
+    // above, whose table's body runs from the end of its line to `offset`.
     let this_line = &text[line_start..line_end];
-    let header_end = if header(this_line).is_some() {
-        line_end
+    let (found, header_end, keys) = if let Some(h) = header(this_line) {
+        (Some(h), line_end, Vec::new())
     } else {
-        line_start
+        let mut found = None;
+        let mut body_start = 0;
+        let mut pos = 0;
+        for line in text[..line_start].split_inclusive('\n') {
+            pos += line.len();
+            if let Some(h) = header(line) {
+                found = Some(h);
+                body_start = pos;
+            }
+        }
+        let keys = keys_at(&text[body_start..offset]).unwrap_or_default();
+        (found, line_start, keys)
     };
     let above = &text[..header_end];
-    let (name, is_array) = match above.lines().rev().find_map(header) {
+    let (name, is_array) = match found {
         // Under a header that cannot be named, a bare key would mislead.
         Some(None) => return None,
-        Some(Some((name, is_array))) => (Some(name), is_array),
+        Some(Some((name, is_array))) => (Some(normalized(name)), is_array),
         None => (None, false),
     };
-    let table = name.map(|name: &str| {
-        let first = name.split('.').next().unwrap_or(name).trim();
-        let count = above
+    let count = |table: &str| {
+        above
             .lines()
-            .filter(|l| matches!(header(l), Some(Some((n, true))) if n.trim() == first))
-            .count();
-        let rest = name.strip_prefix(first).unwrap_or("");
-        if count > 0 && (is_array || !rest.is_empty()) {
-            format!("{first}[{}]{rest}", count - 1)
-        } else {
-            name.to_string()
+            .filter(|l| matches!(header(l), Some(Some((n, true))) if normalized(n) == table))
+            .count()
+    };
+    let table = name.map(|name| {
+        let first = name.split('.').next().unwrap_or(&name).to_string();
+        let rest = &name[first.len()..];
+        match count(&first) {
+            // Within an array of tables: `objects[2].transform`.
+            n if n > 0 && (is_array || !rest.is_empty()) => format!("{first}[{}]{rest}", n - 1),
+            // An array of tables inside a plain table: `light_mesh.regions[0]`.
+            _ if is_array && !rest.is_empty() => format!("{name}[{}]", count(&name) - 1),
+            _ => name.clone(),
         }
     });
-    match (table, line_key) {
-        (Some(t), Some(k)) => Some(format!("{t}.{k}")),
-        (Some(t), None) => Some(t),
-        (None, Some(k)) => Some(k.to_string()),
-        (None, None) => None,
+    let keys = keys.join(".");
+    match (table, keys.is_empty()) {
+        (Some(t), false) => Some(format!("{t}.{keys}")),
+        (Some(t), true) => Some(t),
+        (None, false) => Some(keys),
+        (None, true) => None,
     }
+}
+
+/// The keys that lead, within one table, to the end of `body` (the text of
+/// the table from just after its header): `[]` at a key of the table itself,
+/// `["radius"]` in `radius = ...`, `["bounds", "min"]` in `bounds = { min = [`
+/// (inline tables may span lines, as TOML 1.1 allows, and so may arrays).
+/// Keys inside an inline table within an array are not followed (the path
+/// stops at the array); `None` where the scan meets what it does not read
+/// (quoted keys, unbalanced brackets).
+fn keys_at(body: &str) -> Option<Vec<&str>> {
+    enum Frame {
+        Array,
+        /// An inline table; the number of keys leading to it.
+        Inline(usize),
+    }
+    let b = body.as_bytes();
+    let mut keys: Vec<&str> = Vec::new();
+    let mut frames: Vec<Frame> = Vec::new();
+    let mut expect_key = true;
+    let mut i = 0;
+    let skip_comment = |i: usize| {
+        b[i..]
+            .iter()
+            .position(|&c| c == b'\n')
+            .map_or(b.len(), |n| i + n)
+    };
+    while i < b.len() {
+        let c = b[i];
+        if expect_key {
+            match c {
+                b' ' | b'\t' | b'\r' | b'\n' | b',' => i += 1,
+                b'#' => i = skip_comment(i),
+                b'}' => {
+                    let Some(Frame::Inline(base)) = frames.pop() else {
+                        return None;
+                    };
+                    keys.truncate(base);
+                    expect_key = false;
+                    i += 1;
+                }
+                _ => {
+                    let Some(eq) = b[i..].iter().position(|&c| c == b'=') else {
+                        // Within a key: the path is the table's.
+                        return Some(keys);
+                    };
+                    let key = &body[i..i + eq];
+                    if !key.chars().all(|c| is_key_char(c) || " \t.".contains(c)) {
+                        return None;
+                    }
+                    let parts: Vec<&str> = key.split('.').map(str::trim).collect();
+                    if parts.iter().any(|p| p.is_empty()) {
+                        return None;
+                    }
+                    if !frames.iter().any(|f| matches!(f, Frame::Array)) {
+                        keys.extend(parts);
+                    }
+                    expect_key = false;
+                    i += eq + 1;
+                }
+            }
+            continue;
+        }
+        match c {
+            b'"' | b'\'' => {
+                let triple = b[i..].starts_with(&[c, c, c]);
+                let mut j = i + if triple { 3 } else { 1 };
+                loop {
+                    if j >= b.len() || (!triple && b[j] == b'\n') {
+                        // Within the string.
+                        return Some(keys);
+                    }
+                    if c == b'"' && b[j] == b'\\' {
+                        j += 2;
+                    } else if b[j] == c && (!triple || b[j..].starts_with(&[c, c, c])) {
+                        j += if triple { 3 } else { 1 };
+                        // A closing `"""` may be followed by up to two quotes
+                        // that belong to the string.
+                        while triple && j < b.len() && b[j] == c {
+                            j += 1;
+                        }
+                        break;
+                    } else {
+                        j += 1;
+                    }
+                }
+                i = j;
+                continue;
+            }
+            b'#' => {
+                i = skip_comment(i);
+                continue;
+            }
+            b'[' => frames.push(Frame::Array),
+            b']' => match frames.pop() {
+                Some(Frame::Array) => {}
+                _ => return None,
+            },
+            b'{' => {
+                frames.push(Frame::Inline(keys.len()));
+                expect_key = true;
+            }
+            b'}' => {
+                let Some(Frame::Inline(base)) = frames.pop() else {
+                    return None;
+                };
+                keys.truncate(base);
+            }
+            b',' => {
+                if let Some(Frame::Inline(base)) = frames.last() {
+                    keys.truncate(*base);
+                    expect_key = true;
+                }
+            }
+            b'\n' if frames.is_empty() => {
+                keys.clear();
+                expect_key = true;
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    Some(keys)
 }
 
 type R<T> = Result<T, Invalid>;
@@ -774,6 +1088,14 @@ impl SceneFile {
             Section::Material(i) => self.materials.values().nth(i).map(|m| m.span()),
             Section::Object(i) => self.objects.get(i).map(|o| o.span()),
             Section::Light(i) => self.lights.get(i).map(|l| l.span()),
+            Section::LightMesh(key) => self
+                .light_mesh
+                .as_ref()
+                .map(|m| m.get_ref().span_of(None, key, m.span())),
+            Section::Region(i, key) => self
+                .light_mesh
+                .as_ref()
+                .map(|m| m.get_ref().span_of(Some(i), key, m.span())),
             Section::Other => None,
         };
         scene
@@ -858,6 +1180,10 @@ impl SceneFile {
                 intensity: non_negative(&l.intensity, || p("intensity"))? as f32,
             });
         }
+        let light_mesh = match &self.light_mesh {
+            Some(m) => m.get_ref().to_settings()?,
+            None => LightMeshSettings::default(),
+        };
         Ok(Scene {
             name,
             camera,
@@ -867,7 +1193,7 @@ impl SceneFile {
             objects,
             lights,
             soft_light_radius,
-            light_mesh: Default::default(),
+            light_mesh,
         })
     }
 
@@ -1195,9 +1521,45 @@ mod tests {
             toml_path_at("x = [[0, 1], [2, -1]]", 17).as_deref(),
             Some("x")
         );
-        assert_eq!(toml_path_at("t = { a = [1] }", 10).as_deref(), None);
-        // Inside a multi-line array only the table is known.
-        assert_eq!(at("[0, 0, 0]").as_deref(), Some("materials.red"));
+        // Inside an inline table, and inside a multi-line array.
+        assert_eq!(toml_path_at("t = { a = [1] }", 10).as_deref(), Some("t.a"));
+        assert_eq!(at("[0, 0, 0]").as_deref(), Some("materials.red.vertices"));
+    }
+
+    #[test]
+    fn paths_inside_inline_tables_and_nested_arrays_of_tables() {
+        let text = "[light_mesh]\nstep = 1 # a { comment = [\nname = \"a { b = [\"\n\
+                    bounds = { min = [0, 0], max = [1, 1, 1] }\nk = 'x'\n\
+                    [[light_mesh.regions]]\nmin = [0, 0, 0]\n\
+                    [[ light_mesh . regions ]]\nstp = 2\n\
+                    t = {\n  a = { b = 1 },\n  c = \"z\",\n}\n\
+                    u = [{ v = 1 }, { w = 2 }]\n";
+        let at = |needle: &str| toml_path_at(text, text.find(needle).unwrap());
+        assert_eq!(at("1 #").as_deref(), Some("light_mesh.step"));
+        assert_eq!(at("[0, 0]").as_deref(), Some("light_mesh.bounds.min"));
+        assert_eq!(at("max =").as_deref(), Some("light_mesh.bounds"));
+        assert_eq!(at("[1, 1, 1]").as_deref(), Some("light_mesh.bounds.max"));
+        assert_eq!(at("'x'").as_deref(), Some("light_mesh.k"));
+        assert_eq!(
+            at("[0, 0, 0]").as_deref(),
+            Some("light_mesh.regions[0].min")
+        );
+        assert_eq!(at("stp").as_deref(), Some("light_mesh.regions[1]"));
+        assert_eq!(at("2\n").as_deref(), Some("light_mesh.regions[1].stp"));
+        assert_eq!(at("1 }").as_deref(), Some("light_mesh.regions[1].t.a.b"));
+        assert_eq!(at("\"z\"").as_deref(), Some("light_mesh.regions[1].t.c"));
+        assert_eq!(at("w =").as_deref(), Some("light_mesh.regions[1].u"));
+        // Inside a string.
+        assert_eq!(
+            toml_path_at(text, text.find("{ b").unwrap()).as_deref(),
+            Some("light_mesh.name")
+        );
+        // A quoted key: only the table.
+        let text = "[light_mesh]\n\"step\" = 1\nk = 2\n";
+        assert_eq!(
+            toml_path_at(text, text.find('2').unwrap()).as_deref(),
+            Some("light_mesh")
+        );
     }
 
     #[test]

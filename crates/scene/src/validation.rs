@@ -17,7 +17,34 @@ pub(crate) enum Section {
     Material(usize),
     Object(usize),
     Light(usize),
+    /// A key of `[light_mesh]`.
+    LightMesh(MeshKey),
+    /// A key of region `i` of the light mesh.
+    Region(usize, MeshKey),
     Other,
+}
+
+/// A key of the light mesh or of one of its regions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum MeshKey {
+    Step,
+    K,
+    Penumbra,
+    /// The box: `bounds` of the outer level, `min` and `max` of a region.
+    Bounds,
+    Other,
+}
+
+impl MeshKey {
+    fn of(field: &str) -> Self {
+        match field {
+            "step" => Self::Step,
+            "k" => Self::K,
+            "penumbra" => Self::Penumbra,
+            "bounds" => Self::Bounds,
+            _ => Self::Other,
+        }
+    }
 }
 
 /// Splits `prefix[i]rest` into `(i, rest)`.
@@ -30,7 +57,9 @@ fn indexed<'a>(path: &'a str, prefix: &str) -> Option<(usize, &'a str)> {
 
 /// Rewrites `e` in the terms of the file: objects named in quotes
 /// (`objects[3] ("red_sphere").radius`), materials by their key
-/// (`materials.red.ks`), the camera's field of view by `hfov_key`; `locate`
+/// (`materials.red.ks`), the camera's field of view by `hfov_key`, light mesh
+/// regions named in quotes with their box as the region itself
+/// (`light_mesh.regions[0] ("table")`, whose keys are `min` and `max`); `locate`
 /// gives the span of a section where the format knows one.
 pub(crate) fn map_validation(
     e: ValidationError,
@@ -63,6 +92,24 @@ pub(crate) fn map_validation(
             ),
             None => (Section::Material(i), path.clone()),
         }
+    } else if let Some(rest) = path.strip_prefix("light_mesh.") {
+        match indexed(rest, "regions") {
+            Some((i, field)) => {
+                let field = field.strip_prefix('.').unwrap_or(field);
+                let key = MeshKey::of(field);
+                let p = match scene.light_mesh.regions.get(i) {
+                    Some(r) if key == MeshKey::Bounds => {
+                        format!("light_mesh.regions[{i}] ({:?})", r.name)
+                    }
+                    Some(r) => format!("light_mesh.regions[{i}] ({:?}).{field}", r.name),
+                    None => path.clone(),
+                };
+                (Section::Region(i, key), p)
+            }
+            None => (Section::LightMesh(MeshKey::of(rest)), path.clone()),
+        }
+    } else if path == "light_mesh" {
+        (Section::LightMesh(MeshKey::Other), path.clone())
     } else if let Some((i, _)) = indexed(&path, "lights") {
         (Section::Light(i), path.clone())
     } else if path == "camera" || path.starts_with("camera.") {

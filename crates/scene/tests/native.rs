@@ -6,6 +6,9 @@ mod common;
 use std::sync::Arc;
 
 use common::{assert_same_scene, workspace_dir};
+use lightmesh_core::geometry::Aabb;
+use lightmesh_core::glam::Vec3;
+use lightmesh_core::lightmesh::{LightMesh, LightMeshSettings, MeshRegion};
 use lightmesh_core::scene::Shape;
 use lightmesh_scene::{builtin, load, parse_toml, resolve};
 
@@ -36,6 +39,9 @@ fn every_example_scene_loads_and_is_listed_in_the_readme() {
         ) {
             let s = load(&path).unwrap_or_else(|e| panic!("{e}"));
             s.validate().unwrap();
+            // The light mesh resolves (its point counts are within bounds).
+            LightMesh::new(&s.light_mesh, s.bounds(), &s.lights)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             n += 1;
         }
     }
@@ -204,6 +210,7 @@ fn defaults() {
     assert_eq!(s.camera.up.to_array(), [0.0, 1.0, 0.0]);
     assert_eq!(s.background.to_array(), [0.0; 3]);
     assert_eq!(s.soft_light_radius, None);
+    assert_eq!(s.light_mesh, LightMeshSettings::default());
     assert!(s.objects.is_empty() && s.lights.is_empty() && s.materials.is_empty());
     let s = parse_toml(
         "[camera]\nposition = [0, 1, 5]\nlook_at = [0, 0, 0]\n[materials.m]\nalbedo = 0.5\n\
@@ -217,4 +224,111 @@ fn defaults() {
         ([0.5; 3], 0.0, 1.0, 0.0)
     );
     assert_eq!(s.lights[0].color.to_array(), [1.0; 3]);
+}
+
+#[test]
+fn light_mesh_settings_are_read_as_written() {
+    let s = parse_toml(
+        r#"
+[camera]
+position = [0, 1, 5]
+look_at = [0, 0, 0]
+
+[light_mesh]
+step = 0.05
+k = 2.5
+bounds = { min = [-10, 0, -10], max = [10, 5, 10] }
+
+[[light_mesh.regions]]
+name = "table"
+min = [-1, 0, -1]
+max = [1, 1.5, 1]
+step = 0.02
+
+[[light_mesh.regions]]
+min = [2, 0.5, 2]
+max = [3, 1, 3.25]
+penumbra = 0.1
+k = 3
+"#,
+        "mesh.toml",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        s.light_mesh,
+        LightMeshSettings {
+            step: Some(0.05),
+            k: Some(2.5),
+            penumbra: None,
+            bounds: Some(Aabb::new(
+                Vec3::new(-10.0, 0.0, -10.0),
+                Vec3::new(10.0, 5.0, 10.0)
+            )),
+            regions: vec![
+                MeshRegion {
+                    name: "table".into(),
+                    bounds: Aabb::new(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.5, 1.0)),
+                    step: Some(0.02),
+                    k: None,
+                    penumbra: None,
+                },
+                MeshRegion {
+                    name: "region_1".into(),
+                    bounds: Aabb::new(Vec3::new(2.0, 0.5, 2.0), Vec3::new(3.0, 1.0, 3.25)),
+                    step: None,
+                    k: Some(3.0),
+                    penumbra: Some(0.1),
+                },
+            ],
+        }
+    );
+}
+
+#[test]
+fn light_mesh_alternative_layouts() {
+    let camera = "[camera]\nposition = [0, 1, 5]\nlook_at = [0, 0, 0]\n";
+    let mesh = |rest: &str| {
+        parse_toml(&format!("{camera}{rest}"), "mesh.toml")
+            .unwrap_or_else(|e| panic!("{e}"))
+            .light_mesh
+    };
+    // A penumbra alone; an empty section is the default.
+    let m = mesh("[light_mesh]\npenumbra = 0.2\n");
+    assert_eq!((m.step, m.k, m.penumbra), (None, None, Some(0.2)));
+    assert_eq!(mesh("[light_mesh]\n"), LightMeshSettings::default());
+    // `bounds` as a table of its own, or an inline table over several lines
+    // (TOML 1.1); a degenerate (flat) box is not empty.
+    let flat = Aabb::new(Vec3::new(0.0, 1.0, 0.0), Vec3::new(1.0, 1.0, 2.0));
+    let m = mesh("[light_mesh.bounds]\nmin = [0, 1, 0]\nmax = [1, 1, 2]\n");
+    assert_eq!(m.bounds, Some(flat));
+    let m = mesh("[light_mesh]\nbounds = {\n  min = [0, 1, 0],\n  max = [1, 1, 2],\n}\n");
+    assert_eq!(m.bounds, Some(flat));
+    // Regions without a `[light_mesh]` header, and as an inline array.
+    let m = mesh("[[light_mesh.regions]]\nmin = [0, 0, 0]\nmax = [1, 1, 1]\n");
+    assert_eq!(m.regions.len(), 1);
+    assert_eq!((m.regions[0].step, m.regions[0].k), (None, None));
+    let m = mesh(
+        "[light_mesh]\nregions = [{ name = \"a\", min = [0, 0, 0], max = [1, 1, 1], k = 4 }]\n",
+    );
+    assert_eq!(
+        (m.regions[0].name.as_str(), m.regions[0].k),
+        ("a", Some(4.0))
+    );
+}
+
+#[test]
+fn showcase_has_a_light_mesh_with_a_region() {
+    let s = load(workspace_dir().join("scenes/showcase.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let m = &s.light_mesh;
+    assert_eq!((m.penumbra, m.k, m.step), (Some(0.2), Some(2.0), None));
+    assert_eq!(m.regions.len(), 1);
+    assert_eq!(
+        (m.regions[0].name.as_str(), m.regions[0].step),
+        ("pillars", Some(0.02))
+    );
+    let mesh = LightMesh::new(m, s.bounds(), &s.lights).unwrap();
+    let outer = mesh.outer().unwrap();
+    assert!((outer.step - 0.05).abs() < 1e-7, "{outer:?}");
+    assert_eq!(mesh.levels()[0].name, "pillars");
+    assert_eq!(mesh.levels()[0].params.k, 2.0);
 }
