@@ -5,6 +5,14 @@
 //! cargo run --release -p lightmesh-bench -- segments
 //! ```
 //!
+//! cargo run --release -p lightmesh-bench -- methods --scenes many,street
+//! ```
+//!
+//! `methods` renders each scene with RRTA, LMM1 and LMM in turn on the same
+//! BVH and prints times, ratios, the light mesh's statistics and where LMM's
+//! time goes.
+//!
+//! ```text
 //! `trace` sends the same rays through lightmesh's BVH and (with the `embree`
 //! feature) through Embree 3, and prints Mrays/s side by side. `segments`
 //! measures criterion (*) of the paper: the cost of an occlusion test against
@@ -59,11 +67,33 @@ enum Cmd {
         #[arg(long, default_value_t = 400_000)]
         segments: usize,
     },
+    /// Whole renders with RRTA, LMM1 and LMM side by side, default mesh parameters.
+    Methods {
+        /// Built-in scenes, comma-separated; `street:N` is the street with N lamps.
+        #[arg(long, default_value = "many,street,street:256")]
+        scenes: String,
+        #[arg(long, default_value_t = 1920)]
+        width: u32,
+        #[arg(long, default_value_t = 1080)]
+        height: u32,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Repetitions (methods interleaved); the fastest of each is reported.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
 }
 
 fn main() {
     let cli = Cli::parse();
     match cli.command {
+        Cmd::Methods {
+            scenes,
+            width,
+            height,
+            threads,
+            repeat,
+        } => methods(&scenes, width, height, threads, repeat),
         Cmd::Trace {
             threads,
             repeat,
@@ -316,6 +346,119 @@ fn segment_lengths(name: &str, threads: usize, count: usize) {
             time(all),
             time(clear),
             time(occluded),
+        );
+    }
+}
+
+fn bench_scene(name: &str) -> Scene {
+    match name.strip_prefix("street:") {
+        Some(n) => lightmesh_scene::street(n.parse().expect("street:N takes a lamp count")),
+        None => {
+            lightmesh_scene::builtin(name).unwrap_or_else(|| panic!("no built-in scene {name}"))
+        }
+    }
+}
+
+/// One timed render: (seconds, counts, statistics).
+fn timed_render(
+    pool: &rayon::ThreadPool,
+    scene: &Scene,
+    accel: &SceneAccel,
+    settings: &RenderSettings,
+) -> (f64, RayCounts, LmmStats) {
+    pool.install(|| {
+        let t = Instant::now();
+        let mesh = settings
+            .method
+            .uses_mesh()
+            .then(|| LightMesh::for_scene(scene).expect("valid mesh"));
+        let (_, counts, stats) = render_with(
+            scene,
+            accel,
+            settings,
+            mesh.as_ref(),
+            &std::sync::atomic::AtomicUsize::new(0),
+        )
+        .expect("valid render");
+        (t.elapsed().as_secs_f64(), counts, stats)
+    })
+}
+
+fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize) {
+    let pool = pool(threads);
+    println!(
+        "Whole renders at {width}x{height}, {threads} threads, fastest of {repeat} (methods interleaved); \
+         default light mesh parameters; time includes filling the mesh.\n"
+    );
+    println!(
+        "| scene | lights | method | time s | vs RRTA | segments to lights | step-3 segments | Npix | N_LM | N_LM/Npix | bytes/point | h | kI |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut phases = Vec::new();
+    for name in scenes.split(',') {
+        let scene = bench_scene(name);
+        let accel = pool.install(|| SceneAccel::build(&scene));
+        let mut best = [f64::INFINITY; 3];
+        let mut stats = [(RayCounts::default(), LmmStats::default()); 3];
+        for _ in 0..repeat {
+            for (k, method) in Method::ALL.into_iter().enumerate() {
+                let settings = RenderSettings {
+                    width,
+                    height,
+                    spp: 1,
+                    method,
+                };
+                let (t, c, s) = timed_render(&pool, &scene, &accel, &settings);
+                if t < best[k] {
+                    best[k] = t;
+                    stats[k] = (c, s);
+                }
+            }
+        }
+        let params = LightMesh::for_scene(&scene).expect("valid mesh").outer();
+        for (k, method) in Method::ALL.into_iter().enumerate() {
+            let (c, s) = &stats[k];
+            let mesh_cols = if method.uses_mesh() {
+                let p = params.expect("a mesh level");
+                format!(
+                    "{} | {} | {:.3} | {:.1} | {:.3} | {} |",
+                    s.shading_points,
+                    s.mesh.computed,
+                    s.mesh.computed as f64 / s.shading_points.max(1) as f64,
+                    s.mesh.bytes as f64 / s.mesh.computed.max(1) as f64,
+                    p.step,
+                    p.k
+                )
+            } else {
+                format!("{} | | | | | |", c.shading_points)
+            };
+            println!(
+                "| {name} | {} | {method} | {:.3} | {:.2}x | {} | {} | {mesh_cols}",
+                scene.lights.len(),
+                best[k],
+                best[0] / best[k],
+                c.to_lights(),
+                c.visibility,
+            );
+            if method.uses_mesh() {
+                phases.push((name.to_string(), method, best[k], s.time));
+            }
+        }
+    }
+    println!(
+        "\nWhere LMM's time goes (CPU seconds summed over threads; masks timed exactly, the rest on every 16th shading point; \
+         'other' is camera and mirror rays, the fallback's shadow rays and scheduling):\n"
+    );
+    println!(
+        "| scene | method | masks | gather (steps 1-2) | step 3 | lookups + formula (2) | other |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for (name, method, wall, t) in phases {
+        let cpu = wall * threads as f64;
+        let other = cpu - t.masks - t.gather - t.visibility - t.shading;
+        println!(
+            "| {name} | {method} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            t.masks, t.gather, t.visibility, t.shading, other
         );
     }
 }

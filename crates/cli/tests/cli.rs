@@ -516,3 +516,142 @@ fn successful_render_replaces_the_output_and_leaves_no_temporary() {
     assert_eq!(read_png(&dir.path("out.png")).dimensions(), (8, 6));
     assert_eq!(dir.files(), ["out.png", "s.json"]);
 }
+
+#[test]
+fn light_mesh_methods_report_the_papers_statistics() {
+    let dir = TempDir::new("lmm");
+    let mut images = Vec::new();
+    for method in ["rrta", "lmm1", "lmm"] {
+        let out = format!("{method}.png");
+        let stats = format!("{method}.json");
+        let o = dir.run(&[
+            "render", "base", "--width", "64", "--method", method, "-o", &out, "--stats", &stats,
+        ]);
+        assert_success(&o);
+        let s: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(dir.path(&stats)).unwrap()).unwrap();
+        assert_eq!(s["method"], method);
+        let mesh = &s["light_mesh"];
+        if method == "rrta" {
+            assert!(mesh.is_null(), "rrta has no light mesh: {s}");
+            assert!(!stdout(&o).contains("light mesh"));
+        } else {
+            let n = |k: &str| {
+                mesh[k]
+                    .as_f64()
+                    .unwrap_or_else(|| panic!("light_mesh.{k} in {s}"))
+            };
+            assert!(stdout(&o).contains("light mesh"), "{}", stdout(&o));
+            assert_eq!(
+                n("shading_points") as u64,
+                s["rays"]["shading_points"].as_u64().unwrap()
+            );
+            assert!(n("computed_points") > 0.0);
+            assert_eq!(
+                n("mask_segments"),
+                n("computed_points") * 3.0,
+                "3 lights per mask"
+            );
+            assert_eq!(s["rays"]["mask"].as_f64().unwrap(), n("mask_segments"));
+            assert!(n("storage_bytes") > 0.0);
+            assert!(n("mean_candidates_step1") >= n("mean_candidates_step2"));
+            assert!(n("mean_candidates_step2") >= n("mean_used"));
+            let step3 = n("mean_step3_tests");
+            if method == "lmm1" {
+                assert_eq!(step3, 0.0);
+                assert_eq!(s["rays"]["visibility"].as_u64(), Some(0));
+            } else {
+                assert_eq!(
+                    step3,
+                    n("mean_candidates_step2"),
+                    "every step-2 candidate is tested"
+                );
+            }
+            assert!((0.0..=1.0).contains(&n("fallback_share")));
+            let levels = mesh["levels"].as_array().unwrap();
+            assert_eq!(levels[0]["name"], "outer");
+            let (h, k) = (
+                levels[0]["step"].as_f64().unwrap(),
+                levels[0]["k"].as_f64().unwrap(),
+            );
+            assert!((levels[0]["radius"].as_f64().unwrap() - h * k).abs() < 1e-6);
+        }
+        images.push(read_png(&dir.path(&out)));
+    }
+    assert!(
+        images[0] != images[1] && images[0] != images[2],
+        "soft shadows changed nothing"
+    );
+}
+
+#[test]
+fn mesh_flags_override_the_scene() {
+    let dir = TempDir::new("mesh-flags");
+    let o = dir.run(&[
+        "render",
+        "base",
+        "--width",
+        "32",
+        "--method",
+        "lmm1",
+        "--penumbra",
+        "0.8",
+        "--mesh-k",
+        "4",
+        "--stats",
+        "s.json",
+        "-o",
+        "a.png",
+    ]);
+    assert_success(&o);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    let level = &s["light_mesh"]["levels"][0];
+    assert_eq!(level["k"], 4.0);
+    assert!(
+        (level["radius"].as_f64().unwrap() - 0.4).abs() < 1e-6,
+        "{level}"
+    );
+    assert!(
+        (level["step"].as_f64().unwrap() - 0.1).abs() < 1e-6,
+        "{level}"
+    );
+}
+
+#[test]
+fn bad_mesh_parameters_exit_2() {
+    let dir = TempDir::new("mesh-bad");
+    for (args, parts) in [
+        (&["--mesh-step", "0"][..], &["--mesh-step", "positive"][..]),
+        (&["--mesh-step", "NaN"], &["--mesh-step", "NaN"]),
+        (&["--mesh-k", "-1"], &["--mesh-k", "positive"]),
+        (&["--mesh-k", "100"], &["--mesh-k", "largest"]),
+        (&["--penumbra", "inf"], &["--penumbra"]),
+        (
+            &["--mesh-step", "1e-9"],
+            &["base", "light points", "larger step"],
+        ),
+        (
+            &["--mesh-step", "1", "--penumbra", "1"],
+            &["--penumbra", "--mesh-step"],
+        ),
+        (&["--method", "lmm2"], &["lmm2"]),
+    ] {
+        let mut all = vec!["render", "base", "--width", "8", "-o", "a.png"];
+        if args[0] != "--method" {
+            all.extend_from_slice(&["--method", "lmm"]);
+        }
+        all.extend_from_slice(args);
+        let o = dir.run_limited(&[&all[..], &["--threads", "1"]].concat());
+        if args[0] == "--mesh-step" && args.len() == 4 || args[0] == "--method" {
+            // clap's own errors: exit 2 and name the flags.
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+            for p in parts {
+                assert!(stderr(&o).contains(p), "{args:?}: {}", stderr(&o));
+            }
+        } else {
+            assert_input_error(&o, parts);
+        }
+        assert!(!dir.path("a.png").exists(), "{args:?} wrote an image");
+    }
+}

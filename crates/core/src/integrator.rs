@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::accel::{Accelerator, Hit, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
-use crate::lightmesh::{Candidate, LightMesh, MeshCounters};
+use crate::lightmesh::{Candidate, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
 use crate::scene::{Material, PointLight, Scene, ValidationError, validate_resolution};
 
 /// How direct light is computed at a shading point.
@@ -298,10 +298,15 @@ pub struct Worker {
     pub counts: RayCounts,
     pub lmm: LmmStats,
     candidates: Vec<Candidate>,
+    /// Light points around recent shading points, one per recursion depth
+    /// (neighbouring pixels' points, and their mirror images, are close).
+    near: Vec<Neighbourhood>,
+    /// Recursion depth of the shading point being lit.
+    depth: usize,
     /// Distinct mask ids of the candidates, with their multiplicities.
     ids: Vec<(u32, u32)>,
-    /// `c_i` of the regrouped formula (2), one per light.
-    per_light: Vec<u32>,
+    /// Their masks' words, copied out of the mesh.
+    masks: Vec<u64>,
     tick: u32,
     timed_points: u64,
     /// Nanoseconds on timed points: gather, step 3, lookups + formula.
@@ -434,7 +439,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         };
         // Steps 1-2.
         w.candidates.clear();
-        w.lmm.step1 += mesh.gather(level, sp.p, sp.n_geom, &mut w.candidates) as u64;
+        let d = w.depth.min(3);
+        if w.near.len() <= d {
+            w.near.resize_with(d + 1, Neighbourhood::default);
+        }
+        w.lmm.step1 +=
+            mesh.gather_near(&mut w.near[d], level, sp.p, sp.n_geom, &mut w.candidates) as u64;
         w.lmm.step2 += w.candidates.len() as u64;
         let t1 = timed.then(Instant::now);
         // Step 3 (LMM only): keep the light points visible from P.
@@ -457,11 +467,18 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             w.lmm.fallback += 1;
             self.direct(sp, &mut w.counts)
         } else {
-            // Step 5: formula (2), regrouped.
+            // Step 5: formula (2), regrouped, over the candidates' distinct
+            // masks (ids remembered by the neighbourhood).
             w.ids.clear();
+            let nb = &mut w.near[d];
             for c in &w.candidates {
-                let (id, ns) = mesh.lookup(level, c.cell, self.accel);
-                mask_ns += ns;
+                let known = &mut nb.ids[c.slot as usize];
+                if *known == NO_SLOT {
+                    let (id, ns) = mesh.lookup(level, c.cell, self.accel);
+                    mask_ns += ns;
+                    *known = id;
+                }
+                let id = *known;
                 match w.ids.iter_mut().find(|(i, _)| *i == id) {
                     Some((_, n)) => *n += 1,
                     None => w.ids.push((id, 1)),
@@ -480,41 +497,51 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         sum
     }
 
+    /// Formula (2) regrouped over the distinct masks in `w.ids`. Per mask
+    /// word, the lights every candidate sees (the AND of the masks) get
+    /// `c_i = m` without counting; only the lights some but not all see (the
+    /// penumbra's, usually few) are counted mask by mask. Lights are summed in
+    /// index order, as in formula (1).
     fn formula2(&self, mesh: &LightMesh, sp: &ShadingPoint, m: u32, w: &mut Worker) -> Vec3 {
         let mat = &self.scene.materials[sp.material as usize];
         let lights = &self.scene.lights;
-        let mut sum = Vec3::ZERO;
-        if let [(id, _)] = w.ids[..] {
-            // All candidates share one mask: c_i is m or 0.
-            for (word, bits) in mesh.mask(id).enumerate() {
-                let mut bits = bits;
-                while bits != 0 {
-                    let i = word * 64 + bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    sum += light_term(mat, sp, &lights[i]);
-                }
-            }
-            return sum;
-        }
-        w.per_light.clear();
-        w.per_light.resize(lights.len(), 0);
-        for &(id, n) in &w.ids {
-            for (word, bits) in mesh.mask(id).enumerate() {
-                let mut bits = bits;
-                while bits != 0 {
-                    let i = word * 64 + bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    w.per_light[i] += n;
-                }
-            }
+        let words = mesh.words();
+        // The distinct masks, copied once: `w.masks[j * words + word]`.
+        w.masks.clear();
+        for &(id, _) in &w.ids {
+            w.masks.extend(mesh.mask(id));
         }
         let inv_m = 1.0 / m as f32;
-        for (light, &c) in lights.iter().zip(&w.per_light) {
-            if c == 0 {
-                continue;
+        let mut sum = Vec3::ZERO;
+        for word in 0..words {
+            let (mut all, mut any) = (!0u64, 0u64);
+            for j in 0..w.ids.len() {
+                let bits = w.masks[j * words + word];
+                all &= bits;
+                any |= bits;
             }
-            let q = light_term(mat, sp, light);
-            sum += if c == m { q } else { q * (c as f32 * inv_m) };
+            let partial = any & !all;
+            let mut c = [0u32; 64];
+            if partial != 0 {
+                for (j, &(_, n)) in w.ids.iter().enumerate() {
+                    let mut bits = w.masks[j * words + word] & partial;
+                    while bits != 0 {
+                        c[bits.trailing_zeros() as usize] += n;
+                        bits &= bits - 1;
+                    }
+                }
+            }
+            let mut bits = any;
+            while bits != 0 {
+                let b = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let q = light_term(mat, sp, &lights[word * 64 + b]);
+                if partial >> b & 1 == 0 {
+                    sum += q;
+                } else {
+                    sum += q * (c[b] as f32 * inv_m);
+                }
+            }
         }
         sum
     }
@@ -525,6 +552,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             return self.scene.background;
         };
         w.counts.shading_points += 1;
+        w.depth = depth as usize;
         let sp = self.shading_point(ray, &hit);
         let mut l = match (self.method, self.mesh) {
             (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, &sp, w),
@@ -548,8 +576,8 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     }
 }
 
-/// Renders `scene` with `settings.method`, building a fresh light mesh from
-/// `scene.light_mesh` for LMM and LMM1. See [`render_with`].
+/// Renders `scene` with `settings.method`, building a fresh light mesh
+/// ([`LightMesh::for_scene`]) for LMM and LMM1. See [`render_with`].
 pub fn render<A: Accelerator>(
     scene: &Scene,
     accel: &A,
@@ -557,11 +585,7 @@ pub fn render<A: Accelerator>(
     rows_done: &AtomicUsize,
 ) -> Result<(Film, RayCounts), ValidationError> {
     let mesh = if settings.method.uses_mesh() {
-        Some(LightMesh::new(
-            &scene.light_mesh,
-            scene.bounds(),
-            &scene.lights,
-        )?)
+        Some(LightMesh::for_scene(scene)?)
     } else {
         None
     };

@@ -19,6 +19,9 @@
 //!   **interned**: a cell holds 4 bytes whatever the number of lights, and each
 //!   distinct mask (`ceil(nL / 64)` words) is stored once. Interning takes a
 //!   sharded mutex, but only after tracing `nL` segments, never on a read.
+//!   (`docs/PERFORMANCE.md` has the measured bytes per light point and why
+//!   bricks are only partly filled: the used points form a thin shell, about
+//!   `kI` layers deep, over the visible surfaces.)
 //!
 //! # Variable density
 //! The mesh has an outer level over the scene's bounds (or a given box) and
@@ -28,8 +31,6 @@
 //! level's lattice extends `r` past its box, so points near a region's face
 //! still find a whole interpolation sphere.
 
-use std::collections::HashMap;
-use std::hash::{Hash, Hasher};
 use std::ptr;
 use std::sync::atomic::{AtomicPtr, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
@@ -39,12 +40,18 @@ use glam::Vec3;
 
 use crate::accel::Accelerator;
 use crate::geometry::{Aabb, Ray};
-use crate::scene::{PointLight, ValidationError};
+use crate::scene::{PointLight, Scene, Shape, ValidationError};
 
 /// Default `kI`: the interpolation sphere holds about 33 light points, 17 of
 /// them above a flat surface.
 pub const DEFAULT_K: f32 = 2.0;
-/// With no step given, `h` is the outer box's diagonal over this.
+/// With no step given, [`LightMesh::for_scene`] makes `h` the median size
+/// (bounding-box diagonal) of the scene's objects over this, so that the
+/// penumbra, `2 r = 2 h kI`, is about a quarter of a typical object's size
+/// whatever the scene's units and however large its ground plane.
+pub const DEFAULT_STEPS_PER_OBJECT: f32 = 16.0;
+/// With no step given and no scene to measure, [`LightMesh::new`] makes `h`
+/// the outer box's diagonal over this.
 pub const DEFAULT_STEPS_PER_DIAGONAL: f32 = 400.0;
 /// Largest `kI`: the sphere then holds about 17 000 light points.
 pub const MAX_K: f32 = 16.0;
@@ -276,6 +283,51 @@ impl Tree {
     }
 }
 
+impl Tree {
+    /// Every cell whose mask was computed, with its mask id, in tree order.
+    fn computed(&self, out: &mut Vec<([u32; 3], u32)>) {
+        fn walk(node: &Node, level: u32, base: [u32; 3], out: &mut Vec<([u32; 3], u32)>) {
+            let side = 1u32 << FAN_BITS;
+            for (slot, child) in node.children.iter().enumerate() {
+                let p = child.load(Ordering::Acquire);
+                if p.is_null() {
+                    continue;
+                }
+                let s = slot as u32;
+                let shift = BRICK_BITS + FAN_BITS * level;
+                let c = [
+                    base[0] | ((s % side) << shift),
+                    base[1] | (((s / side) % side) << shift),
+                    base[2] | ((s / (side * side)) << shift),
+                ];
+                if level == 0 {
+                    // SAFETY: level-0 children are live bricks (see `brick`).
+                    let brick = unsafe { &*p.cast::<Brick>() };
+                    let bside = 1u32 << BRICK_BITS;
+                    for (i, cell) in brick.cells.iter().enumerate() {
+                        let v = cell.load(Ordering::Acquire);
+                        if v >= FIRST_ID {
+                            let i = i as u32;
+                            out.push((
+                                [
+                                    c[0] | (i % bside),
+                                    c[1] | ((i / bside) % bside),
+                                    c[2] | (i / (bside * bside)),
+                                ],
+                                v - FIRST_ID,
+                            ));
+                        }
+                    }
+                } else {
+                    // SAFETY: inner children are live nodes (see `brick`).
+                    walk(unsafe { &*p.cast::<Node>() }, level - 1, c, out);
+                }
+            }
+        }
+        walk(&self.root, self.depth - 1, [0; 3], out);
+    }
+}
+
 impl Drop for Tree {
     fn drop(&mut self) {
         fn free(node: &mut Node, level: u32) {
@@ -301,21 +353,55 @@ impl Drop for Tree {
 }
 
 /// Distinct masks, each stored once, addressed by id. Reads are lock-free
-/// (segments of doubling size, published once); interning locks one of a few
-/// shards.
+/// (segments published once, growing by about sqrt 2 each, so at most ~30% of
+/// the table is slack); interning locks one of [`SHARDS`] small hash sets of
+/// ids, which compare masks in place rather than holding copies.
 struct MaskTable {
     words: usize,
-    segments: [OnceLock<Box<[AtomicU64]>>; 32],
-    shards: [Mutex<HashMap<Box<[u64]>, u32>>; 16],
+    segments: [OnceLock<Box<[AtomicU64]>>; 64],
+    shards: [Mutex<IdSet>; SHARDS],
     next: AtomicU32,
 }
 
-/// Masks in the first segment; segment `s` holds `SEGMENT0 << s`.
+const SHARDS: usize = 16;
+/// Masks in each of the first two segments; segments `2q` and `2q + 1` hold
+/// `SEGMENT0 << q`.
 const SEGMENT0: usize = 256;
 
+/// Segment and index within it of mask `id`. Segment `2q` starts at
+/// `SEGMENT0 (2^(q+1) - 2)`, segment `2q + 1` at `SEGMENT0 (3 2^q - 2)`.
+#[inline]
 fn segment_of(id: usize) -> (usize, usize) {
-    let s = (id / SEGMENT0 + 1).ilog2() as usize;
-    (s, id - SEGMENT0 * ((1 << s) - 1))
+    let x = id / SEGMENT0 + 2;
+    let q = x.ilog2() as usize - 1;
+    if x >= 3 << q {
+        (2 * q + 1, id - SEGMENT0 * ((3 << q) - 2))
+    } else {
+        (2 * q, id - SEGMENT0 * ((2 << q) - 2))
+    }
+}
+
+fn segment_len(s: usize) -> usize {
+    SEGMENT0 << (s / 2)
+}
+
+/// Open-addressing set of mask ids keyed by their mask's hash (linear
+/// probing, at most half full).
+#[derive(Default)]
+struct IdSet {
+    slots: Vec<u32>,
+    len: usize,
+}
+
+const NO_ID: u32 = u32::MAX;
+
+fn hash_words(words: impl Iterator<Item = u64>) -> u64 {
+    // FxHash-style: fast, and good enough for a set that checks equality.
+    let mut h: u64 = 0;
+    for w in words {
+        h = (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    h ^ (h >> 29)
 }
 
 impl MaskTable {
@@ -323,14 +409,14 @@ impl MaskTable {
         Self {
             words: lights.div_ceil(64).max(1),
             segments: std::array::from_fn(|_| OnceLock::new()),
-            shards: std::array::from_fn(|_| Mutex::new(HashMap::new())),
+            shards: std::array::from_fn(|_| Mutex::new(IdSet::default())),
             next: AtomicU32::new(0),
         }
     }
 
     fn segment(&self, s: usize) -> &[AtomicU64] {
         self.segments[s].get_or_init(|| {
-            (0..(SEGMENT0 << s) * self.words)
+            (0..segment_len(s) * self.words)
                 .map(|_| AtomicU64::new(0))
                 .collect()
         })
@@ -344,22 +430,55 @@ impl MaskTable {
         &seg[i * self.words..(i + 1) * self.words]
     }
 
+    fn equals(&self, id: u32, mask: &[u64]) -> bool {
+        self.get(id)
+            .iter()
+            .zip(mask)
+            .all(|(a, &b)| a.load(Ordering::Relaxed) == b)
+    }
+
     fn intern(&self, mask: &[u64]) -> u32 {
-        let mut h = std::collections::hash_map::DefaultHasher::new();
-        mask.hash(&mut h);
-        let shard = &self.shards[(h.finish() % 16) as usize];
-        let mut map = shard.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(&id) = map.get(mask) {
-            return id;
+        let h = hash_words(mask.iter().copied());
+        let shard = &self.shards[(h % SHARDS as u64) as usize];
+        let mut set = shard.lock().unwrap_or_else(|e| e.into_inner());
+        if set.slots.is_empty() {
+            set.slots = vec![NO_ID; 64];
+        }
+        let mask_bits = set.slots.len() - 1;
+        let mut i = (h / SHARDS as u64) as usize & mask_bits;
+        loop {
+            let id = set.slots[i];
+            if id == NO_ID {
+                break;
+            }
+            if self.equals(id, mask) {
+                return id;
+            }
+            i = (i + 1) & mask_bits;
         }
         let id = self.next.fetch_add(1, Ordering::Relaxed);
-        assert!(id < u32::MAX - FIRST_ID, "more than 4e9 distinct masks");
-        let (s, i) = segment_of(id as usize);
+        assert!(id < NO_ID - FIRST_ID, "more than 4e9 distinct masks");
+        let (s, j) = segment_of(id as usize);
         let seg = self.segment(s);
         for (w, &m) in mask.iter().enumerate() {
-            seg[i * self.words + w].store(m, Ordering::Relaxed);
+            seg[j * self.words + w].store(m, Ordering::Relaxed);
         }
-        map.insert(mask.into(), id);
+        set.slots[i] = id;
+        set.len += 1;
+        if set.len * 2 > set.slots.len() {
+            // Grow to keep probes short; ids rehash from their stored masks.
+            let old = std::mem::take(&mut set.slots);
+            let cap = old.len() * 2;
+            set.slots = vec![NO_ID; cap];
+            for id in old.into_iter().filter(|&id| id != NO_ID) {
+                let h = hash_words(self.get(id).iter().map(|w| w.load(Ordering::Relaxed)));
+                let mut i = (h / SHARDS as u64) as usize & (cap - 1);
+                while set.slots[i] != NO_ID {
+                    i = (i + 1) & (cap - 1);
+                }
+                set.slots[i] = id;
+            }
+        }
         id
     }
 
@@ -367,8 +486,7 @@ impl MaskTable {
         self.next.load(Ordering::Relaxed) as usize
     }
 
-    /// Bytes held: the segments, and an estimate of the interning maps (their
-    /// buckets and the boxed key copies).
+    /// Bytes held: the segments and the id sets.
     fn bytes(&self) -> usize {
         let segs: usize = self
             .segments
@@ -376,15 +494,12 @@ impl MaskTable {
             .filter_map(|s| s.get())
             .map(|s| s.len() * 8)
             .sum();
-        let maps: usize = self
+        let sets: usize = self
             .shards
             .iter()
-            .map(|m| {
-                let m = m.lock().unwrap_or_else(|e| e.into_inner());
-                m.capacity() * (size_of::<(Box<[u64]>, u32)>() + 1) + m.len() * self.words * 8
-            })
+            .map(|m| m.lock().unwrap_or_else(|e| e.into_inner()).slots.len() * 4)
             .sum();
-        segs + maps
+        segs + sets
     }
 }
 
@@ -477,6 +592,39 @@ impl Level {
 pub struct Candidate {
     pub cell: [u32; 3],
     pub x: Vec3,
+    /// Its index in the [`Neighbourhood`] it came from ([`NO_SLOT`] from
+    /// [`LightMesh::gather`]).
+    pub slot: u32,
+}
+
+pub const NO_SLOT: u32 = u32::MAX;
+
+/// The light points around a recent shading point, kept by a worker so that
+/// the next shading points nearby (neighbouring pixels) test a short list
+/// instead of walking the lattice, and reuse the mask ids already looked up.
+/// It holds every light point within `r + slack` of its centre, so for any
+/// shading point within `slack` of the centre it holds the whole
+/// interpolation sphere: the result is exactly [`LightMesh::gather`]'s.
+#[derive(Default)]
+pub struct Neighbourhood {
+    level: usize,
+    center: Vec3,
+    slack2: f32,
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    cells: Vec<[u32; 3]>,
+    /// Mask ids looked up so far ([`NO_SLOT`] until then).
+    pub ids: Vec<u32>,
+    flags: Vec<u8>,
+    scratch: Vec<Candidate>,
+}
+
+impl Neighbourhood {
+    fn covers(&self, level: &Level, p: Vec3) -> bool {
+        self.level == level as *const Level as usize
+            && (p - self.center).length_squared() <= self.slack2
+    }
 }
 
 /// Counters of the mesh over its lifetime.
@@ -503,6 +651,44 @@ pub struct LightMesh {
     masks: MaskTable,
     computed: AtomicU64,
     segments: AtomicU64,
+}
+
+/// Median world bounding-box diagonal of `scene`'s objects (`None` when
+/// there are none, or the median is zero or not finite).
+pub fn typical_object_size(scene: &Scene) -> Option<f32> {
+    let mut d: Vec<f32> = scene
+        .objects
+        .iter()
+        .map(|o| {
+            let b = match &o.shape {
+                Shape::Mesh(m) => m.bounds(),
+                Shape::Sphere(s) => s.bounds(),
+            };
+            b.transformed(&o.world_from_object).diagonal()
+        })
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let mid = d.len() / 2;
+    let (_, m, _) = d.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    (*m > 0.0 && m.is_finite()).then_some(*m)
+}
+
+/// `f32::floor` without the libm call that targets lacking SSE4.1 make of
+/// it; exact for |x| < 2^31, and NaN-preserving enough for the callers' clamps.
+#[inline]
+fn floor(x: f32) -> f32 {
+    if x.is_nan() || x.abs() >= 2.0e9 {
+        return x.floor();
+    }
+    let t = x as i32 as f32;
+    if t > x { t - 1.0 } else { t }
+}
+
+#[inline]
+fn ceil(x: f32) -> f32 {
+    -floor(-x)
 }
 
 fn resolve(
@@ -556,19 +742,26 @@ impl LightMesh {
         let mut levels = Vec::new();
         for (i, r) in settings.regions.iter().enumerate() {
             let params = resolve(r.step, r.k, r.penumbra, outer);
-            levels.push(Level::new(
-                r.name.clone(),
-                r.bounds,
-                params,
-                &format!("light_mesh.regions[{i}].step"),
-            )?);
+            // Name what set the step: the region's step or penumbra, else
+            // the outer level's (which the region inherits).
+            let path = match (r.step, r.penumbra) {
+                (Some(_), _) => format!("light_mesh.regions[{i}].step"),
+                (None, Some(_)) => format!("light_mesh.regions[{i}].penumbra"),
+                (None, None) => format!("light_mesh.regions[{i}].bounds"),
+            };
+            levels.push(Level::new(r.name.clone(), r.bounds, params, &path)?);
         }
         // Smallest first; `sort_by` is stable, so reverse first to put the
         // later of two equal volumes first.
         levels.reverse();
         levels.sort_by(|a, b| a.volume.total_cmp(&b.volume));
         if !outer_box.is_empty() {
-            let mut outer_level = Level::new("outer".into(), outer_box, outer, "light_mesh.step")?;
+            let path = if settings.penumbra.is_some() {
+                "light_mesh.penumbra"
+            } else {
+                "light_mesh.step"
+            };
+            let mut outer_level = Level::new("outer".into(), outer_box, outer, path)?;
             // Shading points a hair outside the scene's bounds (rounding of the
             // hit point) still belong to the outer level.
             if settings.bounds.is_none() {
@@ -584,6 +777,17 @@ impl LightMesh {
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
         })
+    }
+
+    /// The mesh of `scene.light_mesh` over `scene`'s geometry and lights.
+    /// Without a step or penumbra, `h` is the median of the objects' world
+    /// bounding-box diagonals over [`DEFAULT_STEPS_PER_OBJECT`].
+    pub fn for_scene(scene: &Scene) -> Result<Self, ValidationError> {
+        let mut settings = scene.light_mesh.clone();
+        if settings.step.is_none() && settings.penumbra.is_none() {
+            settings.step = typical_object_size(scene).map(|d| d / DEFAULT_STEPS_PER_OBJECT);
+        }
+        Self::new(&settings, scene.bounds(), &scene.lights)
     }
 
     /// The levels, regions first (smallest first), the outer level last.
@@ -617,34 +821,151 @@ impl LightMesh {
     /// on the seen side, `(n_geom, x - p) >= 0`. Returns the size of the step-1
     /// set.
     pub fn gather(&self, level: &Level, p: Vec3, n_geom: Vec3, out: &mut Vec<Candidate>) -> u32 {
-        let k = level.params.k;
-        let r2 = level.params.radius * level.params.radius;
+        self.lattice_ball(level, p, level.params.radius, n_geom, true, out)
+    }
+
+    /// The lattice points of `level` within `radius` of `p` (on the side of
+    /// `n_geom` if `one_side`), appended to `out`; returns how many lie within
+    /// `radius` on either side.
+    fn lattice_ball(
+        &self,
+        level: &Level,
+        p: Vec3,
+        radius: f32,
+        n_geom: Vec3,
+        one_side: bool,
+        out: &mut Vec<Candidate>,
+    ) -> u32 {
+        let r2 = radius * radius;
+        // The lattice ranges below are widened a little so that rounding in
+        // them never drops a point; the exact test decides.
+        let k = radius * level.inv_step * 1.0001 + 1e-4;
+        let r2_range = r2 * 1.0004;
         let u = (p - level.origin) * level.inv_step;
         let mut lo = [0u32; 3];
         let mut hi = [0u32; 3];
         for a in 0..3 {
-            let l = (u[a] - k).ceil().max(0.0);
-            let h = (u[a] + k).floor().min(level.dims[a] as f32 - 1.0);
+            let l = ceil(u[a] - k).max(0.0);
+            let h = floor(u[a] + k).min(level.dims[a] as f32 - 1.0);
             if l.is_nan() || h.is_nan() || l > h {
                 return 0;
             }
             lo[a] = l as u32;
             hi[a] = h as u32;
         }
+        // Walk the sphere slice by slice: each (z, y) row's x range comes
+        // from the circle's half-chord (widened by a cell for rounding), and
+        // every point is still tested exactly.
         let mut n1 = 0;
         for z in lo[2]..=hi[2] {
+            let dz = (z as f32 - u.z) * level.params.step;
+            let rem_z = r2_range - dz * dz;
+            if rem_z <= 0.0 {
+                continue;
+            }
             for y in lo[1]..=hi[1] {
-                for x in lo[0]..=hi[0] {
+                let dy = (y as f32 - u.y) * level.params.step;
+                let rem = rem_z - dy * dy;
+                if rem <= 0.0 {
+                    continue;
+                }
+                let half = rem.sqrt() * level.inv_step;
+                let x0 = floor(u.x - half).max(lo[0] as f32) as u32;
+                let x1 = ceil(u.x + half).min(hi[0] as f32) as u32;
+                // Branch-free: which points pass is unpredictable, so every
+                // point is written to spare capacity and kept by bumping the
+                // length.
+                out.reserve((x1 - x0 + 1) as usize);
+                let base = out.len();
+                let spare = out.spare_capacity_mut();
+                let mut kept = 0;
+                for x in x0..=x1 {
                     let c = [x, y, z];
                     let xp = level.point(c);
                     let d = xp - p;
-                    if d.length_squared() < r2 {
-                        n1 += 1;
-                        if n_geom.dot(d) >= 0.0 {
-                            out.push(Candidate { cell: c, x: xp });
-                        }
-                    }
+                    let inside = d.length_squared() < r2;
+                    n1 += inside as u32;
+                    spare[kept].write(Candidate {
+                        cell: c,
+                        x: xp,
+                        slot: NO_SLOT,
+                    });
+                    kept += (inside & (!one_side | (n_geom.dot(d) >= 0.0))) as usize;
                 }
+                // SAFETY: the first `kept` spare slots were written above.
+                unsafe { out.set_len(base + kept) };
+            }
+        }
+        n1
+    }
+
+    /// [`LightMesh::gather`] through `nb`: the same candidates (in lattice
+    /// order, each with its `slot` in `nb`), refilling `nb` only when `p` has
+    /// moved more than half a step from its centre or changed level.
+    pub fn gather_near(
+        &self,
+        nb: &mut Neighbourhood,
+        level: &Level,
+        p: Vec3,
+        n_geom: Vec3,
+        out: &mut Vec<Candidate>,
+    ) -> u32 {
+        if !nb.covers(level, p) {
+            let slack = 0.5 * level.params.step;
+            // The margin absorbs rounding in the distances: the list must
+            // hold every point within `r` of any point within `slack`.
+            let reach = level.params.radius + slack * 1.01;
+            let mut around = std::mem::take(&mut nb.scratch);
+            around.clear();
+            self.lattice_ball(level, p, reach, Vec3::ZERO, false, &mut around);
+            nb.level = level as *const Level as usize;
+            nb.center = p;
+            nb.slack2 = slack * slack;
+            nb.xs.clear();
+            nb.ys.clear();
+            nb.zs.clear();
+            nb.cells.clear();
+            for c in &around {
+                nb.xs.push(c.x.x);
+                nb.ys.push(c.x.y);
+                nb.zs.push(c.x.z);
+                nb.cells.push(c.cell);
+            }
+            nb.ids.clear();
+            nb.ids.resize(around.len(), NO_SLOT);
+            nb.scratch = around;
+        }
+        let r2 = level.params.radius * level.params.radius;
+        let n = nb.xs.len();
+        // Pass 1, vectorisable: a flag per point. The same arithmetic as
+        // `gather` (glam's `length_squared` and `dot` sum left to right), so
+        // both select the same points.
+        nb.flags.clear();
+        nb.flags.resize(n.next_multiple_of(8), 0);
+        let mut n1 = 0;
+        for (((f, &x), &y), &z) in nb.flags[..n]
+            .iter_mut()
+            .zip(&nb.xs[..n])
+            .zip(&nb.ys[..n])
+            .zip(&nb.zs[..n])
+        {
+            let (dx, dy, dz) = (x - p.x, y - p.y, z - p.z);
+            let inside = dx * dx + dy * dy + dz * dz < r2;
+            let above = n_geom.x * dx + n_geom.y * dy + n_geom.z * dz >= 0.0;
+            n1 += inside as u32;
+            *f = (inside & above) as u8;
+        }
+        // Pass 2: the kept points, eight flags at a time.
+        for (g, chunk) in nb.flags.chunks_exact(8).enumerate() {
+            let mut bits = u64::from_le_bytes(chunk.try_into().expect("8 flags"));
+            while bits != 0 {
+                let j = g * 8 + (bits.trailing_zeros() / 8) as usize;
+                bits &= bits - 1;
+                out.push(Candidate {
+                    cell: nb.cells[j],
+                    x: Vec3::new(nb.xs[j], nb.ys[j], nb.zs[j]),
+                    slot: j as u32,
+                });
             }
         }
         n1
@@ -665,7 +986,17 @@ impl LightMesh {
         c: [u32; 3],
         accel: &A,
     ) -> (u32, u64) {
-        let brick = level.tree.brick(c);
+        self.lookup_in(level, level.tree.brick(c), c, accel)
+    }
+
+    #[inline]
+    fn lookup_in<A: Accelerator>(
+        &self,
+        level: &Level,
+        brick: &Brick,
+        c: [u32; 3],
+        accel: &A,
+    ) -> (u32, u64) {
         let m = (1u32 << BRICK_BITS) - 1;
         let local = (c[0] & m) | ((c[1] & m) << BRICK_BITS) | ((c[2] & m) << (2 * BRICK_BITS));
         let cell = &brick.cells[local as usize];
@@ -708,6 +1039,12 @@ impl LightMesh {
         self.masks.get(id).iter().map(|w| w.load(Ordering::Relaxed))
     }
 
+    /// Word `word` of mask `id`: bits `64 word ..` of `N^x`.
+    #[inline]
+    pub fn mask_word(&self, id: u32, word: usize) -> u64 {
+        self.masks.get(id)[word].load(Ordering::Relaxed)
+    }
+
     /// `N^x(i) = V(i, x)` for every light: one shadow segment from the free
     /// point `x` to each light.
     pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
@@ -723,6 +1060,19 @@ impl LightMesh {
         self.segments
             .fetch_add(self.lights.len() as u64, Ordering::Relaxed);
         mask
+    }
+
+    /// Every light point whose mask has been computed: (index into
+    /// [`LightMesh::levels`], lattice coordinates, mask id). For tests and
+    /// tools; it walks the whole storage.
+    pub fn computed_points(&self) -> Vec<(usize, [u32; 3], u32)> {
+        let mut all = Vec::new();
+        for (li, l) in self.levels.iter().enumerate() {
+            let mut cells = Vec::new();
+            l.tree.computed(&mut cells);
+            all.extend(cells.into_iter().map(|(c, id)| (li, c, id)));
+        }
+        all
     }
 
     /// Counters so far.
@@ -741,5 +1091,108 @@ impl LightMesh {
             nodes,
             bytes: bytes + self.masks.bytes() as u64 + (size_of::<Self>() as u64),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn segments_tile_the_ids() {
+        let mut expect = (0, 0);
+        for id in 0..SEGMENT0 * 200 {
+            let got = segment_of(id);
+            if got.0 != expect.0 {
+                assert_eq!(
+                    expect.1,
+                    segment_len(expect.0),
+                    "segment {} not full",
+                    expect.0
+                );
+                expect = (expect.0 + 1, 0);
+            }
+            assert_eq!(got, expect, "id {id}");
+            expect.1 += 1;
+        }
+    }
+
+    #[test]
+    fn interning_gives_one_id_per_distinct_mask() {
+        let t = MaskTable::new(130);
+        let masks: Vec<Vec<u64>> = (0..5000u64)
+            .map(|i| vec![i % 1777, i.wrapping_mul(0x9e37) % 3, 0])
+            .collect();
+        let ids: Vec<u32> = masks.iter().map(|m| t.intern(m)).collect();
+        for (m, &id) in masks.iter().zip(&ids) {
+            assert_eq!(
+                t.get(id)
+                    .iter()
+                    .map(|w| w.load(Ordering::Relaxed))
+                    .collect::<Vec<_>>(),
+                *m
+            );
+        }
+        let distinct: std::collections::HashSet<&Vec<u64>> = masks.iter().collect();
+        assert_eq!(t.len(), distinct.len());
+        // Equal masks get equal ids, different masks different ids.
+        let mut seen = std::collections::HashMap::new();
+        for (m, &id) in masks.iter().zip(&ids) {
+            assert_eq!(*seen.entry(m).or_insert(id), id);
+        }
+        let mut by_id = std::collections::HashMap::new();
+        for (m, &id) in masks.iter().zip(&ids) {
+            assert_eq!(*by_id.entry(id).or_insert(m), m);
+        }
+    }
+
+    #[test]
+    fn gather_near_selects_what_gather_selects() {
+        let settings = LightMeshSettings {
+            step: Some(0.1),
+            k: Some(2.3),
+            regions: vec![MeshRegion {
+                name: "fine".into(),
+                bounds: Aabb::new(Vec3::ZERO, Vec3::splat(0.5)),
+                step: Some(0.03),
+                k: None,
+                penumbra: None,
+            }],
+            ..Default::default()
+        };
+        let mesh = LightMesh::new(&settings, Aabb::new(Vec3::splat(-1.0), Vec3::ONE), &[]).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let mut nb = Neighbourhood::default();
+        let mut p = Vec3::ZERO;
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut refills = 0;
+        for step in 0..20_000 {
+            // A walk of small steps with a jump now and then, as along a row
+            // of pixels and across silhouettes.
+            let r = Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 - 1.0;
+            p = if step % 97 == 0 {
+                r
+            } else {
+                (p + r * 0.01).clamp(Vec3::splat(-1.0), Vec3::ONE)
+            };
+            let n = (Vec3::new(rng.f32(), rng.f32(), rng.f32()) - 0.5).normalize();
+            let level = mesh.level_at(p).unwrap();
+            a.clear();
+            b.clear();
+            let before = nb.center;
+            let n1 = mesh.gather(level, p, n, &mut a);
+            let n2 = mesh.gather_near(&mut nb, level, p, n, &mut b);
+            refills += (nb.center != before) as u32;
+            assert_eq!(n1, n2, "step-1 counts at {p}");
+            let cells = |v: &[Candidate]| v.iter().map(|c| (c.cell, c.x)).collect::<Vec<_>>();
+            assert_eq!(cells(&a), cells(&b), "candidates at {p}");
+            for c in &b {
+                assert_eq!(nb.cells[c.slot as usize], c.cell);
+            }
+        }
+        assert!(
+            refills < 10_000,
+            "the neighbourhood was never reused ({refills} refills)"
+        );
     }
 }
