@@ -82,14 +82,19 @@ struct RenderArgs {
 /// Light mesh parameters; each overrides the scene file's `[light_mesh]`.
 #[derive(Args, Clone, Debug, Default)]
 pub struct MeshArgs {
-    /// Light mesh step h, in scene units (default: the scene's bounding-box diagonal / 400).
-    #[arg(long, value_name = "H", conflicts_with = "penumbra")]
+    /// Light mesh step h, in scene units (default: the median object size / 16).
+    #[arg(
+        long,
+        value_name = "H",
+        conflicts_with = "penumbra",
+        allow_negative_numbers = true
+    )]
     pub mesh_step: Option<f32>,
     /// Interpolation factor kI: light points within r = h * kI are averaged (default 2).
-    #[arg(long, value_name = "KI")]
+    #[arg(long, value_name = "KI", allow_negative_numbers = true)]
     pub mesh_k: Option<f32>,
     /// Penumbra width instead of a step: r = width / 2, h = r / kI.
-    #[arg(long, value_name = "WIDTH")]
+    #[arg(long, value_name = "WIDTH", allow_negative_numbers = true)]
     pub penumbra: Option<f32>,
 }
 
@@ -314,10 +319,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let t = Instant::now();
     let accel = pool.install(|| SceneAccel::build(&scene));
     let mesh = if args.method.uses_mesh() {
-        Some(
-            LightMesh::new(&scene.light_mesh, scene.bounds(), &scene.lights)
-                .map_err(|e| input(format!("{}: {e}", args.scene)))?,
-        )
+        Some(LightMesh::for_scene(&scene).map_err(|e| input(format!("{}: {e}", args.scene)))?)
     } else {
         None
     };
