@@ -173,6 +173,120 @@ pub fn light_term(m: &Material, sp: &ShadingPoint, light: &PointLight) -> Vec3 {
     reflectance(m, sp.n, w, sp.rv) * light_radiance(light, d2)
 }
 
+/// The scene's lights as arrays, one per field, for [`light_terms`].
+#[derive(Clone, Debug, Default)]
+pub struct LightArrays {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    r: Vec<f32>,
+    g: Vec<f32>,
+    b: Vec<f32>,
+    intensity: Vec<f32>,
+}
+
+impl LightArrays {
+    pub fn new(lights: &[PointLight]) -> Self {
+        let f = |g: fn(&PointLight) -> f32| lights.iter().map(g).collect();
+        Self {
+            x: f(|l| l.position.x),
+            y: f(|l| l.position.y),
+            z: f(|l| l.position.z),
+            r: f(|l| l.color.x),
+            g: f(|l| l.color.y),
+            b: f(|l| l.color.z),
+            intensity: f(|l| l.intensity),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
+
+/// `Q(i, P)` of every light, as [`light_terms`] leaves them.
+#[derive(Clone, Debug, Default)]
+pub struct LightTerms {
+    pub r: Vec<f32>,
+    pub g: Vec<f32>,
+    pub b: Vec<f32>,
+    /// Scratch for the specular pass: `w . Rv` (0 for hidden lights), the
+    /// Lambert term and `Li`.
+    c: Vec<f32>,
+    f: [Vec<f32>; 3],
+    li: [Vec<f32>; 3],
+}
+
+impl LightTerms {
+    #[inline]
+    pub fn get(&self, i: usize) -> Vec3 {
+        Vec3::new(self.r[i], self.g[i], self.b[i])
+    }
+}
+
+/// [`light_term`] for every light at once, bit for bit the same values, in a
+/// loop the compiler vectorises (the same IEEE operations in the same order;
+/// `powf` alone runs per light, in a second pass, only where the Phong lobe
+/// faces the light).
+pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut LightTerms) {
+    let n = l.len();
+    for v in [&mut out.r, &mut out.g, &mut out.b, &mut out.c] {
+        v.resize(n, 0.0);
+    }
+    for v in out.f.iter_mut().chain(out.li.iter_mut()) {
+        v.resize(n, 0.0);
+    }
+    let (p, ng, nn, rv, alb) = (sp.p, sp.n_geom, sp.n, sp.rv, m.albedo);
+    let (lx, ly, lz) = (&l.x[..n], &l.y[..n], &l.z[..n]);
+    let (lr, lg, lb, li) = (&l.r[..n], &l.g[..n], &l.b[..n], &l.intensity[..n]);
+    let (qr, qg, qb, cs) = (
+        &mut out.r[..n],
+        &mut out.g[..n],
+        &mut out.b[..n],
+        &mut out.c[..n],
+    );
+    let [fr, fg, fb] = &mut out.f;
+    let (fr, fg, fb) = (&mut fr[..n], &mut fg[..n], &mut fb[..n]);
+    let [rr, rg, rb] = &mut out.li;
+    let (rr, rg, rb) = (&mut rr[..n], &mut rg[..n], &mut rb[..n]);
+    for j in 0..n {
+        let (tx, ty, tz) = (lx[j] - p.x, ly[j] - p.y, lz[j] - p.z);
+        let d2 = tx * tx + ty * ty + tz * tz;
+        let len = d2.sqrt();
+        let (wx, wy, wz) = (tx / len, ty / len, tz / len);
+        // NaN (d2 = 0) compares false: hidden, like `light_term`.
+        let front = (d2 != 0.0) & (ng.x * wx + ng.y * wy + ng.z * wz > 0.0);
+        let lam = (nn.x * wx + nn.y * wy + nn.z * wz).max(0.0);
+        let s = (li[j] / (PI * d2)).min(f32::MAX);
+        let (ar, ag, ab) = (alb.x * lam, alb.y * lam, alb.z * lam);
+        let (er, eg, eb) = (lr[j] * s, lg[j] * s, lb[j] * s);
+        qr[j] = if front { ar * er } else { 0.0 };
+        qg[j] = if front { ag * eg } else { 0.0 };
+        qb[j] = if front { ab * eb } else { 0.0 };
+        cs[j] = if front {
+            rv.x * wx + rv.y * wy + rv.z * wz
+        } else {
+            0.0
+        };
+        (fr[j], fg[j], fb[j]) = (ar, ag, ab);
+        (rr[j], rg[j], rb[j]) = (er, eg, eb);
+    }
+    if m.ks > 0.0 {
+        for j in 0..n {
+            if cs[j] > 0.0 {
+                let spec = m.ks * cs[j].powf(m.n);
+                qr[j] = (fr[j] + spec) * rr[j];
+                qg[j] = (fg[j] + spec) * rg[j];
+                qb[j] = (fb[j] + spec) * rb[j];
+            }
+        }
+    }
+}
+
 /// `Q(i, P)` of the paper without `Li`: the Lambert and unnormalised Phong terms,
 /// `albedo max(0, N.w) + ks max(0, w.Rv)^n`.
 #[inline]
@@ -307,6 +421,8 @@ pub struct Worker {
     ids: Vec<(u32, u32)>,
     /// Their masks' words, copied out of the mesh.
     masks: Vec<u64>,
+    /// `Q(i, P)` of every light at the current shading point.
+    q: LightTerms,
     tick: u32,
     timed_points: u64,
     /// Nanoseconds on timed points: gather, step 3, lookups + formula.
@@ -348,6 +464,7 @@ pub struct Whitted<'a, A: Accelerator> {
     pub method: Method,
     /// The light mesh, for LMM and LMM1.
     pub mesh: Option<&'a LightMesh>,
+    lights: LightArrays,
 }
 
 impl<'a, A: Accelerator> Whitted<'a, A> {
@@ -358,6 +475,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             accel,
             method: Method::Rrta,
             mesh: None,
+            lights: LightArrays::new(&scene.lights),
         }
     }
 
@@ -379,6 +497,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             accel,
             method,
             mesh,
+            lights: LightArrays::new(&scene.lights),
         }
     }
 
@@ -420,6 +539,26 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         sum
     }
 
+    /// [`Whitted::direct`] with `Q` of all lights computed at once into the
+    /// worker's scratch space (the same values).
+    fn direct_in(&self, sp: &ShadingPoint, w: &mut Worker) -> Vec3 {
+        let m = &self.scene.materials[sp.material as usize];
+        light_terms(m, sp, &self.lights, &mut w.q);
+        let mut sum = Vec3::ZERO;
+        for (i, light) in self.scene.lights.iter().enumerate() {
+            let q = w.q.get(i);
+            if q == Vec3::ZERO {
+                continue;
+            }
+            w.counts.shadow += 1;
+            let (seg, t_max) = sp.spawn_segment(light.position);
+            if !self.accel.occluded(&seg, t_max) {
+                sum += q;
+            }
+        }
+        sum
+    }
+
     /// Steps 1-6 of LMM (step 3 skipped for LMM1) at `sp`.
     ///
     /// Formula (2), `U_LM(P) = (1/m) sum_k sum_{i : N^{x_k}(i) = 1} Q(i, P)`, is
@@ -435,7 +574,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let Some(level) = mesh.level_at(sp.p) else {
             w.lmm.outside += 1;
             w.lmm.fallback += 1;
-            return self.direct(sp, &mut w.counts);
+            return self.direct_in(sp, w);
         };
         // Steps 1-2.
         w.candidates.clear();
@@ -465,7 +604,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let sum = if m == 0 {
             // Step 6: formula (1).
             w.lmm.fallback += 1;
-            self.direct(sp, &mut w.counts)
+            self.direct_in(sp, w)
         } else {
             // Step 5: formula (2), regrouped, over the candidates' distinct
             // masks (ids remembered by the neighbourhood).
@@ -504,13 +643,13 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     /// index order, as in formula (1).
     fn formula2(&self, mesh: &LightMesh, sp: &ShadingPoint, m: u32, w: &mut Worker) -> Vec3 {
         let mat = &self.scene.materials[sp.material as usize];
-        let lights = &self.scene.lights;
         let words = mesh.words();
         // The distinct masks, copied once: `w.masks[j * words + word]`.
         w.masks.clear();
         for &(id, _) in &w.ids {
             w.masks.extend(mesh.mask(id));
         }
+        light_terms(mat, sp, &self.lights, &mut w.q);
         let inv_m = 1.0 / m as f32;
         let mut sum = Vec3::ZERO;
         for word in 0..words {
@@ -535,7 +674,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             while bits != 0 {
                 let b = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let q = light_term(mat, sp, &lights[word * 64 + b]);
+                let q = w.q.get(word * 64 + b);
                 if partial >> b & 1 == 0 {
                     sum += q;
                 } else {
@@ -556,7 +695,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let sp = self.shading_point(ray, &hit);
         let mut l = match (self.method, self.mesh) {
             (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, &sp, w),
-            _ => self.direct(&sp, &mut w.counts),
+            _ => self.direct_in(&sp, w),
         };
         let kr = self.scene.materials[sp.material as usize].kr;
         if kr > 0.0 && depth + 1 < self.scene.max_depth {
@@ -661,4 +800,52 @@ pub fn render_with<A: Accelerator>(
         lmm.mesh = after;
     }
     Ok((film, counts, lmm))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    #[test]
+    fn light_terms_equal_light_term_bit_for_bit() {
+        let mut rng = SplitMix64::new(3);
+        let mut v = |s: f32| Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 * s - s;
+        let mut out = LightTerms::default();
+        for case in 0..2000 {
+            let lights: Vec<PointLight> = (0..1 + case % 70)
+                .map(|i| PointLight {
+                    // Some lights at the shading point itself (d = 0).
+                    position: if i % 13 == 5 { Vec3::ZERO } else { v(5.0) },
+                    color: v(1.0).abs(),
+                    intensity: v(100.0).x.abs(),
+                })
+                .collect();
+            let n = v(1.0).normalize();
+            let material = Material {
+                name: "m".into(),
+                albedo: v(1.0).abs(),
+                ks: if case % 3 == 0 { 0.0 } else { v(1.0).x.abs() },
+                n: 1.0 + v(100.0).x.abs(),
+                kr: 0.0,
+            };
+            let sp = ShadingPoint {
+                p: Vec3::ZERO,
+                n_geom: n,
+                n: (n + v(0.2)).normalize(),
+                rv: v(1.0).normalize(),
+                material: 0,
+                offset_scale: 1.0,
+            };
+            light_terms(&material, &sp, &LightArrays::new(&lights), &mut out);
+            for (i, l) in lights.iter().enumerate() {
+                let want = light_term(&material, &sp, l);
+                assert_eq!(
+                    out.get(i).to_array().map(f32::to_bits),
+                    want.to_array().map(f32::to_bits),
+                    "case {case} light {i}"
+                );
+            }
+        }
+    }
 }
