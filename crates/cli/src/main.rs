@@ -207,6 +207,11 @@ struct MeshStats {
     mask_segments: u64,
     distinct_masks: u64,
     storage_bytes: u64,
+    /// Of which the table of distinct masks.
+    mask_table_bytes: u64,
+    /// Storage blocks: bricks of 4x4x4 light points and tree nodes above them.
+    bricks: u64,
+    tree_nodes: u64,
     bytes_per_computed_point: f64,
     mean_candidates_step1: f64,
     mean_candidates_step2: f64,
@@ -437,6 +442,9 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats) -> MeshStats {
         mask_segments: s.mesh.segments,
         distinct_masks: s.mesh.distinct_masks,
         storage_bytes: s.mesh.bytes,
+        mask_table_bytes: s.mesh.table_bytes,
+        bricks: s.mesh.bricks,
+        tree_nodes: s.mesh.nodes,
         bytes_per_computed_point: s.mesh.bytes as f64 / s.mesh.computed.max(1) as f64,
         mean_candidates_step1: s.mean_step1(),
         mean_candidates_step2: s.mean_step2(),

@@ -32,7 +32,7 @@
 //! still find a whole interpolation sphere.
 
 use std::ptr;
-use std::sync::atomic::{AtomicPtr, AtomicU32, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicPtr, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 use std::time::Instant;
 
@@ -173,12 +173,121 @@ const FAN_BITS: u32 = 2;
 const CELLS: usize = 1 << (3 * BRICK_BITS);
 const FAN: usize = 1 << (3 * FAN_BITS);
 
-const EMPTY: u32 = 0;
-const BUSY: u32 = 1;
-const FIRST_ID: u32 = 2;
+const EMPTY: u8 = 0;
+const BUSY: u8 = 1;
+const FIRST_ID: u8 = 2;
 
+/// 4 x 4 x 4 light points. A cell is one byte: [`EMPTY`], [`BUSY`], or
+/// `FIRST_ID + s` where palette slot `s` holds the mask id (plus one, so that
+/// a slot not yet written reads 0). Neighbouring light points share few masks
+/// (about 5 distinct ids per brick on `street`), so a byte per cell and a
+/// short palette take 2.5 times less memory than a 4-byte id per cell.
 struct Brick {
-    cells: [AtomicU32; CELLS],
+    cells: [AtomicU8; CELLS],
+    /// Palette slots handed out so far (at most one per cell: <= 64).
+    len: AtomicU8,
+    palette: [AtomicU32; INLINE_PALETTE],
+    /// Slots past the inline ones, in three tiers allocated on first use,
+    /// so that a palette of 10 does not pay for 64.
+    tier1: AtomicPtr<[AtomicU32; TIER1]>,
+    tier2: AtomicPtr<[AtomicU32; TIER2]>,
+    tier3: AtomicPtr<[AtomicU32; TIER3]>,
+}
+
+const INLINE_PALETTE: usize = 7;
+const TIER1: usize = 9;
+const TIER2: usize = 16;
+const TIER3: usize = CELLS - INLINE_PALETTE - TIER1 - TIER2;
+
+/// The tier behind `p`, allocated (once, by compare-and-swap) if `create`;
+/// `bytes` counts what was allocated.
+fn tier<'a, const N: usize>(
+    p: &'a AtomicPtr<[AtomicU32; N]>,
+    create: bool,
+    bytes: &AtomicUsize,
+) -> Option<&'a [AtomicU32; N]> {
+    let mut q = p.load(Ordering::Acquire);
+    if q.is_null() {
+        if !create {
+            return None;
+        }
+        let fresh = Box::into_raw(Box::new(std::array::from_fn(|_| AtomicU32::new(0))));
+        match p.compare_exchange(ptr::null_mut(), fresh, Ordering::AcqRel, Ordering::Acquire) {
+            Ok(_) => {
+                bytes.fetch_add(size_of::<[AtomicU32; N]>(), Ordering::Relaxed);
+                q = fresh;
+            }
+            Err(winner) => {
+                // SAFETY: `fresh` came from `Box::into_raw` and was never shared.
+                drop(unsafe { Box::from_raw(fresh) });
+                q = winner;
+            }
+        }
+    }
+    // SAFETY: a non-null tier came from `Box::into_raw` and lives as long as
+    // its brick (freed in `Drop for Brick`).
+    Some(unsafe { &*q })
+}
+
+fn free_tier<const N: usize>(p: &mut AtomicPtr<[AtomicU32; N]>) {
+    let q = *p.get_mut();
+    if !q.is_null() {
+        // SAFETY: made by `Box::into_raw` in `tier`, freed once.
+        drop(unsafe { Box::from_raw(q) });
+    }
+}
+
+impl Brick {
+    /// Palette slot `s`, allocating its tier if `create`.
+    fn slot(&self, s: usize, create: bool, bytes: &AtomicUsize) -> Option<&AtomicU32> {
+        let mut s = s;
+        if s < INLINE_PALETTE {
+            return Some(&self.palette[s]);
+        }
+        s -= INLINE_PALETTE;
+        if s < TIER1 {
+            return tier(&self.tier1, create, bytes).map(|t| &t[s]);
+        }
+        s -= TIER1;
+        if s < TIER2 {
+            return tier(&self.tier2, create, bytes).map(|t| &t[s]);
+        }
+        tier(&self.tier3, create, bytes).map(|t| &t[s - TIER2])
+    }
+
+    /// The palette slot holding `id`, appending one if none does yet.
+    fn slot_of(&self, id: u32, bytes: &AtomicUsize) -> usize {
+        let n = self.len.load(Ordering::Acquire) as usize;
+        for s in 0..n {
+            let held = self.slot(s, false, bytes);
+            if held.is_some_and(|v| v.load(Ordering::Acquire) == id + 1) {
+                return s;
+            }
+        }
+        // Two threads may append the same id at once; a duplicate slot is
+        // harmless, and each cell appends at most once, so `s < 64`.
+        let s = self.len.fetch_add(1, Ordering::AcqRel) as usize;
+        self.slot(s, true, bytes)
+            .expect("created")
+            .store(id + 1, Ordering::Release);
+        s
+    }
+
+    /// The mask id in cell value `v` (at least `FIRST_ID`).
+    #[inline]
+    fn id(&self, v: u8, bytes: &AtomicUsize) -> u32 {
+        let s = (v - FIRST_ID) as usize;
+        let slot = self.slot(s, false, bytes).expect("published slots exist");
+        slot.load(Ordering::Acquire) - 1
+    }
+}
+
+impl Drop for Brick {
+    fn drop(&mut self) {
+        free_tier(&mut self.tier1);
+        free_tier(&mut self.tier2);
+        free_tier(&mut self.tier3);
+    }
 }
 
 struct Node {
@@ -193,6 +302,8 @@ struct Tree {
     root: Box<Node>,
     nodes: AtomicUsize,
     bricks: AtomicUsize,
+    /// Bytes of palette tiers (bricks whose palettes outgrew the inline slots).
+    overflows: AtomicUsize,
 }
 
 fn new_node() -> Box<Node> {
@@ -203,7 +314,12 @@ fn new_node() -> Box<Node> {
 
 fn new_brick() -> Box<Brick> {
     Box::new(Brick {
-        cells: std::array::from_fn(|_| AtomicU32::new(EMPTY)),
+        cells: std::array::from_fn(|_| AtomicU8::new(EMPTY)),
+        len: AtomicU8::new(0),
+        palette: std::array::from_fn(|_| AtomicU32::new(0)),
+        tier1: AtomicPtr::new(ptr::null_mut()),
+        tier2: AtomicPtr::new(ptr::null_mut()),
+        tier3: AtomicPtr::new(ptr::null_mut()),
     })
 }
 
@@ -217,12 +333,14 @@ impl Tree {
             root: new_node(),
             nodes: AtomicUsize::new(1),
             bricks: AtomicUsize::new(0),
+            overflows: AtomicUsize::new(0),
         }
     }
 
     fn bytes(&self) -> usize {
         self.nodes.load(Ordering::Relaxed) * size_of::<Node>()
             + self.bricks.load(Ordering::Relaxed) * size_of::<Brick>()
+            + self.overflows.load(Ordering::Relaxed)
     }
 
     /// The brick holding lattice point `c`, created if absent.
@@ -286,7 +404,13 @@ impl Tree {
 impl Tree {
     /// Every cell whose mask was computed, with its mask id, in tree order.
     fn computed(&self, out: &mut Vec<([u32; 3], u32)>) {
-        fn walk(node: &Node, level: u32, base: [u32; 3], out: &mut Vec<([u32; 3], u32)>) {
+        fn walk(
+            node: &Node,
+            level: u32,
+            base: [u32; 3],
+            overflows: &AtomicUsize,
+            out: &mut Vec<([u32; 3], u32)>,
+        ) {
             let side = 1u32 << FAN_BITS;
             for (slot, child) in node.children.iter().enumerate() {
                 let p = child.load(Ordering::Acquire);
@@ -314,17 +438,17 @@ impl Tree {
                                     c[1] | ((i / bside) % bside),
                                     c[2] | (i / (bside * bside)),
                                 ],
-                                v - FIRST_ID,
+                                brick.id(v, overflows),
                             ));
                         }
                     }
                 } else {
                     // SAFETY: inner children are live nodes (see `brick`).
-                    walk(unsafe { &*p.cast::<Node>() }, level - 1, c, out);
+                    walk(unsafe { &*p.cast::<Node>() }, level - 1, c, overflows, out);
                 }
             }
         }
-        walk(&self.root, self.depth - 1, [0; 3], out);
+        walk(&self.root, self.depth - 1, [0; 3], &self.overflows, out);
     }
 }
 
@@ -353,40 +477,37 @@ impl Drop for Tree {
 }
 
 /// Distinct masks, each stored once, addressed by id. Reads are lock-free
-/// (segments published once, growing by about sqrt 2 each, so at most ~30% of
-/// the table is slack); interning locks one of [`SHARDS`] small hash sets of
+/// (segments published once, each about 19% of what came before, so at most
+/// that much of the table is slack); interning locks one of [`SHARDS`] small hash sets of
 /// ids, which compare masks in place rather than holding copies.
 struct MaskTable {
     words: usize,
-    segments: [OnceLock<Box<[AtomicU64]>>; 64],
+    segments: [OnceLock<Box<[AtomicU64]>>; 128],
     shards: [Mutex<IdSet>; SHARDS],
     next: AtomicU32,
 }
 
 const SHARDS: usize = 16;
-/// Masks in each of the first two segments; segments `2q` and `2q + 1` hold
-/// `SEGMENT0 << q`.
+/// Masks in each of the first four segments; segments `4q .. 4q + 3` hold
+/// `SEGMENT0 << q` each, so the table grows by about 19% at a time.
 const SEGMENT0: usize = 256;
 
-/// Segment and index within it of mask `id`. Segment `2q` starts at
-/// `SEGMENT0 (2^(q+1) - 2)`, segment `2q + 1` at `SEGMENT0 (3 2^q - 2)`.
+/// Segment and index within it of mask `id`. Segment `4q + r` starts at
+/// `SEGMENT0 ((4 + r) 2^q - 4)`.
 #[inline]
 fn segment_of(id: usize) -> (usize, usize) {
-    let x = id / SEGMENT0 + 2;
-    let q = x.ilog2() as usize - 1;
-    if x >= 3 << q {
-        (2 * q + 1, id - SEGMENT0 * ((3 << q) - 2))
-    } else {
-        (2 * q, id - SEGMENT0 * ((2 << q) - 2))
-    }
+    let x = id / SEGMENT0 + 4;
+    let q = x.ilog2() as usize - 2;
+    let r = (x >> q) - 4;
+    (4 * q + r, id - SEGMENT0 * (((4 + r) << q) - 4))
 }
 
 fn segment_len(s: usize) -> usize {
-    SEGMENT0 << (s / 2)
+    SEGMENT0 << (s / 4)
 }
 
 /// Open-addressing set of mask ids keyed by their mask's hash (linear
-/// probing, at most half full).
+/// probing, at most seven eighths full: inserts are rare, memory is not).
 #[derive(Default)]
 struct IdSet {
     slots: Vec<u32>,
@@ -444,8 +565,11 @@ impl MaskTable {
         if set.slots.is_empty() {
             set.slots = vec![NO_ID; 64];
         }
-        let mask_bits = set.slots.len() - 1;
-        let mut i = (h / SHARDS as u64) as usize & mask_bits;
+        // Any capacity (growth by 3/2, not 2): the home slot is the hash
+        // scaled to the capacity.
+        let home = |h: u64, cap: usize| ((h as u128 * cap as u128) >> 64) as usize;
+        let cap = set.slots.len();
+        let mut i = home(h, cap);
         loop {
             let id = set.slots[i];
             if id == NO_ID {
@@ -454,10 +578,10 @@ impl MaskTable {
             if self.equals(id, mask) {
                 return id;
             }
-            i = (i + 1) & mask_bits;
+            i = if i + 1 == cap { 0 } else { i + 1 };
         }
         let id = self.next.fetch_add(1, Ordering::Relaxed);
-        assert!(id < NO_ID - FIRST_ID, "more than 4e9 distinct masks");
+        assert!(id < NO_ID - 1, "more than 4e9 distinct masks");
         let (s, j) = segment_of(id as usize);
         let seg = self.segment(s);
         for (w, &m) in mask.iter().enumerate() {
@@ -465,16 +589,16 @@ impl MaskTable {
         }
         set.slots[i] = id;
         set.len += 1;
-        if set.len * 2 > set.slots.len() {
+        if set.len * 8 > cap * 7 {
             // Grow to keep probes short; ids rehash from their stored masks.
             let old = std::mem::take(&mut set.slots);
-            let cap = old.len() * 2;
+            let cap = cap + cap / 2;
             set.slots = vec![NO_ID; cap];
             for id in old.into_iter().filter(|&id| id != NO_ID) {
                 let h = hash_words(self.get(id).iter().map(|w| w.load(Ordering::Relaxed)));
-                let mut i = (h / SHARDS as u64) as usize & (cap - 1);
+                let mut i = home(h, cap);
                 while set.slots[i] != NO_ID {
-                    i = (i + 1) & (cap - 1);
+                    i = if i + 1 == cap { 0 } else { i + 1 };
                 }
                 set.slots[i] = id;
             }
@@ -640,6 +764,8 @@ pub struct MeshCounters {
     pub nodes: u64,
     /// Bytes of storage held: tree nodes, bricks and the mask table.
     pub bytes: u64,
+    /// Of `bytes`, the table of distinct masks (masks and their hash sets).
+    pub table_bytes: u64,
 }
 
 /// The light mesh: levels, their sparse storage, and the lights it masks.
@@ -1000,9 +1126,10 @@ impl LightMesh {
         let m = (1u32 << BRICK_BITS) - 1;
         let local = (c[0] & m) | ((c[1] & m) << BRICK_BITS) | ((c[2] & m) << (2 * BRICK_BITS));
         let cell = &brick.cells[local as usize];
+        let overflows = &level.tree.overflows;
         let v = cell.load(Ordering::Acquire);
         if v >= FIRST_ID {
-            return (v - FIRST_ID, 0);
+            return (brick.id(v, overflows), 0);
         }
         if v == EMPTY
             && cell
@@ -1012,7 +1139,8 @@ impl LightMesh {
             let t = Instant::now();
             let mask = self.evaluate(level.point(c), accel);
             let id = self.masks.intern(&mask);
-            cell.store(id + FIRST_ID, Ordering::Release);
+            let slot = brick.slot_of(id, overflows);
+            cell.store(FIRST_ID + slot as u8, Ordering::Release);
             self.computed.fetch_add(1, Ordering::Relaxed);
             return (id, t.elapsed().as_nanos() as u64);
         }
@@ -1022,7 +1150,7 @@ impl LightMesh {
         loop {
             let v = cell.load(Ordering::Acquire);
             if v >= FIRST_ID {
-                return (v - FIRST_ID, t.elapsed().as_nanos() as u64);
+                return (brick.id(v, overflows), t.elapsed().as_nanos() as u64);
             }
             spins += 1;
             if spins < 64 {
@@ -1090,6 +1218,7 @@ impl LightMesh {
             bricks,
             nodes,
             bytes: bytes + self.masks.bytes() as u64 + (size_of::<Self>() as u64),
+            table_bytes: self.masks.bytes() as u64,
         }
     }
 }
