@@ -1324,4 +1324,80 @@ mod tests {
             "the neighbourhood was never reused ({refills} refills)"
         );
     }
+
+    /// A "scene" whose occlusion is a fixed function of the segment, varied
+    /// enough that most light points get masks of their own (bricks' palettes
+    /// then fill all their tiers).
+    struct HalfSpace;
+
+    impl Accelerator for HalfSpace {
+        fn intersect(&self, _: &Ray, _: f32) -> Option<crate::accel::Hit> {
+            unreachable!("masks only trace occlusion")
+        }
+        fn occluded(&self, ray: &Ray, _: f32) -> bool {
+            ((ray.o.x * 371.0 + ray.o.y * 113.0 + ray.o.z * 57.0) + ray.d.z * 31.0).sin() > 0.0
+        }
+        fn placement(&self, _: u32) -> crate::accel::Placement {
+            unreachable!()
+        }
+    }
+
+    #[test]
+    fn every_mask_is_traced_once_under_contention() {
+        let lights: Vec<PointLight> = (0..70)
+            .map(|i| PointLight {
+                position: Vec3::new((i as f32).sin() * 3.0, 2.0, (i as f32).cos() * 3.0),
+                color: Vec3::ONE,
+                intensity: 1.0,
+            })
+            .collect();
+        let settings = LightMeshSettings {
+            step: Some(0.05),
+            ..Default::default()
+        };
+        let mesh =
+            LightMesh::new(&settings, Aabb::new(Vec3::splat(-1.0), Vec3::ONE), &lights).unwrap();
+        let level = &mesh.levels()[0];
+        // 8 threads ask for the same 4000 cells, each in its own order.
+        let cells: Vec<[u32; 3]> = (0..4000u32)
+            .map(|i| [i % 20, (i / 20) % 10, i / 200])
+            .collect();
+        let seen: Vec<Vec<(usize, u32)>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..8u64)
+                .map(|t| {
+                    let (mesh, cells) = (&mesh, &cells);
+                    s.spawn(move || {
+                        let mut order: Vec<usize> = (0..cells.len()).collect();
+                        let mut rng = crate::rng::SplitMix64::new(t);
+                        for i in (1..order.len()).rev() {
+                            order.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+                        }
+                        order
+                            .into_iter()
+                            .map(|j| (j, mesh.mask_id(level, cells[j], &HalfSpace)))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let c = mesh.counters();
+        assert_eq!(c.computed, cells.len() as u64, "each mask traced once");
+        assert_eq!(c.segments, cells.len() as u64 * lights.len() as u64);
+        assert!(c.distinct_masks > 1, "{c:?}");
+        assert!(
+            level.tree.overflows.load(Ordering::Relaxed) > 0,
+            "no palette outgrew its inline slots: {c:?}"
+        );
+        for per_thread in &seen {
+            for &(j, id) in per_thread {
+                let want = mesh.evaluate(level.point(cells[j]), &HalfSpace);
+                let got: Vec<u64> = mesh.mask(id).collect();
+                assert_eq!(got, want, "cell {:?}", cells[j]);
+            }
+        }
+        let mut listed = mesh.computed_points();
+        listed.sort();
+        assert_eq!(listed.len(), cells.len());
+    }
 }
