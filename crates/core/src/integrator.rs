@@ -423,6 +423,8 @@ pub struct Worker {
     masks: Vec<u64>,
     /// `Q(i, P)` of every light at the current shading point.
     q: LightTerms,
+    /// Formula (2)'s AND and OR of the candidates' masks, per word.
+    all_any: Vec<(u64, u64)>,
     tick: u32,
     timed_points: u64,
     /// Nanoseconds on timed points: gather, step 3, lookups + formula.
@@ -649,9 +651,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         for &(id, _) in &w.ids {
             w.masks.extend(mesh.mask(id));
         }
-        light_terms(mat, sp, &self.lights, &mut w.q);
-        let inv_m = 1.0 / m as f32;
-        let mut sum = Vec3::ZERO;
+        // Per word, the lights every candidate sees and those any sees.
+        w.all_any.clear();
+        let mut seen = 0;
         for word in 0..words {
             let (mut all, mut any) = (!0u64, 0u64);
             for j in 0..w.ids.len() {
@@ -659,6 +661,20 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 all &= bits;
                 any |= bits;
             }
+            seen += any.count_ones() as usize;
+            w.all_any.push((all, any));
+        }
+        // Q of all lights in one vectorised pass, unless few are seen (a
+        // street lamp's neighbours hide most of the others): then one by one.
+        // Both give the same bits.
+        let batch = seen * 4 >= self.scene.lights.len();
+        if batch {
+            light_terms(mat, sp, &self.lights, &mut w.q);
+        }
+        let lights = &self.scene.lights;
+        let inv_m = 1.0 / m as f32;
+        let mut sum = Vec3::ZERO;
+        for (word, &(all, any)) in w.all_any.iter().enumerate() {
             let partial = any & !all;
             let mut c = [0u32; 64];
             if partial != 0 {
@@ -674,7 +690,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             while bits != 0 {
                 let b = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let q = w.q.get(word * 64 + b);
+                let i = word * 64 + b;
+                let q = if batch {
+                    w.q.get(i)
+                } else {
+                    light_term(mat, sp, &lights[i])
+                };
                 if partial >> b & 1 == 0 {
                     sum += q;
                 } else {
