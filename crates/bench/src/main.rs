@@ -1,22 +1,17 @@
-//! `lightmesh-bench`: ray-throughput benchmarks that print tables.
+//! `lightmesh-bench`: benchmarks that print tables.
 //!
 //! ```text
 //! cargo run --release -p lightmesh-bench --features embree -- trace --threads 2
 //! cargo run --release -p lightmesh-bench -- segments
-//! ```
-//!
 //! cargo run --release -p lightmesh-bench -- methods --scenes many,street
 //! ```
 //!
-//! `methods` renders each scene with RRTA, LMM1 and LMM in turn on the same
-//! BVH and prints times, ratios, the light mesh's statistics and where LMM's
-//! time goes.
-//!
-//! ```text
 //! `trace` sends the same rays through lightmesh's BVH and (with the `embree`
 //! feature) through Embree 3, and prints Mrays/s side by side. `segments`
 //! measures criterion (*) of the paper: the cost of an occlusion test against
-//! the segment's length.
+//! the segment's length. `methods` renders each scene with RRTA, LMM and LMM1
+//! in turn on the same BVH and prints times, ratios, the light mesh's
+//! statistics and where LMM's time goes.
 
 #[cfg(feature = "embree")]
 mod embree;
@@ -447,7 +442,8 @@ fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize)
     }
     println!(
         "\nWhere LMM's time goes (CPU seconds summed over threads; masks timed exactly, the rest on every 16th shading point; \
-         'other' is camera and mirror rays, the fallback's shadow rays and scheduling):\n"
+         'other' is camera and mirror rays, shading points outside the mesh, building the mesh and scheduling; \
+         formula (1) at points left without light points counts in 'lookups + formula'):\n"
     );
     println!(
         "| scene | method | masks | gather (steps 1-2) | step 3 | lookups + formula (2) | other |"

@@ -324,7 +324,18 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let t = Instant::now();
     let accel = pool.install(|| SceneAccel::build(&scene));
     let mesh = if args.method.uses_mesh() {
-        Some(LightMesh::for_scene(&scene).map_err(|e| input(format!("{}: {e}", args.scene)))?)
+        Some(LightMesh::for_scene(&scene).map_err(|e| {
+            // Name the flag when a flag set the value.
+            let flag = match e.path.as_str() {
+                "light_mesh.step" if args.mesh.mesh_step.is_some() => Some("--mesh-step"),
+                "light_mesh.penumbra" if args.mesh.penumbra.is_some() => Some("--penumbra"),
+                _ => None,
+            };
+            match flag {
+                Some(f) => input(format!("{f}: {}: {}", args.scene, e.message)),
+                None => input(format!("{}: {e}", args.scene)),
+            }
+        })?)
     } else {
         None
     };
@@ -423,9 +434,12 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
 }
 
 fn mesh_stats(mesh: &LightMesh, s: &LmmStats) -> MeshStats {
-    let mut levels: Vec<LevelStats> = mesh
-        .levels()
-        .iter()
+    // The outer level first (absent when the scene has no geometry), then
+    // the regions.
+    let levels: Vec<LevelStats> = mesh
+        .outer_level()
+        .into_iter()
+        .chain(mesh.regions())
         .map(|l| LevelStats {
             name: l.name.clone(),
             step: l.params.step,
@@ -434,7 +448,6 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats) -> MeshStats {
             dims: l.dims(),
         })
         .collect();
-    levels.rotate_right(1);
     MeshStats {
         levels,
         shading_points: s.shading_points,
@@ -483,14 +496,15 @@ fn print_summary(s: &Stats) {
         r.rays_per_second / 1e6
     );
     if let Some(m) = &s.light_mesh {
-        let o = &m.levels[0];
+        let regions = m.levels.iter().filter(|l| l.name != "outer").count();
+        let outer = match m.levels.iter().find(|l| l.name == "outer") {
+            Some(o) => format!("h {:.4}, kI {}, r {:.4}", o.step, o.k, o.radius),
+            None => "no geometry".into(),
+        };
         println!(
-            "light mesh ({}): h {:.4}, kI {}, r {:.4}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} distinct masks, {} bytes ({:.2} per point)",
+            "light mesh ({}): {outer}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} distinct masks, {} bytes ({:.2} per point)",
             s.method,
-            o.step,
-            o.k,
-            o.radius,
-            m.levels.len() - 1,
+            regions,
             m.shading_points,
             m.computed_points,
             100.0 * m.computed_points as f64 / m.shading_points.max(1) as f64,

@@ -655,3 +655,30 @@ fn bad_mesh_parameters_exit_2() {
         assert!(!dir.path("a.png").exists(), "{args:?} wrote an image");
     }
 }
+
+#[test]
+fn light_mesh_over_a_scene_without_geometry() {
+    let dir = TempDir::new("lmm-empty");
+    let scene = SCENE_TOML
+        .split("[[objects]]")
+        .next()
+        .expect("the scene starts before its objects");
+    dir.write("empty.toml", scene);
+    for method in ["lmm", "lmm1"] {
+        let o = dir.run(&[
+            "render",
+            "empty.toml",
+            "--method",
+            method,
+            "--width",
+            "8",
+            "--stats",
+            "s.json",
+        ]);
+        assert_success(&o);
+        assert!(stdout(&o).contains("no geometry"), "{}", stdout(&o));
+        let s: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+        assert_eq!(s["light_mesh"]["levels"].as_array().map(Vec::len), Some(0));
+    }
+}

@@ -167,10 +167,13 @@ pub fn light_term(m: &Material, sp: &ShadingPoint, light: &PointLight) -> Vec3 {
         return Vec3::ZERO;
     }
     let w = to_light / d2.sqrt();
-    if sp.n_geom.dot(w) <= 0.0 {
-        return Vec3::ZERO;
+    // Written so that NaN (an overflowing distance) also hides the light,
+    // as in `light_terms`.
+    if sp.n_geom.dot(w) > 0.0 {
+        reflectance(m, sp.n, w, sp.rv) * light_radiance(light, d2)
+    } else {
+        Vec3::ZERO
     }
-    reflectance(m, sp.n, w, sp.rv) * light_radiance(light, d2)
 }
 
 /// The scene's lights as arrays, one per field, for [`light_terms`].
@@ -332,7 +335,9 @@ impl ShadingPoint {
 /// Statistics of an LMM or LMM1 render.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct LmmStats {
-    /// Shading points that used the light mesh (the paper's Npix).
+    /// Shading points lit by the method (the paper's Npix), including those
+    /// outside every mesh level, which get formula (1). Means below are over
+    /// all of them.
     pub shading_points: u64,
     /// Of these, points outside every mesh level (a user-given box).
     pub outside: u64,
@@ -678,6 +683,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let partial = any & !all;
             let mut c = [0u32; 64];
             if partial != 0 {
+                // c_i for the penumbra's lights only.
                 for (j, &(_, n)) in w.ids.iter().enumerate() {
                     let mut bits = w.masks[j * words + word] & partial;
                     while bits != 0 {

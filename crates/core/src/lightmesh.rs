@@ -10,14 +10,15 @@
 //! - Light points live in **bricks** of 4 x 4 x 4 cells under a sparse radix
 //!   tree (64 children per node), allocated when first touched, so memory grows
 //!   with the points used and never with the whole grid.
-//! - A cell is one `AtomicU32`: `0` = not computed, `1` = being computed by some
-//!   thread, `2 + id` = computed, with `id` naming the mask in a table of
-//!   distinct masks. The first thread to move a cell from `0` to `1` traces the
-//!   mask's shadow segments; others that need the same cell meanwhile wait for
-//!   it (a few microseconds), so every mask is traced once.
+//! - A cell is one byte: `0` = not computed, `1` = being computed by some
+//!   thread, `2 + s` = computed, with palette slot `s` of its brick holding the
+//!   id of its mask in a table of distinct masks. The first thread to move a
+//!   cell from `0` to `1` traces the mask's `nL` shadow segments; others that
+//!   need the same cell meanwhile wait for it, so every mask is traced once.
 //! - Neighbouring light points mostly see the same lights, so masks are
-//!   **interned**: a cell holds 4 bytes whatever the number of lights, and each
-//!   distinct mask (`ceil(nL / 64)` words) is stored once. Interning takes a
+//!   **interned**: each distinct mask (`ceil(nL / 64)` words) is stored once,
+//!   and a brick's palette lists the few ids its cells use (tiers of slots are
+//!   allocated only for bricks that need more than seven). Interning takes a
 //!   sharded mutex, but only after tracing `nL` segments, never on a read.
 //!   (`docs/PERFORMANCE.md` has the measured bytes per light point and why
 //!   bricks are only partly filled: the used points form a thin shell, about
@@ -649,6 +650,10 @@ pub struct Level {
     dims: [u32; 3],
     volume: f32,
     tree: Tree,
+    /// (mesh serial number, index in the mesh's levels): what a
+    /// [`Neighbourhood`] remembers, so that it never mistakes a level of
+    /// another mesh for its own.
+    key: (u64, usize),
 }
 
 impl Level {
@@ -695,7 +700,19 @@ impl Level {
                 e.x * e.y * e.z
             },
             tree: Tree::new(max_dim),
+            key: (0, 0),
         })
+    }
+
+    /// How far, in cells, rounding can move a distance computed near the
+    /// lattice coordinates `u` within `radius`: a few ulps of the largest
+    /// coordinate involved, with a floor.
+    fn slop(&self, u: Vec3, radius: f32) -> f32 {
+        1e-4 + 16.0
+            * f32::EPSILON
+            * (u.abs().max_element()
+                + self.origin.abs().max_element() * self.inv_step
+                + radius * self.inv_step)
     }
 
     /// Lattice points along each axis.
@@ -731,7 +748,8 @@ pub const NO_SLOT: u32 = u32::MAX;
 /// interpolation sphere: the result is exactly [`LightMesh::gather`]'s.
 #[derive(Default)]
 pub struct Neighbourhood {
-    level: usize,
+    /// [`Level::key`] of the level it belongs to.
+    level: Option<(u64, usize)>,
     center: Vec3,
     slack2: f32,
     xs: Vec<f32>,
@@ -746,8 +764,7 @@ pub struct Neighbourhood {
 
 impl Neighbourhood {
     fn covers(&self, level: &Level, p: Vec3) -> bool {
-        self.level == level as *const Level as usize
-            && (p - self.center).length_squared() <= self.slack2
+        self.level == Some(level.key) && (p - self.center).length_squared() <= self.slack2
     }
 }
 
@@ -773,6 +790,9 @@ pub struct LightMesh {
     /// Regions first, smallest first (later first among equal volumes); the
     /// outer level last.
     levels: Vec<Level>,
+    /// Whether the last level is the outer one (not for a scene without
+    /// geometry and no box given).
+    has_outer: bool,
     lights: Vec<Vec3>,
     masks: MaskTable,
     computed: AtomicU64,
@@ -802,7 +822,7 @@ pub fn typical_object_size(scene: &Scene) -> Option<f32> {
 }
 
 /// `f32::floor` without the libm call that targets lacking SSE4.1 make of
-/// it; exact for |x| < 2^31, and NaN-preserving enough for the callers' clamps.
+/// it (exact; large and NaN inputs go to `f32::floor`).
 #[inline]
 fn floor(x: f32) -> f32 {
     if x.is_nan() || x.abs() >= 2.0e9 {
@@ -881,7 +901,8 @@ impl LightMesh {
         // later of two equal volumes first.
         levels.reverse();
         levels.sort_by(|a, b| a.volume.total_cmp(&b.volume));
-        if !outer_box.is_empty() {
+        let has_outer = !outer_box.is_empty();
+        if has_outer {
             let path = if settings.penumbra.is_some() {
                 "light_mesh.penumbra"
             } else {
@@ -896,8 +917,14 @@ impl LightMesh {
             }
             levels.push(outer_level);
         }
+        static SERIAL: AtomicU64 = AtomicU64::new(0);
+        let serial = SERIAL.fetch_add(1, Ordering::Relaxed);
+        for (i, l) in levels.iter_mut().enumerate() {
+            l.key = (serial, i);
+        }
         Ok(Self {
             levels,
+            has_outer,
             lights: lights.iter().map(|l| l.position).collect(),
             masks: MaskTable::new(lights.len()),
             computed: AtomicU64::new(0),
@@ -910,10 +937,17 @@ impl LightMesh {
     /// bounding-box diagonals over [`DEFAULT_STEPS_PER_OBJECT`].
     pub fn for_scene(scene: &Scene) -> Result<Self, ValidationError> {
         let mut settings = scene.light_mesh.clone();
+        let bounds = scene.bounds();
         if settings.step.is_none() && settings.penumbra.is_none() {
-            settings.step = typical_object_size(scene).map(|d| d / DEFAULT_STEPS_PER_OBJECT);
+            let k = settings.k.unwrap_or(DEFAULT_K);
+            // Never finer than the lattice can hold over the outer box (a
+            // few tiny objects in a vast scene).
+            let extent = settings.bounds.unwrap_or(bounds).extent().max_element();
+            let finest = extent / (MAX_AXIS_POINTS as f32 - 2.0 * (k.ceil() + 1.0) - 4.0) * 1.01;
+            settings.step =
+                typical_object_size(scene).map(|d| (d / DEFAULT_STEPS_PER_OBJECT).max(finest));
         }
-        Self::new(&settings, scene.bounds(), &scene.lights)
+        Self::new(&settings, bounds, &scene.lights)
     }
 
     /// The levels, regions first (smallest first), the outer level last.
@@ -923,7 +957,17 @@ impl LightMesh {
 
     /// The outer level's parameters (`None` for an empty scene).
     pub fn outer(&self) -> Option<LevelParams> {
-        self.levels.last().map(|l| l.params)
+        self.outer_level().map(|l| l.params)
+    }
+
+    /// The outer level (`None` for a scene without geometry and no box).
+    pub fn outer_level(&self) -> Option<&Level> {
+        self.levels.last().filter(|_| self.has_outer)
+    }
+
+    /// The regions' levels, smallest first.
+    pub fn regions(&self) -> &[Level] {
+        &self.levels[..self.levels.len() - self.has_outer as usize]
     }
 
     /// Number of lights the masks cover.
@@ -963,17 +1007,22 @@ impl LightMesh {
         out: &mut Vec<Candidate>,
     ) -> u32 {
         let r2 = radius * radius;
-        // The lattice ranges below are widened a little so that rounding in
-        // them never drops a point; the exact test decides.
-        let k = radius * level.inv_step * 1.0001 + 1e-4;
-        let r2_range = r2 * 1.0004;
         let u = (p - level.origin) * level.inv_step;
+        if !u.is_finite() {
+            return 0;
+        }
+        // The lattice ranges below work in lattice units; the exact test on
+        // `Level::point`, in world units. Both round, so the ranges are
+        // widened: rounding never drops a point the exact test would keep.
+        let slop = level.slop(u, radius);
+        let k = radius * level.inv_step + slop;
+        let r2_range = (radius + slop * level.params.step).powi(2);
         let mut lo = [0u32; 3];
         let mut hi = [0u32; 3];
         for a in 0..3 {
             let l = ceil(u[a] - k).max(0.0);
             let h = floor(u[a] + k).min(level.dims[a] as f32 - 1.0);
-            if l.is_nan() || h.is_nan() || l > h {
+            if l > h {
                 return 0;
             }
             lo[a] = l as u32;
@@ -996,8 +1045,11 @@ impl LightMesh {
                     continue;
                 }
                 let half = rem.sqrt() * level.inv_step;
-                let x0 = floor(u.x - half).max(lo[0] as f32) as u32;
-                let x1 = ceil(u.x + half).min(hi[0] as f32) as u32;
+                let x0 = floor(u.x - half - slop).max(lo[0] as f32) as u32;
+                let x1 = ceil(u.x + half + slop).min(hi[0] as f32) as u32;
+                if x0 > x1 {
+                    continue;
+                }
                 // Branch-free: which points pass is unpredictable, so every
                 // point is written to spare capacity and kept by bumping the
                 // length.
@@ -1040,11 +1092,13 @@ impl LightMesh {
             let slack = 0.5 * level.params.step;
             // The margin absorbs rounding in the distances: the list must
             // hold every point within `r` of any point within `slack`.
-            let reach = level.params.radius + slack * 1.01;
+            let u = (p - level.origin) * level.inv_step;
+            let slop = level.slop(u, level.params.radius + slack);
+            let reach = level.params.radius + slack * 1.01 + level.params.step * 4.0 * slop;
             let mut around = std::mem::take(&mut nb.scratch);
             around.clear();
             self.lattice_ball(level, p, reach, Vec3::ZERO, false, &mut around);
-            nb.level = level as *const Level as usize;
+            nb.level = Some(level.key);
             nb.center = p;
             nb.slack2 = slack * slack;
             nb.xs.clear();
@@ -1112,6 +1166,11 @@ impl LightMesh {
         c: [u32; 3],
         accel: &A,
     ) -> (u32, u64) {
+        debug_assert!(
+            (0..3).all(|a| c[a] < level.dims[a]),
+            "cell {c:?} outside the lattice {:?}",
+            level.dims
+        );
         self.lookup_in(level, level.tree.brick(c), c, accel)
     }
 
@@ -1136,10 +1195,20 @@ impl LightMesh {
                 .compare_exchange(EMPTY, BUSY, Ordering::Acquire, Ordering::Acquire)
                 .is_ok()
         {
+            // Should tracing panic, the cell goes back to EMPTY (someone
+            // else retries) instead of leaving waiters spinning on BUSY.
+            struct Reset<'a>(&'a AtomicU8);
+            impl Drop for Reset<'_> {
+                fn drop(&mut self) {
+                    self.0.store(EMPTY, Ordering::Release);
+                }
+            }
+            let reset = Reset(cell);
             let t = Instant::now();
             let mask = self.evaluate(level.point(c), accel);
             let id = self.masks.intern(&mask);
             let slot = brick.slot_of(id, overflows);
+            std::mem::forget(reset);
             cell.store(FIRST_ID + slot as u8, Ordering::Release);
             self.computed.fetch_add(1, Ordering::Relaxed);
             return (id, t.elapsed().as_nanos() as u64);
@@ -1211,14 +1280,15 @@ impl LightMesh {
             nodes += l.tree.nodes.load(Ordering::Relaxed) as u64;
             bytes += l.tree.bytes() as u64;
         }
+        let table_bytes = self.masks.bytes() as u64;
         MeshCounters {
             computed: self.computed.load(Ordering::Relaxed),
             segments: self.segments.load(Ordering::Relaxed),
             distinct_masks: self.masks.len() as u64,
             bricks,
             nodes,
-            bytes: bytes + self.masks.bytes() as u64 + (size_of::<Self>() as u64),
-            table_bytes: self.masks.bytes() as u64,
+            bytes: bytes + table_bytes + (size_of::<Self>() as u64),
+            table_bytes,
         }
     }
 }
@@ -1399,5 +1469,56 @@ mod tests {
         let mut listed = mesh.computed_points();
         listed.sort();
         assert_eq!(listed.len(), cells.len());
+    }
+
+    /// Steps 1-2 by brute force over a cube of cells: the reference for
+    /// `gather` where rounding is largest (far from the origin, many cells in).
+    #[test]
+    fn gather_keeps_every_point_far_from_the_origin() {
+        let base = Vec3::new(3.0e4, -2.0e4, 1.0e4);
+        let settings = LightMeshSettings {
+            step: Some(0.013),
+            k: Some(2.7),
+            ..Default::default()
+        };
+        let mesh =
+            LightMesh::new(&settings, Aabb::new(base, base + Vec3::splat(300.0)), &[]).unwrap();
+        let level = &mesh.levels()[0];
+        let mut rng = crate::rng::SplitMix64::new(11);
+        let mut nb = Neighbourhood::default();
+        let (mut got, mut near) = (Vec::new(), Vec::new());
+        for _ in 0..300 {
+            let p = base + Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 300.0;
+            let n = (Vec3::new(rng.f32(), rng.f32(), rng.f32()) - 0.5).normalize();
+            got.clear();
+            near.clear();
+            let n1 = mesh.gather(level, p, n, &mut got);
+            mesh.gather_near(&mut nb, level, p, n, &mut near);
+            let r2 = level.params.radius * level.params.radius;
+            let u = ((p - level.origin) * level.inv_step).floor();
+            let (mut want, mut want_n1) = (Vec::new(), 0);
+            for dz in -5..=5 {
+                for dy in -5..=5 {
+                    for dx in -5..=5 {
+                        let c = [
+                            (u.x as i64 + dx) as u32,
+                            (u.y as i64 + dy) as u32,
+                            (u.z as i64 + dz) as u32,
+                        ];
+                        let d = level.point(c) - p;
+                        if d.length_squared() < r2 {
+                            want_n1 += 1;
+                            if n.dot(d) >= 0.0 {
+                                want.push(c);
+                            }
+                        }
+                    }
+                }
+            }
+            assert_eq!(n1, want_n1, "step-1 count at {p}");
+            let cells = |v: &[Candidate]| v.iter().map(|c| c.cell).collect::<Vec<_>>();
+            assert_eq!(cells(&got), want, "gather at {p}");
+            assert_eq!(cells(&near), want, "gather_near at {p}");
+        }
     }
 }

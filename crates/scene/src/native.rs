@@ -159,7 +159,7 @@ pub struct LightDesc {
 /// `[light_mesh]`: the light mesh of LMM and LMM1 (soft shadows), all keys
 /// optional. The mesh step `h` is `step`, or comes from a penumbra width:
 /// `r = penumbra / 2`, `h = r / k` (give one of the two, not both; with
-/// neither, `h` is the box's diagonal / 400). `k` is the interpolation factor
+/// neither, `h` is the median object size / 16). `k` is the interpolation factor
 /// `kI` (`r = h kI`, default 2, at most 16). `bounds` is the box the mesh
 /// covers (default: the scene's bounds). `[[light_mesh.regions]]`
 /// ([`MeshRegionDesc`]) are boxes with their own density. The command line's
