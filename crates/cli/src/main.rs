@@ -205,6 +205,9 @@ struct MeshStats {
     computed_points: u64,
     /// Shadow segments from light points to lights.
     mask_segments: u64,
+    /// All shadow segments that end at a light: the masks' and the formula (1)
+    /// fallback's (compare with RRTA's `rays.shadow`).
+    segments_to_lights: u64,
     distinct_masks: u64,
     storage_bytes: u64,
     /// Of which the table of distinct masks.
@@ -420,7 +423,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
             visibility: counts.visibility,
             rays_per_second,
         },
-        light_mesh: mesh.as_ref().map(|m| mesh_stats(m, &lmm)),
+        light_mesh: mesh.as_ref().map(|m| mesh_stats(m, &lmm, &counts)),
         output: args.output.display().to_string(),
     };
     if !args.quiet {
@@ -433,7 +436,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-fn mesh_stats(mesh: &LightMesh, s: &LmmStats) -> MeshStats {
+fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> MeshStats {
     // The outer level first (absent when the scene has no geometry), then
     // the regions.
     let levels: Vec<LevelStats> = mesh
@@ -453,6 +456,7 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats) -> MeshStats {
         shading_points: s.shading_points,
         computed_points: s.mesh.computed,
         mask_segments: s.mesh.segments,
+        segments_to_lights: counts.to_lights(),
         distinct_masks: s.mesh.distinct_masks,
         storage_bytes: s.mesh.bytes,
         mask_table_bytes: s.mesh.table_bytes,
@@ -511,6 +515,12 @@ fn print_summary(s: &Stats) {
             m.distinct_masks,
             m.storage_bytes,
             m.bytes_per_computed_point
+        );
+        println!(
+            "  shadow segments to lights: {} ({} from light points, {} from fallback points)",
+            m.segments_to_lights,
+            m.mask_segments,
+            m.segments_to_lights - m.mask_segments
         );
         println!(
             "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1)",

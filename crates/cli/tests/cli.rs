@@ -553,6 +553,10 @@ fn light_mesh_methods_report_the_papers_statistics() {
                 "3 lights per mask"
             );
             assert_eq!(s["rays"]["mask"].as_f64().unwrap(), n("mask_segments"));
+            assert_eq!(
+                n("segments_to_lights"),
+                n("mask_segments") + s["rays"]["shadow"].as_f64().unwrap()
+            );
             assert!(n("storage_bytes") > 0.0);
             assert!(n("mean_candidates_step1") >= n("mean_candidates_step2"));
             assert!(n("mean_candidates_step2") >= n("mean_used"));
