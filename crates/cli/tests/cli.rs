@@ -686,3 +686,29 @@ fn light_mesh_over_a_scene_without_geometry() {
         assert_eq!(s["light_mesh"]["levels"].as_array().map(Vec::len), Some(0));
     }
 }
+
+#[test]
+fn light_mesh_images_do_not_depend_on_the_thread_count() {
+    let dir = TempDir::new("lmm-threads");
+    for method in ["lmm", "lmm1"] {
+        let mut images = Vec::new();
+        for threads in ["1", "3"] {
+            let out = format!("{method}-{threads}.png");
+            let o = dir.run(&[
+                "render",
+                "leaves",
+                "--method",
+                method,
+                "--width",
+                "64",
+                "--threads",
+                threads,
+                "-o",
+                &out,
+            ]);
+            assert_success(&o);
+            images.push(fs::read(dir.path(&out)).unwrap());
+        }
+        assert!(images[0] == images[1], "{method}: images differ");
+    }
+}
