@@ -32,7 +32,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lightmesh_core::integrator::render_with;
 use lightmesh_core::prelude::*;
 
-use crate::{CliError, MAX_THREADS, MeshArgs, input, output};
+use crate::{CliError, MeshArgs, input, output};
 
 #[derive(Subcommand)]
 pub enum Experiment {
@@ -460,16 +460,7 @@ fn cost_model(args: CostModelArgs) -> Result<(), CliError> {
             args.repeat
         )));
     }
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = args.threads {
-            if n == 0 || n > MAX_THREADS {
-                return Err(input(format!("--threads: {n} is not in 1..={MAX_THREADS}")));
-            }
-            b = b.num_threads(n);
-        }
-        b.build().map_err(|e| CliError::Other(e.into()))?
-    };
+    let pool = crate::thread_pool(args.threads)?;
     let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
     args.mesh.apply(&mut scene).map_err(input)?;
     scene

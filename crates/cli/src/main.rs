@@ -284,22 +284,25 @@ fn resolution(
     Ok((w, h))
 }
 
+/// The rayon pool of `--threads` (default: all cores).
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CliError> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 || n > MAX_THREADS {
+            return Err(input(format!("--threads: {n} is not in 1..={MAX_THREADS}")));
+        }
+        b = b.num_threads(n);
+    }
+    b.build().map_err(|e| CliError::Other(e.into()))
+}
+
 fn render(args: RenderArgs) -> Result<(), CliError> {
     let t_start = Instant::now();
     output::check_output_path(&args.output).map_err(input)?;
     if let Some(stats) = &args.stats {
         output::check_text_path(stats).map_err(|e| input(format!("--stats: {e}")))?;
     }
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = args.threads {
-            if n == 0 || n > MAX_THREADS {
-                return Err(input(format!("--threads: {n} is not in 1..={MAX_THREADS}")));
-            }
-            b = b.num_threads(n);
-        }
-        b.build().map_err(|e| CliError::Other(e.into()))?
-    };
+    let pool = thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
 
     // Load.

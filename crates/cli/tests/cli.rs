@@ -3,80 +3,13 @@
 //! writes. Resolutions are tiny so the whole file runs in a few seconds.
 
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
+use std::process::Output;
 
 use lightmesh_core::film::linear_to_srgb8;
 
-/// A fresh, empty folder, removed again when the test is done.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(test: &str) -> Self {
-        static COUNTER: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path = Path::new(env!("CARGO_TARGET_TMPDIR"))
-            .join(format!("cli-{test}-{}-{n}", std::process::id()));
-        let _ = fs::remove_dir_all(&path);
-        fs::create_dir_all(&path).unwrap();
-        TempDir(path)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-
-    fn write(&self, name: &str, text: &str) -> PathBuf {
-        let p = self.path(name);
-        fs::write(&p, text).unwrap();
-        p
-    }
-
-    /// Names of the files in the folder, sorted (hidden ones included).
-    fn files(&self) -> Vec<String> {
-        let mut v: Vec<String> = fs::read_dir(&self.0)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
-
-    /// Runs `lightmesh args...` in this folder.
-    fn run(&self, args: &[&str]) -> Output {
-        Command::new(env!("CARGO_BIN_EXE_lightmesh"))
-            .args(args)
-            .current_dir(&self.0)
-            .output()
-            .expect("the lightmesh binary runs")
-    }
-
-    /// Like [`TempDir::run`], on Linux under a 1 GiB address-space limit: a
-    /// render that allocated in proportion to an absurd resolution would
-    /// abort (or, for one merely too large, not start to render for hours)
-    /// instead of exiting 2. Pass `--threads 1` so that thread stacks and
-    /// malloc arenas stay well under the limit.
-    fn run_limited(&self, args: &[&str]) -> Output {
-        if !cfg!(target_os = "linux") {
-            return self.run(args);
-        }
-        Command::new("sh")
-            .arg("-c")
-            .arg(r#"ulimit -v 1048576 && exec "$0" "$@""#)
-            .arg(env!("CARGO_BIN_EXE_lightmesh"))
-            .args(args)
-            .current_dir(&self.0)
-            .output()
-            .expect("sh runs")
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = fs::remove_dir_all(&self.0);
-    }
-}
+mod common;
+use common::TempDir;
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
