@@ -657,6 +657,7 @@ fn sweep(
                     }
                     Method::Lmm => row.lmm = MeshRun::of(&counts, &lmm),
                     Method::Lmm1 => row.lmm1 = MeshRun::of(&counts, &lmm),
+                    Method::Reference { .. } => unreachable!("the sweep times Method::ALL"),
                 }
             }
         }

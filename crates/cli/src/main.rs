@@ -63,9 +63,16 @@ struct RenderArgs {
     #[arg(long, default_value_t = 1)]
     spp: u32,
     /// Direct light: rrta (sharp shadows, formula 1), lmm (light mesh soft shadows,
-    /// formula 2), lmm1 (lmm without step 3: faster, may leak through thin walls).
+    /// formula 2), lmm1 (lmm without step 3: faster, may leak through thin walls),
+    /// reference (sphere lights integrated by Monte Carlo: the soft-shadow ground truth).
     #[arg(long, default_value = "rrta")]
     method: Method,
+    /// Reference method: stratified samples per light and shading point (a square number).
+    #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: u32,
+    /// Reference method: radius of the sphere lights (default: the scene's soft_light_radius).
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    light_radius: Option<f32>,
     #[command(flatten)]
     mesh: MeshArgs,
     /// Worker threads (default: all cores). The image is the same for any count.
@@ -308,6 +315,20 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     // Load.
     let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
     args.mesh.apply(&mut scene).map_err(input)?;
+    if let Some(r) = args.light_radius {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(input(format!(
+                "--light-radius: {r} is not a positive finite radius"
+            )));
+        }
+        scene.soft_light_radius = Some(r);
+    }
+    let method = match args.method {
+        Method::Reference { .. } => Method::Reference {
+            samples: args.light_samples,
+        },
+        m => m,
+    };
     let (width, height) = resolution(&scene, args.width, args.height)?;
     scene.camera.width = width;
     scene.camera.height = height;
@@ -315,7 +336,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
         width,
         height,
         spp: args.spp,
-        method: args.method,
+        method,
     };
     settings
         .validate()

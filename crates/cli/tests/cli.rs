@@ -645,3 +645,58 @@ fn light_mesh_images_do_not_depend_on_the_thread_count() {
         assert!(images[0] == images[1], "{method}: images differ");
     }
 }
+
+#[test]
+fn reference_method_needs_a_radius_and_takes_one_from_the_flag() {
+    let dir = TempDir::new("reference");
+    dir.write("scene.toml", SCENE_TOML);
+    let o = dir.run(&[
+        "render",
+        "scene.toml",
+        "--method",
+        "reference",
+        "-o",
+        "a.png",
+    ]);
+    assert_input_error(&o, &["soft_light_radius", "--light-radius"]);
+    let o = dir.run(&[
+        "render",
+        "scene.toml",
+        "--method",
+        "reference",
+        "--light-radius",
+        "0.4",
+        "--light-samples",
+        "4",
+        "--width",
+        "16",
+        "-o",
+        "a.png",
+        "--stats",
+        "s.json",
+    ]);
+    assert_success(&o);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    assert_eq!(s["method"], "reference");
+    // Four directions per light and shading point that faces it.
+    assert!(s["rays"]["shadow"].as_u64().unwrap() > 4 * 16 * 12);
+    for (args, parts) in [
+        (&["--light-radius", "-1"][..], &["--light-radius"][..]),
+        (
+            &["--light-radius", "0.4", "--light-samples", "3"],
+            &["--light-samples", "square"],
+        ),
+    ] {
+        let mut all = vec![
+            "render",
+            "scene.toml",
+            "--method",
+            "reference",
+            "-o",
+            "b.png",
+        ];
+        all.extend_from_slice(args);
+        assert_input_error(&dir.run(&all), parts);
+    }
+}

@@ -28,7 +28,15 @@ pub enum Method {
     /// LMM without step 3 (no segments from the shading point to light
     /// points): a cheaper preview that can leak light through thin walls.
     Lmm1,
+    /// Ground truth for soft shadows: each point light becomes a sphere of
+    /// radius `Scene::soft_light_radius` and direct light is the integral of
+    /// `shared/scenes/README.md` ("Soft-shadow ground truth"), estimated with
+    /// `samples` stratified directions per light and shading point.
+    Reference { samples: u32 },
 }
+
+/// Default samples per light and shading point of [`Method::Reference`].
+pub const DEFAULT_LIGHT_SAMPLES: u32 = 64;
 
 impl Method {
     pub const ALL: [Method; 3] = [Method::Rrta, Method::Lmm, Method::Lmm1];
@@ -38,21 +46,27 @@ impl Method {
             Method::Rrta => "rrta",
             Method::Lmm => "lmm",
             Method::Lmm1 => "lmm1",
+            Method::Reference { .. } => "reference",
         }
     }
 
     pub fn uses_mesh(self) -> bool {
-        self != Method::Rrta
+        matches!(self, Method::Lmm | Method::Lmm1)
     }
 }
 
 impl std::str::FromStr for Method {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
+        if s == "reference" {
+            return Ok(Method::Reference {
+                samples: DEFAULT_LIGHT_SAMPLES,
+            });
+        }
         Method::ALL
             .into_iter()
             .find(|m| m.name() == s)
-            .ok_or_else(|| format!("unknown method '{s}' (rrta, lmm or lmm1)"))
+            .ok_or_else(|| format!("unknown method '{s}' (rrta, lmm, lmm1 or reference)"))
     }
 }
 
@@ -86,23 +100,30 @@ impl RenderSettings {
 
     /// Side `n` of the `n x n` sample grid.
     pub fn spp_side(&self) -> Result<u32, ValidationError> {
-        let n = (self.spp as f64).sqrt().round() as u32;
-        if self.spp == 0 || n > 64 || n * n != self.spp {
-            return Err(ValidationError {
-                path: "spp".into(),
-                message: format!(
-                    "{} is not a square number of samples in 1..=4096 (1, 4, 9, 16, ...)",
-                    self.spp
-                ),
-            });
-        }
-        Ok(n)
+        square_side(self.spp, "spp")
     }
 
     pub fn validate(&self) -> Result<(), ValidationError> {
         validate_resolution(self.width, self.height)?;
+        if let Method::Reference { samples } = self.method {
+            square_side(samples, "light-samples")?;
+        }
         self.spp_side().map(|_| ())
     }
+}
+
+/// `n` for a count of `n x n` stratified samples, `n` in 1..=64.
+fn square_side(count: u32, path: &str) -> Result<u32, ValidationError> {
+    let n = (count as f64).sqrt().round() as u32;
+    if count == 0 || n > 64 || n * n != count {
+        return Err(ValidationError {
+            path: path.into(),
+            message: format!(
+                "{count} is not a square number of samples in 1..=4096 (1, 4, 9, 16, ...)"
+            ),
+        });
+    }
+    Ok(n)
 }
 
 /// Ray counts of a render, by kind.
@@ -422,6 +443,9 @@ pub struct Worker {
     near: Vec<Neighbourhood>,
     /// Recursion depth of the shading point being lit.
     depth: usize,
+    /// Seed of the current camera sample (the reference method's samples
+    /// depend on it and on the depth and light only, not on the thread).
+    pub seed: u64,
     /// Distinct mask ids of the candidates, with their multiplicities.
     ids: Vec<(u32, u32)>,
     /// Their masks' words, copied out of the mesh.
@@ -562,6 +586,87 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             if !self.accel.occluded(&seg, t_max) {
                 sum += q;
             }
+        }
+        sum
+    }
+
+    /// The soft-shadow ground truth at `sp`: for each light, a sphere of
+    /// radius `R` (`Scene::soft_light_radius`) with radiance
+    /// `Le = I c / (pi R^2)`, and
+    ///
+    /// ```text
+    /// direct = integral over the cone of Vis(w) Le [(albedo/pi) max(0, N.w)
+    ///          + (ks/pi) max(0, w.Rv)^n] dw
+    /// ```
+    ///
+    /// estimated with `samples` (`s x s`) stratified directions, uniform in
+    /// the cone's solid angle. A light whose sphere holds the shading point is
+    /// treated as a point light.
+    pub fn direct_reference(&self, sp: &ShadingPoint, samples: u32, w: &mut Worker) -> Vec3 {
+        let m = &self.scene.materials[sp.material as usize];
+        let radius = self.scene.soft_light_radius.unwrap_or(0.0);
+        let s = (samples as f64).sqrt().round().max(1.0) as u32;
+        let inv_s = 1.0 / s as f32;
+        let mut sum = Vec3::ZERO;
+        for (li, light) in self.scene.lights.iter().enumerate() {
+            let to_c = light.position - sp.p;
+            let d2 = to_c.length_squared();
+            if d2 <= radius * radius || radius <= 0.0 {
+                let q = light_term(m, sp, light);
+                if q != Vec3::ZERO {
+                    w.counts.shadow += 1;
+                    let (seg, t_max) = sp.spawn_segment(light.position);
+                    if !self.accel.occluded(&seg, t_max) {
+                        sum += q;
+                    }
+                }
+                continue;
+            }
+            let d = d2.sqrt();
+            let axis = to_c / d;
+            // 1 - cos(theta_max), without cancellation for small spheres.
+            let sin2 = radius * radius / d2;
+            let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt());
+            let solid_angle = 2.0 * PI * one_minus_cos;
+            let le = light.color * (light.intensity / (PI * radius * radius));
+            let (t1, t2) = orthonormal_basis(axis);
+            let mut rng = crate::rng::SplitMix64::new(
+                w.seed
+                    ^ (li as u64).wrapping_mul(0xA24B_AED4_963E_E407)
+                    ^ (w.depth as u64 + 1).wrapping_mul(0x9FB2_1C65_1E98_DF25),
+            );
+            let mut acc = Vec3::ZERO;
+            for sy in 0..s {
+                for sx in 0..s {
+                    let u = (sx as f32 + rng.f32()) * inv_s;
+                    let v = (sy as f32 + rng.f32()) * inv_s;
+                    let cos_t = 1.0 - u * one_minus_cos;
+                    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                    let phi = 2.0 * PI * v;
+                    let dir = (t1 * (sin_t * phi.cos()) + t2 * (sin_t * phi.sin()) + axis * cos_t)
+                        .normalize();
+                    if sp.n_geom.dot(dir) <= 0.0 {
+                        continue;
+                    }
+                    let f = reflectance(m, sp.n, dir, sp.rv);
+                    if f == Vec3::ZERO {
+                        continue;
+                    }
+                    // The segment ends where the direction enters the sphere.
+                    let b = dir.dot(to_c);
+                    let t_sphere = b - (b * b - (d2 - radius * radius)).max(0.0).sqrt();
+                    let origin =
+                        crate::geometry::offset_ray_origin(sp.p, sp.n_geom, dir, sp.offset_scale);
+                    let t_max = t_sphere - (origin - sp.p).dot(dir);
+                    w.counts.shadow += 1;
+                    if !self.accel.occluded(&Ray::new(origin, dir), t_max) {
+                        acc += f;
+                    }
+                }
+            }
+            // (1/N) sum f Le / pdf, pdf = 1 / solid_angle; f carries albedo
+            // and ks, the 1/pi of both terms is applied here.
+            sum += acc * le * (solid_angle / (PI * (s * s) as f32));
         }
         sum
     }
@@ -722,6 +827,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let sp = self.shading_point(ray, &hit);
         let mut l = match (self.method, self.mesh) {
             (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, &sp, w),
+            (Method::Reference { samples }, _) => self.direct_reference(&sp, samples, w),
             _ => self.direct_in(&sp, w),
         };
         let kr = self.scene.materials[sp.material as usize].kr;
@@ -740,6 +846,24 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         *counts = *counts + w.counts;
         l
     }
+}
+
+/// Two unit vectors that complete `n` (unit) to an orthonormal basis
+/// (Duff et al. 2017).
+fn orthonormal_basis(n: Vec3) -> (Vec3, Vec3) {
+    let sign = 1.0f32.copysign(n.z);
+    let a = -1.0 / (sign + n.z);
+    let b = n.x * n.y * a;
+    (
+        Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+        Vec3::new(b, sign + n.y * n.y * a, -n.y),
+    )
+}
+
+/// Seed of camera sample `k` of pixel `(i, j)`: a function of these alone.
+fn sample_seed(i: u32, j: u32, k: u32) -> u64 {
+    let mut r = crate::rng::SplitMix64::new(((j as u64) << 40) ^ ((i as u64) << 16) ^ k as u64);
+    r.next_u64()
 }
 
 /// Renders `scene` with `settings.method`, building a fresh light mesh
@@ -782,6 +906,16 @@ pub fn render_with<A: Accelerator>(
             ),
         });
     }
+    if matches!(settings.method, Method::Reference { .. })
+        && !scene.soft_light_radius.is_some_and(|r| r > 0.0)
+    {
+        return Err(ValidationError {
+            path: "soft_light_radius".into(),
+            message: "the reference method needs a light radius above 0 (the scene's \
+                      soft_light_radius, or --light-radius)"
+                .into(),
+        });
+    }
     let before = mesh.map(|m| m.counters()).unwrap_or_default();
     let n = settings.spp_side()?;
     let mut camera = scene.camera.clone();
@@ -805,6 +939,7 @@ pub fn render_with<A: Accelerator>(
                         let a = (sx as f32 + 0.5) * inv_n;
                         let b = (sy as f32 + 0.5) * inv_n;
                         let ray = frame.ray(i as u32, j as u32, a, b);
+                        w.seed = sample_seed(i as u32, j as u32, sy * n + sx);
                         w.counts.camera += 1;
                         sum += tracer.radiance_in(&ray, 0, &mut w);
                     }
