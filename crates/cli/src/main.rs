@@ -40,6 +40,8 @@ enum Command {
     Render(RenderArgs),
     /// List the built-in scenes.
     Scenes,
+    /// Compare two images (.png or .exr): RMSE (linear and 8-bit sRGB), PSNR, SSIM, FLIP.
+    Diff(DiffArgs),
     /// Measurement experiments (`cost-model`: RRTA vs LMM vs LMM1 over lights and resolutions).
     #[command(subcommand)]
     Experiment(experiment::Experiment),
@@ -84,6 +86,75 @@ struct RenderArgs {
     /// Print nothing but errors.
     #[arg(short, long)]
     quiet: bool,
+}
+
+#[derive(Args)]
+struct DiffArgs {
+    /// The reference image (for example a `--method reference` render).
+    reference: PathBuf,
+    /// The image to measure against it.
+    test: PathBuf,
+    /// Write the FLIP error map here (.png, magma colours: black = equal).
+    #[arg(long)]
+    heatmap: Option<PathBuf>,
+    /// Write the metrics as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
+
+fn diff(args: DiffArgs) -> Result<(), CliError> {
+    if let Some(h) = &args.heatmap {
+        match output::check_output_path(h).map_err(input)? {
+            output::Format::Png => {}
+            _ => return Err(input(format!("--heatmap: {}: write a .png", h.display()))),
+        }
+    }
+    if let Some(j) = &args.json {
+        output::check_text_path(j).map_err(|e| input(format!("--json: {e}")))?;
+    }
+    let a = output::read_image(&args.reference).map_err(input)?;
+    let b = output::read_image(&args.test).map_err(input)?;
+    let c = lightmesh_metrics::compare(&a, &b).map_err(|e| {
+        input(format!(
+            "{} against {}: {e}",
+            args.test.display(),
+            args.reference.display()
+        ))
+    })?;
+    let m = &c.metrics;
+    println!(
+        "{} against {} ({}x{}):",
+        args.test.display(),
+        args.reference.display(),
+        c.width,
+        c.height
+    );
+    println!("  RMSE linear  {:.6}", m.rmse_linear);
+    println!("  RMSE sRGB 8  {:.4} (of 255)", m.rmse_srgb8);
+    println!("  PSNR         {:.2} dB", m.psnr_srgb8);
+    println!("  SSIM         {:.5}", m.ssim);
+    println!("  FLIP         {:.5}", m.flip);
+    if let Some(h) = &args.heatmap {
+        output::write_png(h, c.width, c.height, c.heatmap_rgb8())?;
+        println!("wrote {}", h.display());
+    }
+    if let Some(j) = &args.json {
+        let json = serde_json::json!({
+            "reference": args.reference.display().to_string(),
+            "test": args.test.display().to_string(),
+            "width": c.width,
+            "height": c.height,
+            "rmse_linear": m.rmse_linear,
+            "rmse_srgb8": m.rmse_srgb8,
+            // JSON has no infinity: equal images give null.
+            "psnr_srgb8": m.psnr_srgb8.is_finite().then_some(m.psnr_srgb8),
+            "ssim": m.ssim,
+            "flip": m.flip,
+        });
+        let text = serde_json::to_string_pretty(&json).map_err(|e| CliError::Other(e.into()))?;
+        output::write_text(j, &text)?;
+    }
+    Ok(())
 }
 
 /// Light mesh parameters; each overrides the scene file's `[light_mesh]`.
@@ -163,6 +234,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Experiment(e) => experiment::run(e),
+        Command::Diff(args) => diff(args),
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
                 println!("{name:<10} {about}");

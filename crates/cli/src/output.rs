@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use lightmesh_core::film::Film;
+use lightmesh_core::glam::Vec3;
 
 /// Image formats the CLI writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -95,17 +96,7 @@ pub fn write_image(film: &Film, path: &Path) -> Result<()> {
     };
     let tmp = TempFile::beside(path);
     match format {
-        Format::Png => {
-            let img = image::RgbImage::from_raw(film.width, film.height, film.to_srgb8())
-                .context("film size does not match its pixels")?;
-            let file = fs::File::create(&tmp.0)
-                .with_context(|| format!("cannot create {}", tmp.0.display()))?;
-            let mut w = std::io::BufWriter::new(file);
-            img.write_to(&mut w, image::ImageFormat::Png)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            let file = w.into_inner().map_err(|e| e.into_error())?;
-            file.sync_all()?;
-        }
+        Format::Png => write_png_to(&tmp.0, path, film.width, film.height, film.to_srgb8())?,
         Format::Exr => {
             let w = film.width as usize;
             exr::prelude::write_rgb_file(&tmp.0, w, film.height as usize, |x, y| {
@@ -119,6 +110,57 @@ pub fn write_image(film: &Film, path: &Path) -> Result<()> {
     fs::rename(&tmp.0, path)
         .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
     Ok(())
+}
+
+fn write_png_to(tmp: &Path, path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
+    let img = image::RgbImage::from_raw(width, height, rgb)
+        .context("image size does not match its pixels")?;
+    let file = fs::File::create(tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    img.write_to(&mut w, image::ImageFormat::Png)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let file = w.into_inner().map_err(|e| e.into_error())?;
+    file.sync_all()?;
+    Ok(())
+}
+
+/// Writes 8-bit RGB rows to a PNG at `path`, atomically.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
+    let tmp = TempFile::beside(path);
+    write_png_to(&tmp.0, path, width, height, rgb)?;
+    fs::rename(&tmp.0, path)
+        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
+    Ok(())
+}
+
+/// Reads a PNG (its 8-bit sRGB bytes as they are) or an EXR (linear RGB).
+pub fn read_image(path: &Path) -> std::result::Result<lightmesh_metrics::Image, String> {
+    let name = path.display();
+    match Format::from_path(path) {
+        Some(Format::Png) => {
+            let img = image::open(path)
+                .map_err(|e| format!("{name}: {e}"))?
+                .to_rgb8();
+            let (w, h) = img.dimensions();
+            Ok(lightmesh_metrics::Image::from_srgb8(w, h, img.into_raw()))
+        }
+        Some(Format::Exr) => {
+            use exr::prelude::*;
+            let image = read_first_rgba_layer_from_file(
+                path,
+                |size, _| (size.width(), vec![Vec3::ZERO; size.width() * size.height()]),
+                |(w, px): &mut (usize, Vec<Vec3>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                    px[pos.y() * *w + pos.x()] = Vec3::new(r, g, b);
+                },
+            )
+            .map_err(|e| format!("{name}: {e}"))?;
+            let size = image.layer_data.size;
+            let mut film = Film::new(size.width() as u32, size.height() as u32);
+            film.pixels = image.layer_data.channel_data.pixels.1;
+            Ok(lightmesh_metrics::Image::from_film(&film))
+        }
+        None => Err(format!("{name}: not a .png or .exr image")),
+    }
 }
 
 /// Writes a text file atomically (used for `--stats`).

@@ -700,3 +700,63 @@ fn reference_method_needs_a_radius_and_takes_one_from_the_flag() {
         assert_input_error(&dir.run(&all), parts);
     }
 }
+
+#[test]
+fn diff_reports_metrics_and_writes_a_heatmap() {
+    let dir = TempDir::new("diff");
+    for (method, out) in [("rrta", "a.png"), ("lmm", "b.png"), ("rrta", "a.exr")] {
+        let o = dir.run(&[
+            "render", "base", "--width", "48", "--method", method, "-o", out,
+        ]);
+        assert_success(&o);
+    }
+    let metrics = |args: &[&str]| -> serde_json::Value {
+        let mut all = vec!["diff"];
+        all.extend_from_slice(args);
+        all.extend_from_slice(&["--json", "m.json"]);
+        let o = dir.run(&all);
+        assert_success(&o);
+        for k in ["RMSE linear", "RMSE sRGB 8", "PSNR", "SSIM", "FLIP"] {
+            assert!(stdout(&o).contains(k), "{k} missing:\n{}", stdout(&o));
+        }
+        serde_json::from_str(&fs::read_to_string(dir.path("m.json")).unwrap()).unwrap()
+    };
+    let same = metrics(&["a.png", "a.png"]);
+    assert_eq!(same["rmse_srgb8"], 0.0);
+    assert_eq!(same["flip"], 0.0);
+    assert!(
+        same["psnr_srgb8"].is_null(),
+        "equal images: infinite PSNR -> null"
+    );
+    // The EXR holds the same render in linear floats: its bytes are the PNG's.
+    let exr = metrics(&["a.png", "a.exr"]);
+    assert_eq!(exr["rmse_srgb8"], 0.0, "{exr}");
+    let soft = metrics(&["a.png", "b.png", "--heatmap", "heat.png"]);
+    for k in ["rmse_linear", "rmse_srgb8", "flip"] {
+        assert!(soft[k].as_f64().unwrap() > 0.0, "{k}: {soft}");
+    }
+    assert!(soft["ssim"].as_f64().unwrap() < 1.0);
+    assert!(soft["psnr_srgb8"].as_f64().unwrap() > 10.0);
+    let heat = read_png(&dir.path("heat.png"));
+    assert_eq!(heat.dimensions(), (48, 36));
+    assert!(
+        heat.pixels().any(|p| p.0 != heat.get_pixel(0, 0).0),
+        "a flat heatmap"
+    );
+    assert_no_partial(&dir);
+
+    let o = dir.run(&["render", "base", "--width", "32", "-o", "small.png"]);
+    assert_success(&o);
+    assert_input_error(
+        &dir.run(&["diff", "a.png", "small.png"]),
+        &["48x36 against 32x24"],
+    );
+    assert_input_error(
+        &dir.run(&["diff", "a.png", "missing.png"]),
+        &["missing.png"],
+    );
+    assert_input_error(
+        &dir.run(&["diff", "a.png", "b.png", "--heatmap", "h.exr"]),
+        &["--heatmap", ".png"],
+    );
+}
