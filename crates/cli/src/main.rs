@@ -72,7 +72,8 @@ struct RenderArgs {
     /// Reference method: stratified samples per light and shading point (a square number).
     #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
     light_samples: u32,
-    /// Reference method: radius of the sphere lights (default: the scene's soft_light_radius).
+    /// Radius of the sphere lights: for --method reference (default: the scene's
+    /// soft_light_radius); with lmm/lmm1 and no mesh flag, the mesh radius r = 0.3 R.
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
     light_radius: Option<f32>,
     #[command(flatten)]
@@ -394,6 +395,14 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
             )));
         }
         scene.soft_light_radius = Some(r);
+        // LMM and LMM1 imitate sphere lights of that radius, unless a mesh
+        // flag says otherwise.
+        if args.method.uses_mesh() && args.mesh.mesh_step.is_none() && args.mesh.penumbra.is_none()
+        {
+            let radius = lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r;
+            scene.light_mesh.penumbra = Some(2.0 * radius);
+            scene.light_mesh.step = None;
+        }
     }
     let method = match args.method {
         Method::Reference { .. } => Method::Reference {

@@ -760,3 +760,51 @@ fn diff_reports_metrics_and_writes_a_heatmap() {
         &["--heatmap", ".png"],
     );
 }
+
+#[test]
+fn a_light_radius_picks_the_light_mesh() {
+    let dir = TempDir::new("radius-mesh");
+    let o = dir.run(&[
+        "render",
+        "base",
+        "--width",
+        "16",
+        "--method",
+        "lmm1",
+        "--light-radius",
+        "0.5",
+        "--stats",
+        "s.json",
+        "-o",
+        "a.png",
+    ]);
+    assert_success(&o);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    let level = &s["light_mesh"]["levels"][0];
+    assert!(
+        (level["radius"].as_f64().unwrap() - 0.15).abs() < 1e-6,
+        "{level}"
+    );
+    // An explicit mesh flag wins.
+    let o = dir.run(&[
+        "render",
+        "base",
+        "--width",
+        "16",
+        "--method",
+        "lmm1",
+        "--light-radius",
+        "0.5",
+        "--mesh-step",
+        "0.2",
+        "--stats",
+        "s.json",
+        "-o",
+        "a.png",
+    ]);
+    assert_success(&o);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    assert!((s["light_mesh"]["levels"][0]["step"].as_f64().unwrap() - 0.2).abs() < 1e-6);
+}

@@ -54,6 +54,15 @@ pub const DEFAULT_STEPS_PER_OBJECT: f32 = 16.0;
 /// With no step given and no scene to measure, [`LightMesh::new`] makes `h`
 /// the outer box's diagonal over this.
 pub const DEFAULT_STEPS_PER_DIAGONAL: f32 = 400.0;
+/// A light mesh that imitates sphere lights of radius `R` uses the
+/// interpolation radius `r = LIGHT_RADIUS_TO_MESH_RADIUS * R`: the ratio that
+/// brought LMM closest to the reference method (mean FLIP) over the reference
+/// scenes `base`, `many` and `leaves` (`docs/PERFORMANCE.md`, "From a light
+/// radius to the mesh"). LMM's penumbra is `2 r` wide wherever it falls; a
+/// sphere light's grows with the occluder's distance from the receiver, so no
+/// single ratio fits contact shadows and distant occluders at once.
+pub const LIGHT_RADIUS_TO_MESH_RADIUS: f32 = 0.3;
+
 /// Largest `kI`: the sphere then holds about 17 000 light points.
 pub const MAX_K: f32 = 16.0;
 /// Most light points along one axis of one level (21-bit lattice coordinates).
