@@ -10,6 +10,7 @@
 //! Exit codes: 0 success, 2 bad input (scene file, arguments, output path),
 //! 1 any other failure (for example a full disk).
 
+mod compare;
 mod experiment;
 mod output;
 
@@ -42,6 +43,8 @@ enum Command {
     Scenes,
     /// Compare two images (.png or .exr): RMSE (linear and 8-bit sRGB), PSNR, SSIM, FLIP.
     Diff(DiffArgs),
+    /// Render a scene with several methods and write an HTML report against the reference.
+    Compare(compare::CompareArgs),
     /// Measurement experiments (`cost-model`: RRTA vs LMM vs LMM1 over lights and resolutions).
     #[command(subcommand)]
     Experiment(experiment::Experiment),
@@ -236,6 +239,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render(args),
         Command::Experiment(e) => experiment::run(e),
         Command::Diff(args) => diff(args),
+        Command::Compare(args) => compare::run(args),
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
                 println!("{name:<10} {about}");

@@ -808,3 +808,77 @@ fn a_light_radius_picks_the_light_mesh() {
         serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
     assert!((s["light_mesh"]["levels"][0]["step"].as_f64().unwrap() - 0.2).abs() < 1e-6);
 }
+
+#[test]
+fn compare_writes_a_report_whose_images_all_exist() {
+    let dir = TempDir::new("compare");
+    let o = dir.run(&[
+        "compare",
+        "base",
+        "-o",
+        "report",
+        "--width",
+        "40",
+        "--light-samples",
+        "4",
+        "--quiet",
+    ]);
+    assert_success(&o);
+    let report = dir.path("report");
+    let html = fs::read_to_string(report.join("index.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    for method in ["rrta", "lmm1", "lmm", "reference"] {
+        assert!(
+            html.contains(&format!("<tr><th>{method}</th>")),
+            "no row for {method}"
+        );
+    }
+    // Every image the page references is in the folder, decodes, and is not blank.
+    let mut srcs = 0;
+    for part in html.split("src=\"").skip(1) {
+        let src = &part[..part.find('"').unwrap()];
+        assert!(
+            !src.contains('/') && !src.starts_with("http"),
+            "not a local file: {src}"
+        );
+        let img = read_png(&report.join(src));
+        let first = img.get_pixel(0, 0).0;
+        if !src.starts_with("reference-flip") {
+            assert!(img.pixels().any(|p| p.0 != first), "{src} is blank");
+        }
+        srcs += 1;
+    }
+    assert_eq!(srcs, 4 * 3, "three images per method");
+    assert_eq!(read_png(&report.join("lmm.png")).dimensions(), (40, 30));
+    // The reference against itself: no error.
+    assert!(html.contains("<tr><th>reference</th>"));
+    assert!(html.contains("&infin;"));
+
+    let o = dir.run(&[
+        "compare",
+        "base",
+        "-o",
+        "r2",
+        "--methods",
+        "lmm",
+        "--width",
+        "16",
+        "--quiet",
+        "--light-samples",
+        "1",
+    ]);
+    assert_success(&o);
+    let html = fs::read_to_string(dir.path("r2").join("index.html")).unwrap();
+    assert!(html.contains("<tr><th>lmm</th>") && html.contains("<tr><th>reference</th>"));
+    assert!(!html.contains("<tr><th>rrta</th>"));
+
+    dir.write("plain.toml", SCENE_TOML);
+    assert_input_error(
+        &dir.run(&["compare", "plain.toml", "-o", "r3"]),
+        &["light radius"],
+    );
+    assert_input_error(
+        &dir.run(&["compare", "base", "--methods", "lmm9", "-o", "r4"]),
+        &["--methods", "lmm9"],
+    );
+}

@@ -1,0 +1,370 @@
+//! `lightmesh compare SCENE -o DIR`: renders a scene with several methods,
+//! measures each against the reference method, and writes a self-contained
+//! HTML report (images side by side, FLIP heatmaps, enlarged crops of the
+//! region where soft and sharp shadows differ most, a table and bar charts).
+//! The report references only files in DIR, so it opens offline.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicUsize;
+use std::time::Instant;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use lightmesh_core::prelude::*;
+use lightmesh_metrics::{Image, Metrics};
+
+use crate::{CliError, MeshArgs, input, output, resolution, thread_pool};
+
+#[derive(Args)]
+pub struct CompareArgs {
+    /// A scene file or the name of a built-in scene.
+    scene: String,
+    /// The folder to write the report into (created if missing).
+    #[arg(short, long, default_value = "compare")]
+    output: PathBuf,
+    /// Methods to render, comma-separated; the reference is always rendered.
+    #[arg(long, default_value = "rrta,lmm1,lmm,reference")]
+    methods: String,
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per light and shading point of the reference (a square number).
+    #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: u32,
+    /// Sphere-light radius of the reference (default: the scene's soft_light_radius).
+    #[arg(long, allow_negative_numbers = true)]
+    light_radius: Option<f32>,
+    #[command(flatten)]
+    mesh: MeshArgs,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// One method's render and its measurements.
+struct Run {
+    method: Method,
+    seconds: f64,
+    counts: RayCounts,
+    lmm: LmmStats,
+    film: Film,
+    metrics: Option<Metrics>,
+    heatmap: Option<Vec<u8>>,
+}
+
+fn parse_methods(list: &str, samples: u32) -> Result<Vec<Method>, String> {
+    let mut out: Vec<Method> = Vec::new();
+    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let m = match name.parse::<Method>()? {
+            Method::Reference { .. } => Method::Reference { samples },
+            m => m,
+        };
+        if !out.contains(&m) {
+            out.push(m);
+        }
+    }
+    // The reference is what everything is measured against: last.
+    out.retain(|m| !matches!(m, Method::Reference { .. }));
+    out.push(Method::Reference { samples });
+    Ok(out)
+}
+
+pub fn run(args: CompareArgs) -> Result<(), CliError> {
+    let methods = parse_methods(&args.methods, args.light_samples)
+        .map_err(|e| input(format!("--methods: {e}")))?;
+    let pool = thread_pool(args.threads)?;
+    let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
+    args.mesh.apply(&mut scene).map_err(input)?;
+    if let Some(r) = args.light_radius {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(input(format!(
+                "--light-radius: {r} is not a positive finite radius"
+            )));
+        }
+        scene.soft_light_radius = Some(r);
+    }
+    if !scene.soft_light_radius.is_some_and(|r| r > 0.0) {
+        return Err(input(format!(
+            "{}: the reference needs a light radius (the scene's soft_light_radius, or --light-radius)",
+            args.scene
+        )));
+    }
+    let (width, height) = resolution(&scene, args.width, args.height)?;
+    scene.camera.width = width;
+    scene.camera.height = height;
+    scene
+        .validate()
+        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+    std::fs::create_dir_all(&args.output)
+        .map_err(|e| input(format!("{}: {e}", args.output.display())))?;
+
+    let accel = pool.install(|| SceneAccel::build(&scene));
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(methods.len() as u64 + 1).with_style(
+            ProgressStyle::with_template("{spinner} comparing [{bar:30}] {pos}/{len} {msg}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        )
+    };
+    let mut runs = Vec::new();
+    for &method in &methods {
+        bar.set_message(method.name());
+        let settings = RenderSettings {
+            width,
+            height,
+            spp: 1,
+            method,
+        };
+        settings
+            .validate()
+            .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
+        let t = Instant::now();
+        let (film, counts, lmm) = pool
+            .install(|| {
+                let mesh = method
+                    .uses_mesh()
+                    .then(|| LightMesh::for_scene(&scene))
+                    .transpose()?;
+                render_with(
+                    &scene,
+                    &accel,
+                    &settings,
+                    mesh.as_ref(),
+                    &AtomicUsize::new(0),
+                )
+            })
+            .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+        runs.push(Run {
+            method,
+            seconds: t.elapsed().as_secs_f64(),
+            counts,
+            lmm,
+            film,
+            metrics: None,
+            heatmap: None,
+        });
+        bar.inc(1);
+    }
+    bar.set_message("metrics");
+    let reference = Image::from_film(&runs.last().expect("the reference").film);
+    for run in &mut runs {
+        let c = lightmesh_metrics::compare(&reference, &Image::from_film(&run.film))
+            .map_err(|e| CliError::Other(e.into()))?;
+        run.metrics = Some(c.metrics);
+        run.heatmap = Some(c.heatmap_rgb8());
+    }
+    bar.inc(1);
+    bar.finish_and_clear();
+
+    let crop = penumbra_window(&runs, width, height);
+    let dir = &args.output;
+    for run in &runs {
+        let name = run.method.name();
+        output::write_image(&run.film, &dir.join(format!("{name}.png")))?;
+        output::write_png(
+            &dir.join(format!("{name}-flip.png")),
+            width,
+            height,
+            run.heatmap.clone().expect("measured"),
+        )?;
+        let (cw, ch, rgb) = enlarged(&run.film.to_srgb8(), width, crop, 3);
+        output::write_png(&dir.join(format!("{name}-crop.png")), cw, ch, rgb)?;
+    }
+    let html = report(&scene.name, width, height, crop, &runs);
+    let index = dir.join("index.html");
+    output::write_text(&index, &html)?;
+    if !args.quiet {
+        for run in &runs {
+            let m = run.metrics.expect("measured");
+            println!(
+                "{:<10} {:>8.3} s   FLIP {:.5}   SSIM {:.5}   RMSE {:.6}",
+                run.method.name(),
+                run.seconds,
+                m.flip,
+                m.ssim,
+                m.rmse_linear
+            );
+        }
+        println!("wrote {}", index.display());
+    }
+    Ok(())
+}
+
+/// The window (x, y, w, h), a quarter of the image's size each way, where the
+/// reference differs most from the first method (usually RRTA's sharp
+/// shadows): the penumbrae the report enlarges.
+fn penumbra_window(runs: &[Run], width: u32, height: u32) -> (u32, u32, u32, u32) {
+    let (w, h) = (width as usize, height as usize);
+    let (cw, ch) = ((w / 4).max(1), (h / 4).max(1));
+    let a = &runs.first().expect("a method").film.pixels;
+    let b = &runs.last().expect("the reference").film.pixels;
+    // Summed-area table of the luminance difference.
+    let mut sat = vec![0f64; (w + 1) * (h + 1)];
+    for y in 0..h {
+        let mut row = 0.0;
+        for x in 0..w {
+            let d = a[y * w + x] - b[y * w + x];
+            row += (d.x.abs() + d.y.abs() + d.z.abs()) as f64;
+            sat[(y + 1) * (w + 1) + x + 1] = sat[y * (w + 1) + x + 1] + row;
+        }
+    }
+    let sum = |x: usize, y: usize| {
+        let at = |x: usize, y: usize| sat[y * (w + 1) + x];
+        at(x + cw, y + ch) - at(x, y + ch) - at(x + cw, y) + at(x, y)
+    };
+    let mut best = (0, 0, -1.0);
+    for y in (0..=h - ch).step_by((ch / 4).max(1)) {
+        for x in (0..=w - cw).step_by((cw / 4).max(1)) {
+            let s = sum(x, y);
+            if s > best.2 {
+                best = (x, y, s);
+            }
+        }
+    }
+    (best.0 as u32, best.1 as u32, cw as u32, ch as u32)
+}
+
+/// The crop `(x, y, w, h)` of RGB rows of width `width`, scaled `k` times
+/// with nearest-neighbour pixels (so that penumbra steps stay visible).
+fn enlarged(rgb: &[u8], width: u32, crop: (u32, u32, u32, u32), k: u32) -> (u32, u32, Vec<u8>) {
+    let (x0, y0, cw, ch) = crop;
+    let mut out = Vec::with_capacity((cw * ch * k * k * 3) as usize);
+    for y in 0..ch * k {
+        for x in 0..cw * k {
+            let (sx, sy) = (x0 + x / k, y0 + y / k);
+            let i = ((sy * width + sx) * 3) as usize;
+            out.extend_from_slice(&rgb[i..i + 3]);
+        }
+    }
+    (cw * k, ch * k, out)
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Horizontal bars, one per run, as inline SVG.
+fn bars(title: &str, values: &[(String, f64)], unit: &str) -> String {
+    let max = values.iter().map(|v| v.1).fold(0.0, f64::max).max(1e-12);
+    let (w, row) = (520.0, 26.0);
+    let h = row * values.len() as f64 + 30.0;
+    let mut s = format!(
+        "<figure><figcaption>{}</figcaption><svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" role=\"img\">",
+        esc(title)
+    );
+    for (i, (name, v)) in values.iter().enumerate() {
+        let y = 10.0 + row * i as f64;
+        let len = (w - 230.0) * v / max;
+        let _ = write!(
+            s,
+            "<text x=\"0\" y=\"{:.1}\" font-size=\"13\">{}</text><rect x=\"90\" y=\"{:.1}\" width=\"{len:.1}\" height=\"18\" fill=\"#4a7fb0\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"12\">{v:.4} {unit}</text>",
+            y + 14.0,
+            esc(name),
+            y,
+            96.0 + len,
+            y + 14.0
+        );
+    }
+    s.push_str("</svg></figure>");
+    s
+}
+
+fn report(
+    scene: &str,
+    width: u32,
+    height: u32,
+    crop: (u32, u32, u32, u32),
+    runs: &[Run],
+) -> String {
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>lightmesh: {0}</title>\
+         <style>body{{font-family:sans-serif;margin:2em;background:#fafafa}}table{{border-collapse:collapse}}\
+         td,th{{border:1px solid #bbb;padding:4px 8px;text-align:right}}th{{background:#eee}}\
+         .grid{{display:flex;flex-wrap:wrap;gap:12px}}figure{{margin:0}}img{{display:block;max-width:100%}}\
+         figcaption{{font-size:14px;margin:4px 0}}</style></head><body>\
+         <h1>{0}: methods against the reference</h1>\
+         <p>{width}x{height} pixels, 1 sample per pixel. Errors are measured against the \
+         <code>reference</code> render (sphere lights integrated by Monte Carlo); FLIP heatmaps: \
+         black = equal, yellow = most different.</p>",
+        esc(scene)
+    );
+    h.push_str(
+        "<h2>Time and error</h2><table><tr><th>method</th><th>time s</th><th>segments to lights</th>\
+         <th>step-3 segments</th><th>N_LM</th><th>RMSE linear</th><th>PSNR dB</th><th>SSIM</th><th>FLIP</th></tr>",
+    );
+    for r in runs {
+        let m = r.metrics.expect("measured");
+        let psnr = if m.psnr_srgb8.is_finite() {
+            format!("{:.2}", m.psnr_srgb8)
+        } else {
+            "&infin;".into()
+        };
+        let n_lm = if r.method.uses_mesh() {
+            r.lmm.mesh.computed.to_string()
+        } else {
+            String::new()
+        };
+        let _ = write!(
+            h,
+            "<tr><th>{}</th><td>{:.3}</td><td>{}</td><td>{}</td><td>{n_lm}</td><td>{:.6}</td><td>{psnr}</td><td>{:.5}</td><td>{:.5}</td></tr>",
+            r.method.name(),
+            r.seconds,
+            r.counts.to_lights(),
+            r.counts.visibility,
+            m.rmse_linear,
+            m.ssim,
+            m.flip
+        );
+    }
+    h.push_str("</table><div class=\"grid\">");
+    let named = |f: fn(&Run) -> f64| -> Vec<(String, f64)> {
+        runs.iter()
+            .map(|r| (r.method.name().to_string(), f(r)))
+            .collect()
+    };
+    h.push_str(&bars("Render time", &named(|r| r.seconds), "s"));
+    h.push_str(&bars(
+        "FLIP against the reference",
+        &named(|r| r.metrics.expect("measured").flip),
+        "",
+    ));
+    h.push_str("</div>");
+    let section = |h: &mut String, title: &str, suffix: &str, note: &str| {
+        let _ = write!(h, "<h2>{title}</h2><p>{note}</p><div class=\"grid\">");
+        for r in runs {
+            let name = r.method.name();
+            let _ = write!(
+                h,
+                "<figure><figcaption>{name}</figcaption><img src=\"{name}{suffix}.png\" alt=\"{name} {title}\"></figure>"
+            );
+        }
+        h.push_str("</div>");
+    };
+    section(&mut h, "Images", "", "");
+    section(
+        &mut h,
+        "Penumbra crops",
+        "-crop",
+        &format!(
+            "The {}x{} window at ({}, {}) where the reference differs most from {}, enlarged 3 times.",
+            crop.2,
+            crop.3,
+            crop.0,
+            crop.1,
+            runs[0].method.name()
+        ),
+    );
+    section(&mut h, "FLIP heatmaps", "-flip", "");
+    h.push_str("</body></html>\n");
+    h
+}
