@@ -40,9 +40,105 @@ pub struct CompareArgs {
     mesh: MeshArgs,
     #[arg(long)]
     threads: Option<usize>,
+    /// Sweep light mesh parameters for the light mesh methods among
+    /// --methods: `--sweep mesh-k=1.5,2,3 mesh-step=0.05,0.1` renders every
+    /// combination and charts its error against its time.
+    #[arg(long, num_args = 1.., value_name = "PARAM=V1,V2,...")]
+    sweep: Vec<String>,
     /// No progress bar.
     #[arg(short, long)]
     quiet: bool,
+}
+
+/// A light mesh parameter a sweep varies.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Param {
+    Step,
+    K,
+    Penumbra,
+}
+
+impl Param {
+    fn name(self) -> &'static str {
+        match self {
+            Param::Step => "mesh-step",
+            Param::K => "mesh-k",
+            Param::Penumbra => "penumbra",
+        }
+    }
+}
+
+fn parse_sweep(items: &[String]) -> Result<Vec<(Param, Vec<f32>)>, String> {
+    let mut out: Vec<(Param, Vec<f32>)> = Vec::new();
+    for item in items {
+        let (key, values) = item.split_once('=').ok_or_else(|| {
+            format!("{item}: write PARAM=V1,V2,... (mesh-k, mesh-step or penumbra)")
+        })?;
+        let param = match key {
+            "mesh-step" => Param::Step,
+            "mesh-k" => Param::K,
+            "penumbra" => Param::Penumbra,
+            _ => {
+                return Err(format!(
+                    "{key}: not a sweepable parameter (mesh-k, mesh-step or penumbra)"
+                ));
+            }
+        };
+        if out.iter().any(|(p, _)| *p == param) {
+            return Err(format!("{key} is swept twice"));
+        }
+        let values = values
+            .split(',')
+            .map(|v| {
+                let x: f32 = v
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("{key}: {v:?} is not a number"))?;
+                if x.is_finite() && x > 0.0 {
+                    Ok(x)
+                } else {
+                    Err(format!("{key}: {v} is not a positive finite number"))
+                }
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        out.push((param, values));
+    }
+    if out.iter().any(|(p, _)| *p == Param::Step) && out.iter().any(|(p, _)| *p == Param::Penumbra)
+    {
+        return Err("sweep mesh-step or penumbra, not both".into());
+    }
+    let combos: usize = out.iter().map(|(_, v)| v.len()).product();
+    if combos > 256 {
+        return Err(format!("{combos} combinations; at most 256"));
+    }
+    Ok(out)
+}
+
+/// Every combination of the swept values, as (parameter, value) lists.
+fn combinations(sweep: &[(Param, Vec<f32>)]) -> Vec<Vec<(Param, f32)>> {
+    let mut all: Vec<Vec<(Param, f32)>> = vec![Vec::new()];
+    for (p, values) in sweep {
+        all = all
+            .into_iter()
+            .flat_map(|c| {
+                values.iter().map(move |&v| {
+                    let mut c = c.clone();
+                    c.push((*p, v));
+                    c
+                })
+            })
+            .collect();
+    }
+    all
+}
+
+/// One swept render, measured.
+struct SweepPoint {
+    method: Method,
+    label: String,
+    seconds: f64,
+    flip: f64,
+    rmse: f64,
 }
 
 /// One method's render and its measurements.
@@ -76,6 +172,7 @@ fn parse_methods(list: &str, samples: u32) -> Result<Vec<Method>, String> {
 pub fn run(args: CompareArgs) -> Result<(), CliError> {
     let methods = parse_methods(&args.methods, args.light_samples)
         .map_err(|e| input(format!("--methods: {e}")))?;
+    let sweep = parse_sweep(&args.sweep).map_err(|e| input(format!("--sweep: {e}")))?;
     let pool = thread_pool(args.threads)?;
     let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
     args.mesh.apply(&mut scene).map_err(input)?;
@@ -160,6 +257,57 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         run.heatmap = Some(c.heatmap_rgb8());
     }
     bar.inc(1);
+    let mut points = Vec::new();
+    if !sweep.is_empty() {
+        let combos = combinations(&sweep);
+        let mesh_methods: Vec<Method> = methods.iter().copied().filter(|m| m.uses_mesh()).collect();
+        bar.inc_length((combos.len() * mesh_methods.len()) as u64);
+        for combo in &combos {
+            let mut swept = scene.clone();
+            for &(p, v) in combo {
+                let m = &mut swept.light_mesh;
+                match p {
+                    Param::Step => (m.step, m.penumbra) = (Some(v), None),
+                    Param::Penumbra => (m.penumbra, m.step) = (Some(v), None),
+                    Param::K => m.k = Some(v),
+                }
+            }
+            let label = combo
+                .iter()
+                .map(|(p, v)| format!("{}={v}", p.name()))
+                .collect::<Vec<_>>()
+                .join(" ");
+            for &method in &mesh_methods {
+                bar.set_message(format!("{} {label}", method.name()));
+                let settings = RenderSettings {
+                    width,
+                    height,
+                    spp: 1,
+                    method,
+                };
+                let t = Instant::now();
+                let film = pool
+                    .install(|| {
+                        let mesh = LightMesh::for_scene(&swept)?;
+                        render_with(&swept, &accel, &settings, Some(&mesh), &AtomicUsize::new(0))
+                    })
+                    .map_err(|e| input(format!("--sweep {label}: {e}")))?
+                    .0;
+                let seconds = t.elapsed().as_secs_f64();
+                let m = lightmesh_metrics::compare(&reference, &Image::from_film(&film))
+                    .map_err(|e| CliError::Other(e.into()))?
+                    .metrics;
+                points.push(SweepPoint {
+                    method,
+                    label: label.clone(),
+                    seconds,
+                    flip: m.flip,
+                    rmse: m.rmse_linear,
+                });
+                bar.inc(1);
+            }
+        }
+    }
     bar.finish_and_clear();
 
     let crop = penumbra_window(&runs, width, height);
@@ -176,7 +324,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         let (cw, ch, rgb) = enlarged(&run.film.to_srgb8(), width, crop, 3);
         output::write_png(&dir.join(format!("{name}-crop.png")), cw, ch, rgb)?;
     }
-    let html = report(&scene.name, width, height, crop, &runs);
+    let html = report(&scene.name, width, height, crop, &runs, &points);
     let index = dir.join("index.html");
     output::write_text(&index, &html)?;
     if !args.quiet {
@@ -277,12 +425,64 @@ fn bars(title: &str, values: &[(String, f64)], unit: &str) -> String {
     s
 }
 
+/// Error against time, one point per swept render, as inline SVG.
+fn scatter(points: &[SweepPoint]) -> String {
+    let (w, h, m) = (640.0, 400.0, 60.0);
+    let tmax = points
+        .iter()
+        .map(|p| p.seconds)
+        .fold(0.0, f64::max)
+        .max(1e-9)
+        * 1.05;
+    let fmax = points.iter().map(|p| p.flip).fold(0.0, f64::max).max(1e-9) * 1.05;
+    let x = |t: f64| m + (w - 2.0 * m) * t / tmax;
+    let y = |f: f64| h - m - (h - 2.0 * m) * f / fmax;
+    let mut s = format!(
+        "<figure><figcaption>FLIP against render time, one point per setting</figcaption>\
+         <svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" role=\"img\">\
+         <line x1=\"{m}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\
+         <line x1=\"{m}\" y1=\"{m}\" x2=\"{m}\" y2=\"{0}\" stroke=\"black\"/>\
+         <text x=\"{2}\" y=\"{3}\" font-size=\"12\">time s (max {tmax:.3})</text>\
+         <text x=\"4\" y=\"{4}\" font-size=\"12\">FLIP (max {fmax:.4})</text>",
+        h - m,
+        w - m,
+        w / 2.0 - 40.0,
+        h - m / 3.0,
+        m - 20.0
+    );
+    for p in points {
+        let colour = if p.method == Method::Lmm {
+            "#c0392b"
+        } else {
+            "#2e86c1"
+        };
+        let _ = write!(
+            s,
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"{colour}\"><title>{} {}: {:.3} s, FLIP {:.5}</title></circle>\
+             <text x=\"{:.1}\" y=\"{:.1}\" font-size=\"10\">{} {}</text>",
+            x(p.seconds),
+            y(p.flip),
+            p.method.name(),
+            esc(&p.label),
+            p.seconds,
+            p.flip,
+            x(p.seconds) + 6.0,
+            y(p.flip) - 4.0,
+            p.method.name(),
+            esc(&p.label)
+        );
+    }
+    s.push_str("</svg></figure>");
+    s
+}
+
 fn report(
     scene: &str,
     width: u32,
     height: u32,
     crop: (u32, u32, u32, u32),
     runs: &[Run],
+    points: &[SweepPoint],
 ) -> String {
     let mut h = String::new();
     let _ = write!(
@@ -365,6 +565,26 @@ fn report(
         ),
     );
     section(&mut h, "FLIP heatmaps", "-flip", "");
+    if !points.is_empty() {
+        h.push_str(
+            "<h2>Parameter sweep</h2><p>Each light mesh setting rendered and measured against the \
+             reference: pick the cheapest setting below the error you need.</p>",
+        );
+        h.push_str(&scatter(points));
+        h.push_str("<table><tr><th>method</th><th>setting</th><th>time s</th><th>FLIP</th><th>RMSE linear</th></tr>");
+        for p in points {
+            let _ = write!(
+                h,
+                "<tr><th>{}</th><td>{}</td><td>{:.3}</td><td>{:.5}</td><td>{:.6}</td></tr>",
+                p.method.name(),
+                esc(&p.label),
+                p.seconds,
+                p.flip,
+                p.rmse
+            );
+        }
+        h.push_str("</table>");
+    }
     h.push_str("</body></html>\n");
     h
 }

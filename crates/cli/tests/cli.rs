@@ -882,3 +882,104 @@ fn compare_writes_a_report_whose_images_all_exist() {
         &["--methods", "lmm9"],
     );
 }
+
+/// A real browser opens the report: Debian's `chromium`, headless, takes a
+/// screenshot. CI installs it and sets `LIGHTMESH_REQUIRE_CHROMIUM=1`, so the
+/// test fails there without it; elsewhere it says it was skipped.
+#[test]
+fn the_report_renders_in_a_headless_browser() {
+    let chromium = ["chromium", "chromium-browser"].into_iter().find(|c| {
+        std::process::Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    });
+    let Some(chromium) = chromium else {
+        assert!(
+            std::env::var_os("LIGHTMESH_REQUIRE_CHROMIUM").is_none(),
+            "LIGHTMESH_REQUIRE_CHROMIUM is set but chromium is not installed"
+        );
+        eprintln!("SKIPPED: no chromium (apt-get install chromium) to open the report");
+        return;
+    };
+    let dir = TempDir::new("browser");
+    let o = dir.run(&[
+        "compare",
+        "base",
+        "-o",
+        "report",
+        "--width",
+        "64",
+        "--light-samples",
+        "4",
+        "--quiet",
+        "--sweep",
+        "mesh-k=1.5,2",
+    ]);
+    assert_success(&o);
+    let page = dir.path("report").join("index.html");
+    let shot = dir.path("shot.png");
+    let o = std::process::Command::new(chromium)
+        .args([
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--enable-logging=stderr",
+        ])
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg("--window-size=1000,1400")
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .expect("chromium runs");
+    let log = stderr(&o);
+    assert!(o.status.success(), "chromium failed:\n{log}");
+    assert!(!log.contains("CONSOLE"), "console messages:\n{log}");
+    let img = read_png(&shot);
+    // The page drew images: many distinct colours, not a blank page.
+    let mut colours: Vec<[u8; 3]> = img.pixels().map(|p| p.0).collect();
+    colours.sort();
+    colours.dedup();
+    assert!(
+        colours.len() > 500,
+        "{} colours: a blank page?",
+        colours.len()
+    );
+}
+
+#[test]
+fn compare_sweeps_mesh_parameters() {
+    let dir = TempDir::new("sweep");
+    let o = dir.run(&[
+        "compare",
+        "base",
+        "-o",
+        "r",
+        "--methods",
+        "lmm1,lmm",
+        "--width",
+        "24",
+        "--light-samples",
+        "1",
+        "--quiet",
+        "--sweep",
+        "mesh-k=1.5,2",
+        "mesh-step=0.2",
+    ]);
+    assert_success(&o);
+    let html = fs::read_to_string(dir.path("r").join("index.html")).unwrap();
+    assert!(html.contains("<h2>Parameter sweep</h2>") && html.contains("<circle"));
+    for setting in ["mesh-k=1.5 mesh-step=0.2", "mesh-k=2 mesh-step=0.2"] {
+        for method in ["lmm1", "lmm"] {
+            let row = format!("<tr><th>{method}</th><td>{setting}</td>");
+            assert!(html.contains(&row), "no sweep row {row}");
+        }
+    }
+    for (sweep, part) in [
+        ("mesh-k=0", "positive"),
+        ("mesh-x=1", "not a sweepable"),
+        ("mesh-k", "PARAM=V1"),
+    ] {
+        let o = dir.run(&["compare", "base", "-o", "r", "--sweep", sweep]);
+        assert_input_error(&o, &["--sweep", part]);
+    }
+}
