@@ -45,6 +45,10 @@ pub struct CompareArgs {
     /// combination and charts its error against its time.
     #[arg(long, num_args = 1.., value_name = "PARAM=V1,V2,...")]
     sweep: Vec<String>,
+    /// Also run the cost-model experiment on this scene (lights 1 to 64 at
+    /// the report's resolution) and show its plot in the report.
+    #[arg(long)]
+    cost_model: bool,
     /// No progress bar.
     #[arg(short, long)]
     quiet: bool,
@@ -324,7 +328,37 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         let (cw, ch, rgb) = enlarged(&run.film.to_srgb8(), width, crop, 3);
         output::write_png(&dir.join(format!("{name}-crop.png")), cw, ch, rgb)?;
     }
-    let html = report(&scene.name, width, height, crop, &runs, &points);
+    if args.cost_model {
+        let mut words: Vec<String> = [
+            "--scene",
+            &args.scene,
+            "--lights",
+            "1,4,16,64",
+            "--repeat",
+            "1",
+            "--quiet",
+        ]
+        .iter()
+        .map(|w| w.to_string())
+        .collect();
+        words.extend(["--resolutions".into(), format!("{width}x{height}")]);
+        words.extend(["-o".into(), dir.display().to_string()]);
+        if let Some(t) = args.threads {
+            words.extend(["--threads".into(), t.to_string()]);
+        }
+        crate::experiment::cost_model_with(&words)?;
+    }
+    let mut html = report(&scene.name, width, height, crop, &runs, &points);
+    if args.cost_model {
+        html = html.replace(
+            "</body></html>",
+            "<h2>Cost model</h2><p>The light count swept at this resolution by \
+             <code>lightmesh experiment cost-model</code> (table: \
+             <a href=\"cost-model.md\">cost-model.md</a>, data: \
+             <a href=\"cost-model.csv\">cost-model.csv</a>).</p>\
+             <img src=\"cost-model.svg\" alt=\"cost model plot\"></body></html>",
+        );
+    }
     let index = dir.join("index.html");
     output::write_text(&index, &html)?;
     if !args.quiet {

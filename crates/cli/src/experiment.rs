@@ -77,6 +77,19 @@ pub struct CostModelArgs {
     quiet: bool,
 }
 
+/// Runs the cost-model sweep with these command-line words (as after
+/// `lightmesh experiment cost-model`), for `lightmesh compare --cost-model`.
+pub fn cost_model_with(words: &[String]) -> Result<(), CliError> {
+    use clap::{Args as _, FromArgMatches as _};
+    let cmd = CostModelArgs::augment_args(clap::Command::new("cost-model").no_binary_name(true));
+    let matches = cmd
+        .try_get_matches_from(words)
+        .map_err(|e| input(format!("--cost-model: {e}")))?;
+    let args = CostModelArgs::from_arg_matches(&matches)
+        .map_err(|e| input(format!("--cost-model: {e}")))?;
+    cost_model(args)
+}
+
 pub fn run(e: Experiment) -> Result<(), CliError> {
     match e {
         Experiment::CostModel(args) => cost_model(args),

@@ -974,6 +974,25 @@ fn compare_sweeps_mesh_parameters() {
             assert!(html.contains(&row), "no sweep row {row}");
         }
     }
+    // With the cost model: its plot is in the folder and on the page.
+    let o = dir.run(&[
+        "compare",
+        "base",
+        "-o",
+        "cm",
+        "--width",
+        "16",
+        "--light-samples",
+        "1",
+        "--quiet",
+        "--cost-model",
+    ]);
+    assert_success(&o);
+    let html = fs::read_to_string(dir.path("cm").join("index.html")).unwrap();
+    assert!(html.contains("<img src=\"cost-model.svg\""));
+    let svg = fs::read_to_string(dir.path("cm").join("cost-model.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("</svg>"));
+    assert!(dir.path("cm").join("cost-model.csv").exists());
     for (sweep, part) in [
         ("mesh-k=0", "positive"),
         ("mesh-x=1", "not a sweepable"),
