@@ -534,7 +534,7 @@ fn report(
     );
     h.push_str(
         "<h2>Time and error</h2><table><tr><th>method</th><th>time s</th><th>segments to lights</th>\
-         <th>step-3 segments</th><th>N_LM</th><th>RMSE linear</th><th>PSNR dB</th><th>SSIM</th><th>FLIP</th></tr>",
+         <th>step-3 segments</th><th>N_LM</th><th>RMSE linear</th><th>RMSE sRGB 8</th><th>PSNR dB</th><th>SSIM</th><th>FLIP</th></tr>",
     );
     for r in runs {
         let m = r.metrics.expect("measured");
@@ -550,12 +550,13 @@ fn report(
         };
         let _ = write!(
             h,
-            "<tr><th>{}</th><td>{:.3}</td><td>{}</td><td>{}</td><td>{n_lm}</td><td>{:.6}</td><td>{psnr}</td><td>{:.5}</td><td>{:.5}</td></tr>",
+            "<tr><th>{}</th><td>{:.3}</td><td>{}</td><td>{}</td><td>{n_lm}</td><td>{:.6}</td><td>{:.3}</td><td>{psnr}</td><td>{:.5}</td><td>{:.5}</td></tr>",
             r.method.name(),
             r.seconds,
             r.counts.to_lights(),
             r.counts.visibility,
             m.rmse_linear,
+            m.rmse_srgb8,
             m.ssim,
             m.flip
         );
