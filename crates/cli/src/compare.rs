@@ -180,14 +180,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
     let pool = thread_pool(args.threads)?;
     let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
     args.mesh.apply(&mut scene).map_err(input)?;
-    if let Some(r) = args.light_radius {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(input(format!(
-                "--light-radius: {r} is not a positive finite radius"
-            )));
-        }
-        scene.soft_light_radius = Some(r);
-    }
+    crate::set_light_radius(&mut scene, args.light_radius)?;
     if !scene.soft_light_radius.is_some_and(|r| r > 0.0) {
         return Err(input(format!(
             "{}: the reference needs a light radius (the scene's soft_light_radius, or --light-radius)",

@@ -368,6 +368,19 @@ fn resolution(
     Ok((w, h))
 }
 
+/// `--light-radius`: checked and made the scene's sphere-light radius.
+fn set_light_radius(scene: &mut Scene, radius: Option<f32>) -> Result<Option<f32>, CliError> {
+    if let Some(r) = radius {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(input(format!(
+                "--light-radius: {r} is not a positive finite radius"
+            )));
+        }
+        scene.soft_light_radius = Some(r);
+    }
+    Ok(radius)
+}
+
 /// The rayon pool of `--threads` (default: all cores).
 fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CliError> {
     let mut b = rayon::ThreadPoolBuilder::new();
@@ -392,13 +405,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     // Load.
     let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
     args.mesh.apply(&mut scene).map_err(input)?;
-    if let Some(r) = args.light_radius {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(input(format!(
-                "--light-radius: {r} is not a positive finite radius"
-            )));
-        }
-        scene.soft_light_radius = Some(r);
+    if let Some(r) = set_light_radius(&mut scene, args.light_radius)? {
         // LMM and LMM1 imitate sphere lights of that radius, unless a mesh
         // flag says otherwise.
         if args.method.uses_mesh() && args.mesh.mesh_step.is_none() && args.mesh.penumbra.is_none()
