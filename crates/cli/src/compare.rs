@@ -517,7 +517,7 @@ fn report(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>lightmesh: {0}</title>\
          <style>body{{font-family:sans-serif;margin:2em;background:#fafafa}}table{{border-collapse:collapse}}\
          td,th{{border:1px solid #bbb;padding:4px 8px;text-align:right}}th{{background:#eee}}\
-         .grid{{display:flex;flex-wrap:wrap;gap:12px}}figure{{margin:0}}img{{display:block;max-width:100%}}\
+         .grid{{display:flex;flex-wrap:wrap;gap:12px}}figure{{margin:0}}.grid figure{{flex:0 1 calc(50% - 12px);min-width:200px}}img{{display:block;width:100%;image-rendering:pixelated}}\
          figcaption{{font-size:14px;margin:4px 0}}</style></head><body>\
          <h1>{0}: methods against the reference</h1>\
          <p>{width}x{height} pixels, 1 sample per pixel. Errors are measured against the \
