@@ -182,9 +182,7 @@ fn stats_json_has_resolution_rays_and_times() {
     ]);
     assert_success(&o);
     assert_eq!(stdout(&o), "", "--quiet printed something");
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap())
-            .expect("stats are JSON");
+    let s = dir.json("s.json");
     assert_eq!(s["scene"], "base");
     assert_eq!(
         (s["width"].as_u64(), s["height"].as_u64()),
@@ -461,8 +459,7 @@ fn light_mesh_methods_report_the_papers_statistics() {
             "render", "base", "--width", "64", "--method", method, "-o", &out, "--stats", &stats,
         ]);
         assert_success(&o);
-        let s: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(dir.path(&stats)).unwrap()).unwrap();
+        let s = dir.json(&stats);
         assert_eq!(s["method"], method);
         let mesh = &s["light_mesh"];
         if method == "rrta" {
@@ -541,8 +538,7 @@ fn mesh_flags_override_the_scene() {
         "a.png",
     ]);
     assert_success(&o);
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    let s = dir.json("s.json");
     let level = &s["light_mesh"]["levels"][0];
     assert_eq!(level["k"], 4.0);
     assert!(
@@ -614,8 +610,7 @@ fn light_mesh_over_a_scene_without_geometry() {
         ]);
         assert_success(&o);
         assert!(stdout(&o).contains("no geometry"), "{}", stdout(&o));
-        let s: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+        let s = dir.json("s.json");
         assert_eq!(s["light_mesh"]["levels"].as_array().map(Vec::len), Some(0));
     }
 }
@@ -676,8 +671,7 @@ fn reference_method_needs_a_radius_and_takes_one_from_the_flag() {
         "s.json",
     ]);
     assert_success(&o);
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    let s = dir.json("s.json");
     assert_eq!(s["method"], "reference");
     // Four directions per light and shading point that faces it.
     assert!(s["rays"]["shadow"].as_u64().unwrap() > 4 * 16 * 12);
@@ -719,7 +713,7 @@ fn diff_reports_metrics_and_writes_a_heatmap() {
         for k in ["RMSE linear", "RMSE sRGB 8", "PSNR", "SSIM", "FLIP"] {
             assert!(stdout(&o).contains(k), "{k} missing:\n{}", stdout(&o));
         }
-        serde_json::from_str(&fs::read_to_string(dir.path("m.json")).unwrap()).unwrap()
+        dir.json("m.json")
     };
     let same = metrics(&["a.png", "a.png"]);
     assert_eq!(same["rmse_srgb8"], 0.0);
@@ -779,8 +773,7 @@ fn a_light_radius_picks_the_light_mesh() {
         "a.png",
     ]);
     assert_success(&o);
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    let s = dir.json("s.json");
     let level = &s["light_mesh"]["levels"][0];
     assert!(
         (level["radius"].as_f64().unwrap() - 0.15).abs() < 1e-6,
@@ -804,8 +797,7 @@ fn a_light_radius_picks_the_light_mesh() {
         "a.png",
     ]);
     assert_success(&o);
-    let s: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(dir.path("s.json")).unwrap()).unwrap();
+    let s = dir.json("s.json");
     assert!((s["light_mesh"]["levels"][0]["step"].as_f64().unwrap() - 0.2).abs() < 1e-6);
 }
 

@@ -552,40 +552,45 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     }
 
     /// Formula (1) of the paper: `U_RT(P) = sum_i V(i, P) Q(i, P)`, one shadow
-    /// segment per light whose `Q` is not zero.
+    /// segment per light whose `Q` is not zero (with fresh scratch space; the
+    /// render loop keeps one per worker).
     pub fn direct(&self, sp: &ShadingPoint, counts: &mut RayCounts) -> Vec3 {
-        let m = &self.scene.materials[sp.material as usize];
-        let mut sum = Vec3::ZERO;
-        for light in &self.scene.lights {
-            let q = light_term(m, sp, light);
-            if q == Vec3::ZERO {
-                continue;
-            }
-            counts.shadow += 1;
-            let (seg, t_max) = sp.spawn_segment(light.position);
-            if !self.accel.occluded(&seg, t_max) {
-                sum += q;
-            }
+        let mut w = Worker::default();
+        let l = self.direct_in(sp, &mut w);
+        *counts = *counts + w.counts;
+        l
+    }
+
+    /// `V(i, P) Q(i, P)` for one light whose `Q` is `q`: a shadow segment
+    /// only where `q` is not zero.
+    #[inline]
+    fn shadowed(
+        &self,
+        sp: &ShadingPoint,
+        light: &PointLight,
+        q: Vec3,
+        counts: &mut RayCounts,
+    ) -> Vec3 {
+        if q == Vec3::ZERO {
+            return q;
         }
-        sum
+        counts.shadow += 1;
+        let (seg, t_max) = sp.spawn_segment(light.position);
+        if self.accel.occluded(&seg, t_max) {
+            Vec3::ZERO
+        } else {
+            q
+        }
     }
 
     /// [`Whitted::direct`] with `Q` of all lights computed at once into the
-    /// worker's scratch space (the same values).
+    /// worker's scratch space.
     fn direct_in(&self, sp: &ShadingPoint, w: &mut Worker) -> Vec3 {
         let m = &self.scene.materials[sp.material as usize];
         light_terms(m, sp, &self.lights, &mut w.q);
         let mut sum = Vec3::ZERO;
         for (i, light) in self.scene.lights.iter().enumerate() {
-            let q = w.q.get(i);
-            if q == Vec3::ZERO {
-                continue;
-            }
-            w.counts.shadow += 1;
-            let (seg, t_max) = sp.spawn_segment(light.position);
-            if !self.accel.occluded(&seg, t_max) {
-                sum += q;
-            }
+            sum += self.shadowed(sp, light, w.q.get(i), &mut w.counts);
         }
         sum
     }
@@ -612,14 +617,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let to_c = light.position - sp.p;
             let d2 = to_c.length_squared();
             if d2 <= radius * radius || radius <= 0.0 {
-                let q = light_term(m, sp, light);
-                if q != Vec3::ZERO {
-                    w.counts.shadow += 1;
-                    let (seg, t_max) = sp.spawn_segment(light.position);
-                    if !self.accel.occluded(&seg, t_max) {
-                        sum += q;
-                    }
-                }
+                sum += self.shadowed(sp, light, light_term(m, sp, light), &mut w.counts);
                 continue;
             }
             let d = d2.sqrt();

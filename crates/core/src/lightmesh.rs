@@ -209,18 +209,15 @@ const TIER1: usize = 9;
 const TIER2: usize = 16;
 const TIER3: usize = CELLS - INLINE_PALETTE - TIER1 - TIER2;
 
-/// The tier behind `p`, allocated (once, by compare-and-swap) if `create`;
-/// `bytes` counts what was allocated.
+/// The tier behind `p`; absent, it is allocated (once, by compare-and-swap)
+/// when `create` gives the counter of allocated bytes, else `None`.
 fn tier<'a, const N: usize>(
     p: &'a AtomicPtr<[AtomicU32; N]>,
-    create: bool,
-    bytes: &AtomicUsize,
+    create: Option<&AtomicUsize>,
 ) -> Option<&'a [AtomicU32; N]> {
     let mut q = p.load(Ordering::Acquire);
     if q.is_null() {
-        if !create {
-            return None;
-        }
+        let bytes = create?;
         let fresh = Box::into_raw(Box::new(std::array::from_fn(|_| AtomicU32::new(0))));
         match p.compare_exchange(ptr::null_mut(), fresh, Ordering::AcqRel, Ordering::Acquire) {
             Ok(_) => {
@@ -248,28 +245,29 @@ fn free_tier<const N: usize>(p: &mut AtomicPtr<[AtomicU32; N]>) {
 }
 
 impl Brick {
-    /// Palette slot `s`, allocating its tier if `create`.
-    fn slot(&self, s: usize, create: bool, bytes: &AtomicUsize) -> Option<&AtomicU32> {
+    /// Palette slot `s`, allocating its tier if `create` (which counts the
+    /// bytes); `None` for a slot whose tier does not exist yet.
+    fn slot(&self, s: usize, create: Option<&AtomicUsize>) -> Option<&AtomicU32> {
         let mut s = s;
         if s < INLINE_PALETTE {
             return Some(&self.palette[s]);
         }
         s -= INLINE_PALETTE;
         if s < TIER1 {
-            return tier(&self.tier1, create, bytes).map(|t| &t[s]);
+            return tier(&self.tier1, create).map(|t| &t[s]);
         }
         s -= TIER1;
         if s < TIER2 {
-            return tier(&self.tier2, create, bytes).map(|t| &t[s]);
+            return tier(&self.tier2, create).map(|t| &t[s]);
         }
-        tier(&self.tier3, create, bytes).map(|t| &t[s - TIER2])
+        tier(&self.tier3, create).map(|t| &t[s - TIER2])
     }
 
     /// The palette slot holding `id`, appending one if none does yet.
     fn slot_of(&self, id: u32, bytes: &AtomicUsize) -> usize {
         let n = self.len.load(Ordering::Acquire) as usize;
         for s in 0..n {
-            let held = self.slot(s, false, bytes);
+            let held = self.slot(s, None);
             if held.is_some_and(|v| v.load(Ordering::Acquire) == id + 1) {
                 return s;
             }
@@ -277,7 +275,7 @@ impl Brick {
         // Two threads may append the same id at once; a duplicate slot is
         // harmless, and each cell appends at most once, so `s < 64`.
         let s = self.len.fetch_add(1, Ordering::AcqRel) as usize;
-        self.slot(s, true, bytes)
+        self.slot(s, Some(bytes))
             .expect("created")
             .store(id + 1, Ordering::Release);
         s
@@ -285,9 +283,9 @@ impl Brick {
 
     /// The mask id in cell value `v` (at least `FIRST_ID`).
     #[inline]
-    fn id(&self, v: u8, bytes: &AtomicUsize) -> u32 {
+    fn id(&self, v: u8) -> u32 {
         let s = (v - FIRST_ID) as usize;
-        let slot = self.slot(s, false, bytes).expect("published slots exist");
+        let slot = self.slot(s, None).expect("published slots exist");
         slot.load(Ordering::Acquire) - 1
     }
 }
@@ -414,13 +412,7 @@ impl Tree {
 impl Tree {
     /// Every cell whose mask was computed, with its mask id, in tree order.
     fn computed(&self, out: &mut Vec<([u32; 3], u32)>) {
-        fn walk(
-            node: &Node,
-            level: u32,
-            base: [u32; 3],
-            overflows: &AtomicUsize,
-            out: &mut Vec<([u32; 3], u32)>,
-        ) {
+        fn walk(node: &Node, level: u32, base: [u32; 3], out: &mut Vec<([u32; 3], u32)>) {
             let side = 1u32 << FAN_BITS;
             for (slot, child) in node.children.iter().enumerate() {
                 let p = child.load(Ordering::Acquire);
@@ -448,17 +440,17 @@ impl Tree {
                                     c[1] | ((i / bside) % bside),
                                     c[2] | (i / (bside * bside)),
                                 ],
-                                brick.id(v, overflows),
+                                brick.id(v),
                             ));
                         }
                     }
                 } else {
                     // SAFETY: inner children are live nodes (see `brick`).
-                    walk(unsafe { &*p.cast::<Node>() }, level - 1, c, overflows, out);
+                    walk(unsafe { &*p.cast::<Node>() }, level - 1, c, out);
                 }
             }
         }
-        walk(&self.root, self.depth - 1, [0; 3], &self.overflows, out);
+        walk(&self.root, self.depth - 1, [0; 3], out);
     }
 }
 
@@ -766,7 +758,7 @@ pub struct Neighbourhood {
     zs: Vec<f32>,
     cells: Vec<[u32; 3]>,
     /// Mask ids looked up so far ([`NO_SLOT`] until then).
-    pub ids: Vec<u32>,
+    pub(crate) ids: Vec<u32>,
     flags: Vec<u8>,
     scratch: Vec<Candidate>,
 }
@@ -1180,24 +1172,14 @@ impl LightMesh {
             "cell {c:?} outside the lattice {:?}",
             level.dims
         );
-        self.lookup_in(level, level.tree.brick(c), c, accel)
-    }
-
-    #[inline]
-    fn lookup_in<A: Accelerator>(
-        &self,
-        level: &Level,
-        brick: &Brick,
-        c: [u32; 3],
-        accel: &A,
-    ) -> (u32, u64) {
+        let brick = level.tree.brick(c);
         let m = (1u32 << BRICK_BITS) - 1;
         let local = (c[0] & m) | ((c[1] & m) << BRICK_BITS) | ((c[2] & m) << (2 * BRICK_BITS));
         let cell = &brick.cells[local as usize];
         let overflows = &level.tree.overflows;
         let v = cell.load(Ordering::Acquire);
         if v >= FIRST_ID {
-            return (brick.id(v, overflows), 0);
+            return (brick.id(v), 0);
         }
         if v == EMPTY
             && cell
@@ -1228,7 +1210,7 @@ impl LightMesh {
         loop {
             let v = cell.load(Ordering::Acquire);
             if v >= FIRST_ID {
-                return (brick.id(v, overflows), t.elapsed().as_nanos() as u64);
+                return (brick.id(v), t.elapsed().as_nanos() as u64);
             }
             spins += 1;
             if spins < 64 {

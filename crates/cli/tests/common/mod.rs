@@ -25,6 +25,12 @@ impl TempDir {
         self.0.join(name)
     }
 
+    /// The JSON file `name` in this folder (stats, metrics).
+    pub fn json(&self, name: &str) -> serde_json::Value {
+        let text = fs::read_to_string(self.path(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        serde_json::from_str(&text).unwrap_or_else(|e| panic!("{name} is not JSON: {e}"))
+    }
+
     pub fn write(&self, name: &str, text: &str) -> PathBuf {
         let p = self.path(name);
         fs::write(&p, text).unwrap();
