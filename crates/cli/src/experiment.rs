@@ -272,8 +272,10 @@ impl LightPlan {
     }
 
     /// `n` lights of intensity `total / n` each.
-    fn lights(&self, n: usize) -> Vec<PointLight> {
-        let at = |u: f32, v: f32| PointLight {
+    fn lights(&self, n: usize) -> Vec<Light> {
+        let at = |u: f32, v: f32| Light {
+            kind: LightKind::Point,
+            range: None,
             position: self.centre + self.e1 * u + self.e2 * v,
             color: self.color,
             intensity: self.intensity / n as f32,
@@ -400,7 +402,7 @@ impl Row {
 fn mean_light_distance(
     scene: &Scene,
     accel: &SceneAccel,
-    lights: &[PointLight],
+    lights: &[Light],
     width: u32,
     height: u32,
 ) -> Option<f64> {

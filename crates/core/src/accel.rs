@@ -10,7 +10,7 @@
 
 use std::sync::Arc;
 
-use glam::{Affine3A, Mat3A, Vec3};
+use glam::{Affine3A, Mat3A, Vec2, Vec3};
 
 use crate::bvh::build::LeafKind;
 use crate::bvh::{BoxTest, Bvh, LeafSink, RayBoxesSse};
@@ -858,6 +858,9 @@ pub struct Surface {
     /// triangle's vertices; the sphere's centre plus radius): the scale of its
     /// rounding error, which the ray offset must exceed.
     pub offset_scale: f32,
+    /// Texture coordinates (interpolated per vertex; zero where the shape
+    /// has none).
+    pub uv: Vec2,
 }
 
 /// Rebuilds the world-space surface point and normals of a hit.
@@ -874,6 +877,7 @@ pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) ->
                 .max_element()
         }
     };
+    let mut uv = Vec2::ZERO;
     let (p_obj, n_geom_obj, n_shading_obj, offset_scale) = match &object.shape {
         Shape::Sphere(s) => {
             let p = placement.object_ray(ray).at(hit.t);
@@ -902,6 +906,10 @@ pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) ->
                 }
                 None => ng,
             };
+            if let Some(t) = &m.uvs {
+                let [a, b, c] = m.indices[hit.prim as usize];
+                uv = t[a as usize] * b0 + t[b as usize] * hit.b1 + t[c as usize] * hit.b2;
+            }
             let scale = world_scale(v[0])
                 .max(world_scale(v[1]))
                 .max(world_scale(v[2]));
@@ -931,5 +939,6 @@ pub fn surface_at(scene: &Scene, placement: &Placement, hit: &Hit, ray: &Ray) ->
         n_geom: ng,
         n_shading: ns,
         offset_scale,
+        uv,
     }
 }

@@ -15,7 +15,7 @@ use crate::accel::{Accelerator, Hit, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
 use crate::lightmesh::{Candidate, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
-use crate::scene::{Material, PointLight, Scene, ValidationError, validate_resolution};
+use crate::scene::{Light, LightKind, Material, Scene, ValidationError, validate_resolution};
 
 /// How direct light is computed at a shading point.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -167,13 +167,56 @@ impl std::ops::Add for RayCounts {
     }
 }
 
-/// Radiance `Li = I c / (pi d^2)` that point light `light` sends to a point at
-/// squared distance `d2`.
+/// The vector from `p` towards `light` (not normalised): to the light's
+/// position, or against a directional light's direction. Written as
+/// `position - p * pw` with `pw` 1 or 0 so that [`light_terms`] computes the
+/// same bits without a branch.
 #[inline]
-pub fn light_radiance(light: &PointLight, d2: f32) -> Vec3 {
+fn to_light(light: &Light, p: Vec3) -> Vec3 {
+    let (l, pw) = light_origin(light);
+    l - p * pw
+}
+
+#[inline]
+fn light_origin(light: &Light) -> (Vec3, f32) {
+    match light.kind {
+        LightKind::Directional { direction } => (-direction, 0.0),
+        _ => (light.position, 1.0),
+    }
+}
+
+/// `1 / range^2`, 0 for an unlimited light.
+#[inline]
+fn inv_range2(light: &Light) -> f32 {
+    light.range.map_or(0.0, |r| 1.0 / (r * r))
+}
+
+/// Spot cone and range window of `light` for the unit direction `w` towards
+/// it at squared distance `d2` (1 for point and directional lights without a
+/// range, exactly).
+// `max` then `min`, not `clamp`: NaN (a direction of an overflowing
+// distance) gives 0 rather than NaN, the same in `light_terms`.
+#[allow(clippy::manual_clamp)]
+#[inline]
+fn falloff(light: &Light, w: Vec3, d2: f32) -> f32 {
+    let (scale, offset) = light.cone();
+    let sd = light.direction();
+    let cd = -(sd.x * w.x + sd.y * w.y + sd.z * w.z);
+    let a = (cd * scale + offset).max(0.0).min(1.0);
+    let q = d2 * inv_range2(light);
+    let window = (1.0 - q * q).max(0.0).min(1.0);
+    a * a * window
+}
+
+/// Radiance `Li` that `light` sends along the unit direction `-w` (`w`
+/// towards the light) to a point at squared distance `d2` (`|w|^2`, about 1,
+/// for a directional light): `I c / (pi d^2)` times the spot and range
+/// falloff.
+#[inline]
+pub fn light_radiance(light: &Light, w: Vec3, d2: f32) -> Vec3 {
     // Capped at f32::MAX: an overflow to infinity would meet a zero channel of
     // the colour or reflectance and give NaN; the cap gives a bright pixel.
-    light.color * (light.intensity / (PI * d2)).min(f32::MAX)
+    light.color * ((light.intensity / (PI * d2)).min(f32::MAX) * falloff(light, w, d2))
 }
 
 /// `Q(i, P)` of the paper for `light` at the shading point `sp` with material
@@ -181,8 +224,8 @@ pub fn light_radiance(light: &PointLight, d2: f32) -> Vec3 {
 /// hides it), and the unit direction to the light. Both formulas use it, so
 /// (2) equals (1) bit for bit where all candidates agree.
 #[inline]
-pub fn light_term(m: &Material, sp: &ShadingPoint, light: &PointLight) -> Vec3 {
-    let to_light = light.position - sp.p;
+pub fn light_term(m: &Material, sp: &ShadingPoint, light: &Light) -> Vec3 {
+    let to_light = to_light(light, sp.p);
     let d2 = to_light.length_squared();
     if d2 == 0.0 {
         return Vec3::ZERO;
@@ -191,7 +234,7 @@ pub fn light_term(m: &Material, sp: &ShadingPoint, light: &PointLight) -> Vec3 {
     // Written so that NaN (an overflowing distance) also hides the light,
     // as in `light_terms`.
     if sp.n_geom.dot(w) > 0.0 {
-        reflectance(m, sp.n, w, sp.rv) * light_radiance(light, d2)
+        reflectance(m, sp, w) * light_radiance(light, w, d2)
     } else {
         Vec3::ZERO
     }
@@ -200,26 +243,47 @@ pub fn light_term(m: &Material, sp: &ShadingPoint, light: &PointLight) -> Vec3 {
 /// The scene's lights as arrays, one per field, for [`light_terms`].
 #[derive(Clone, Debug, Default)]
 pub struct LightArrays {
+    /// [`light_origin`]: position and `pw`.
     x: Vec<f32>,
     y: Vec<f32>,
     z: Vec<f32>,
+    pw: Vec<f32>,
     r: Vec<f32>,
     g: Vec<f32>,
     b: Vec<f32>,
     intensity: Vec<f32>,
+    /// Spot direction, cone scale and offset, `1 / range^2`.
+    sx: Vec<f32>,
+    sy: Vec<f32>,
+    sz: Vec<f32>,
+    scale: Vec<f32>,
+    offset: Vec<f32>,
+    ir2: Vec<f32>,
+    /// Only point lights without a range: the falloff is 1 and skipped.
+    plain: bool,
 }
 
 impl LightArrays {
-    pub fn new(lights: &[PointLight]) -> Self {
-        let f = |g: fn(&PointLight) -> f32| lights.iter().map(g).collect();
+    pub fn new(lights: &[Light]) -> Self {
+        let f = |g: &dyn Fn(&Light) -> f32| lights.iter().map(g).collect();
         Self {
-            x: f(|l| l.position.x),
-            y: f(|l| l.position.y),
-            z: f(|l| l.position.z),
-            r: f(|l| l.color.x),
-            g: f(|l| l.color.y),
-            b: f(|l| l.color.z),
-            intensity: f(|l| l.intensity),
+            x: f(&|l| light_origin(l).0.x),
+            y: f(&|l| light_origin(l).0.y),
+            z: f(&|l| light_origin(l).0.z),
+            pw: f(&|l| light_origin(l).1),
+            r: f(&|l| l.color.x),
+            g: f(&|l| l.color.y),
+            b: f(&|l| l.color.z),
+            intensity: f(&|l| l.intensity),
+            sx: f(&|l| l.direction().x),
+            sy: f(&|l| l.direction().y),
+            sz: f(&|l| l.direction().z),
+            scale: f(&|l| l.cone().0),
+            offset: f(&|l| l.cone().1),
+            ir2: f(&|l| inv_range2(l)),
+            plain: lights
+                .iter()
+                .all(|l| l.kind == LightKind::Point && l.range.is_none()),
         }
     }
 
@@ -257,6 +321,23 @@ impl LightTerms {
 /// `powf` alone runs per light, in a second pass, only where the Phong lobe
 /// faces the light).
 pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut LightTerms) {
+    if l.plain {
+        light_terms_with::<false>(m, sp, l, out)
+    } else {
+        light_terms_with::<true>(m, sp, l, out)
+    }
+}
+
+/// [`light_terms`]; `FALLOFF` false skips the spot cone and range window
+/// (all 1 for point lights without a range, so the bits are the same).
+#[allow(clippy::manual_clamp)] // as in `falloff`
+#[inline(always)]
+fn light_terms_with<const FALLOFF: bool>(
+    m: &Material,
+    sp: &ShadingPoint,
+    l: &LightArrays,
+    out: &mut LightTerms,
+) {
     let n = l.len();
     for v in [&mut out.r, &mut out.g, &mut out.b, &mut out.c] {
         v.resize(n, 0.0);
@@ -264,9 +345,11 @@ pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut L
     for v in out.f.iter_mut().chain(out.li.iter_mut()) {
         v.resize(n, 0.0);
     }
-    let (p, ng, nn, rv, alb) = (sp.p, sp.n_geom, sp.n, sp.rv, m.albedo);
-    let (lx, ly, lz) = (&l.x[..n], &l.y[..n], &l.z[..n]);
+    let (p, ng, nn, rv, alb) = (sp.p, sp.n_geom, sp.n, sp.rv, sp.albedo);
+    let (lx, ly, lz, pw) = (&l.x[..n], &l.y[..n], &l.z[..n], &l.pw[..n]);
     let (lr, lg, lb, li) = (&l.r[..n], &l.g[..n], &l.b[..n], &l.intensity[..n]);
+    let (sx, sy, sz) = (&l.sx[..n], &l.sy[..n], &l.sz[..n]);
+    let (scale, offset, ir2) = (&l.scale[..n], &l.offset[..n], &l.ir2[..n]);
     let (qr, qg, qb, cs) = (
         &mut out.r[..n],
         &mut out.g[..n],
@@ -278,14 +361,29 @@ pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut L
     let [rr, rg, rb] = &mut out.li;
     let (rr, rg, rb) = (&mut rr[..n], &mut rg[..n], &mut rb[..n]);
     for j in 0..n {
-        let (tx, ty, tz) = (lx[j] - p.x, ly[j] - p.y, lz[j] - p.z);
+        let (tx, ty, tz) = if FALLOFF {
+            (
+                lx[j] - p.x * pw[j],
+                ly[j] - p.y * pw[j],
+                lz[j] - p.z * pw[j],
+            )
+        } else {
+            (lx[j] - p.x, ly[j] - p.y, lz[j] - p.z)
+        };
         let d2 = tx * tx + ty * ty + tz * tz;
         let len = d2.sqrt();
         let (wx, wy, wz) = (tx / len, ty / len, tz / len);
         // NaN (d2 = 0) compares false: hidden, like `light_term`.
         let front = (d2 != 0.0) & (ng.x * wx + ng.y * wy + ng.z * wz > 0.0);
         let lam = (nn.x * wx + nn.y * wy + nn.z * wz).max(0.0);
-        let s = (li[j] / (PI * d2)).min(f32::MAX);
+        let mut s = (li[j] / (PI * d2)).min(f32::MAX);
+        if FALLOFF {
+            let cd = -(sx[j] * wx + sy[j] * wy + sz[j] * wz);
+            let a = (cd * scale[j] + offset[j]).max(0.0).min(1.0);
+            let q = d2 * ir2[j];
+            let window = (1.0 - q * q).max(0.0).min(1.0);
+            s *= a * a * window;
+        }
         let (ar, ag, ab) = (alb.x * lam, alb.y * lam, alb.z * lam);
         let (er, eg, eb) = (lr[j] * s, lg[j] * s, lb[j] * s);
         qr[j] = if front { ar * er } else { 0.0 };
@@ -311,18 +409,29 @@ pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut L
     }
 }
 
-/// `Q(i, P)` of the paper without `Li`: the Lambert and unnormalised Phong terms,
-/// `albedo max(0, N.w) + ks max(0, w.Rv)^n`.
+/// `Q(i, P)` of the paper without `Li`: the Lambert and unnormalised Phong
+/// terms, `albedo max(0, N.w) + ks max(0, w.Rv)^n`, with the albedo of the
+/// shading point (its texture looked up).
 #[inline]
-pub fn reflectance(m: &Material, n: Vec3, w: Vec3, rv: Vec3) -> Vec3 {
-    let mut f = m.albedo * n.dot(w).max(0.0);
+pub fn reflectance(m: &Material, sp: &ShadingPoint, w: Vec3) -> Vec3 {
+    let mut f = sp.albedo * sp.n.dot(w).max(0.0);
     if m.ks > 0.0 {
-        let c = w.dot(rv);
+        let c = w.dot(sp.rv);
         if c > 0.0 {
             f += Vec3::splat(m.ks * c.powf(m.n));
         }
     }
     f
+}
+
+/// The shadow segment from `sp` to `light` and its `t_max` (no end for a
+/// directional light).
+#[inline]
+pub fn light_segment(sp: &ShadingPoint, light: &Light) -> (Ray, f32) {
+    match light.kind {
+        LightKind::Directional { direction } => (sp.spawn_ray(-direction), f32::INFINITY),
+        _ => sp.spawn_segment(light.position),
+    }
 }
 
 /// A shading point: where a ray hit, with normals facing the ray.
@@ -336,6 +445,8 @@ pub struct ShadingPoint {
     /// Mirror direction of the view vector, `Rv = 2 (N.V) N - V`.
     pub rv: Vec3,
     pub material: u32,
+    /// The material's albedo here (its texture looked up).
+    pub albedo: Vec3,
     /// See [`crate::accel::Surface::offset_scale`].
     pub offset_scale: f32,
 }
@@ -541,12 +652,14 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         } else {
             (s.n_geom, s.n_shading)
         };
+        let material = self.scene.objects[hit.instance as usize].material;
         ShadingPoint {
             p: s.p,
             n_geom,
             n,
             rv: n * (2.0 * n.dot(v)) - v,
-            material: self.scene.objects[hit.instance as usize].material,
+            material,
+            albedo: self.scene.materials[material as usize].albedo_at(s.uv),
             offset_scale: s.offset_scale,
         }
     }
@@ -564,18 +677,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     /// `V(i, P) Q(i, P)` for one light whose `Q` is `q`: a shadow segment
     /// only where `q` is not zero.
     #[inline]
-    fn shadowed(
-        &self,
-        sp: &ShadingPoint,
-        light: &PointLight,
-        q: Vec3,
-        counts: &mut RayCounts,
-    ) -> Vec3 {
+    fn shadowed(&self, sp: &ShadingPoint, light: &Light, q: Vec3, counts: &mut RayCounts) -> Vec3 {
         if q == Vec3::ZERO {
             return q;
         }
         counts.shadow += 1;
-        let (seg, t_max) = sp.spawn_segment(light.position);
+        let (seg, t_max) = light_segment(sp, light);
         if self.accel.occluded(&seg, t_max) {
             Vec3::ZERO
         } else {
@@ -616,7 +723,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         for (li, light) in self.scene.lights.iter().enumerate() {
             let to_c = light.position - sp.p;
             let d2 = to_c.length_squared();
-            if d2 <= radius * radius || radius <= 0.0 {
+            if d2 <= radius * radius || radius <= 0.0 || light.is_directional() {
                 sum += self.shadowed(sp, light, light_term(m, sp, light), &mut w.counts);
                 continue;
             }
@@ -646,7 +753,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                     if sp.n_geom.dot(dir) <= 0.0 {
                         continue;
                     }
-                    let f = reflectance(m, sp.n, dir, sp.rv);
+                    let f = reflectance(m, sp, dir) * falloff(light, dir, d2);
                     if f == Vec3::ZERO {
                         continue;
                     }
@@ -973,8 +1080,22 @@ mod tests {
         let mut v = |s: f32| Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 * s - s;
         let mut out = LightTerms::default();
         for case in 0..2000 {
-            let lights: Vec<PointLight> = (0..1 + case % 70)
-                .map(|i| PointLight {
+            let lights: Vec<Light> = (0..1 + case % 70)
+                .map(|i| Light {
+                    // Every kind in a third of the cases, point lights alone
+                    // (the branch without falloff) in the rest.
+                    kind: match (case % 3, i % 3) {
+                        (0, 1) => LightKind::Spot {
+                            direction: v(1.0).normalize(),
+                            inner_cone: 0.2,
+                            outer_cone: 0.9,
+                        },
+                        (0, 2) => LightKind::Directional {
+                            direction: v(1.0).normalize(),
+                        },
+                        _ => LightKind::Point,
+                    },
+                    range: (case % 3 == 0 && i % 4 == 0).then_some(4.0),
                     // Some lights at the shading point itself (d = 0).
                     position: if i % 13 == 5 { Vec3::ZERO } else { v(5.0) },
                     color: v(1.0).abs(),
@@ -983,6 +1104,7 @@ mod tests {
                 .collect();
             let n = v(1.0).normalize();
             let material = Material {
+                albedo_texture: None,
                 name: "m".into(),
                 albedo: v(1.0).abs(),
                 ks: if case % 3 == 0 { 0.0 } else { v(1.0).x.abs() },
@@ -995,6 +1117,7 @@ mod tests {
                 n: (n + v(0.2)).normalize(),
                 rv: v(1.0).normalize(),
                 material: 0,
+                albedo: material.albedo,
                 offset_scale: 1.0,
             };
             light_terms(&material, &sp, &LightArrays::new(&lights), &mut out);

@@ -38,8 +38,7 @@
 //!     materials: vec![Material::diffuse("white", Vec3::ONE)],
 //!     objects: vec![Object { name: "plane".into(), shape: Shape::Mesh(Arc::new(plane)),
 //!                            material: 0, world_from_object: Affine3A::IDENTITY }],
-//!     lights: vec![PointLight { position: Vec3::new(0.0, 2.0, 0.0), color: Vec3::ONE,
-//!                               intensity: 10.0 }],
+//!     lights: vec![Light::point(Vec3::new(0.0, 2.0, 0.0), Vec3::ONE, 10.0)],
 //!     soft_light_radius: None,
 //!     light_mesh: Default::default(),
 //! };
@@ -71,7 +70,7 @@ pub mod prelude {
     pub use crate::geometry::{Aabb, Ray};
     pub use crate::integrator::{LmmStats, Method, RayCounts, RenderSettings, render, render_with};
     pub use crate::lightmesh::{LightMesh, LightMeshSettings, MeshRegion};
-    pub use crate::scene::{Material, Object, PointLight, Scene, Shape};
+    pub use crate::scene::{Light, LightKind, Material, Object, Scene, Shape, Texture};
     pub use crate::shape::{Sphere, TriangleMesh};
     pub use glam::{Affine3A, Vec3};
 }

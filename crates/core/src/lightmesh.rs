@@ -41,7 +41,7 @@ use glam::Vec3;
 
 use crate::accel::Accelerator;
 use crate::geometry::{Aabb, Ray};
-use crate::scene::{PointLight, Scene, Shape, ValidationError};
+use crate::scene::{Light, LightKind, Scene, Shape, ValidationError};
 
 /// Default `kI`: the interpolation sphere holds about 33 light points, 17 of
 /// them above a flat surface.
@@ -794,7 +794,9 @@ pub struct LightMesh {
     /// Whether the last level is the outer one (not for a scene without
     /// geometry and no box given).
     has_outer: bool,
-    lights: Vec<Vec3>,
+    /// Per light, its position, or for a directional light the unit
+    /// direction towards it with `true`.
+    lights: Vec<(Vec3, bool)>,
     masks: MaskTable,
     computed: AtomicU64,
     segments: AtomicU64,
@@ -863,7 +865,7 @@ impl LightMesh {
     pub fn new(
         settings: &LightMeshSettings,
         scene_bounds: Aabb,
-        lights: &[PointLight],
+        lights: &[Light],
     ) -> Result<Self, ValidationError> {
         settings.validate()?;
         let outer_box = settings.bounds.unwrap_or(scene_bounds);
@@ -926,7 +928,13 @@ impl LightMesh {
         Ok(Self {
             levels,
             has_outer,
-            lights: lights.iter().map(|l| l.position).collect(),
+            lights: lights
+                .iter()
+                .map(|l| match l.kind {
+                    LightKind::Directional { direction } => (-direction, true),
+                    _ => (l.position, false),
+                })
+                .collect(),
             masks: MaskTable::new(lights.len()),
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
@@ -1237,10 +1245,14 @@ impl LightMesh {
     /// point `x` to each light.
     pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
         let mut mask = vec![0u64; self.masks.words];
-        for (i, &l) in self.lights.iter().enumerate() {
-            let v = l - x;
-            let len = v.length();
-            let visible = len == 0.0 || !accel.occluded(&Ray::new(x, v / len), len);
+        for (i, &(l, directional)) in self.lights.iter().enumerate() {
+            let visible = if directional {
+                !accel.occluded(&Ray::new(x, l), f32::INFINITY)
+            } else {
+                let v = l - x;
+                let len = v.length();
+                len == 0.0 || !accel.occluded(&Ray::new(x, v / len), len)
+            };
             if visible {
                 mask[i / 64] |= 1 << (i % 64);
             }
@@ -1405,8 +1417,10 @@ mod tests {
 
     #[test]
     fn every_mask_is_traced_once_under_contention() {
-        let lights: Vec<PointLight> = (0..70)
-            .map(|i| PointLight {
+        let lights: Vec<Light> = (0..70)
+            .map(|i| Light {
+                kind: LightKind::Point,
+                range: None,
                 position: Vec3::new((i as f32).sin() * 3.0, 2.0, (i as f32).cos() * 3.0),
                 color: Vec3::ONE,
                 intensity: 1.0,

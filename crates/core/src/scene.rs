@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, Vec2, Vec3};
 
 use crate::camera::Camera;
 use crate::geometry::Aabb;
@@ -22,6 +22,9 @@ pub struct Material {
     pub ks: f32,
     pub n: f32,
     pub kr: f32,
+    /// A texture that multiplies `albedo` at the surface's texture
+    /// coordinates (meshes without coordinates read it at `(0, 0)`).
+    pub albedo_texture: Option<Arc<Texture>>,
 }
 
 impl Material {
@@ -32,16 +35,187 @@ impl Material {
             ks: 0.0,
             n: 1.0,
             kr: 0.0,
+            albedo_texture: None,
+        }
+    }
+
+    /// The albedo at texture coordinates `uv`.
+    #[inline]
+    pub fn albedo_at(&self, uv: Vec2) -> Vec3 {
+        match &self.albedo_texture {
+            Some(t) => self.albedo * t.sample(uv),
+            None => self.albedo,
         }
     }
 }
 
-/// A point light: position, linear RGB colour and radiant intensity in W/sr.
+/// A light: a point light (the paper's), a spot light (a point light with a
+/// cone falloff) or a directional light (parallel rays from infinitely far
+/// away), with a linear RGB colour.
+///
+/// A point or spot light of intensity `I` (W/sr) sends `Li = I c / (pi d^2)`
+/// to a point at distance `d`; a directional light of irradiance `E` (W/m^2)
+/// sends `Li = E c / pi`, so a white Lambertian surface facing it reflects
+/// `E / pi` as one facing a point light reflects `I / (pi d^2)`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct PointLight {
+pub struct Light {
+    /// Position of a point or spot light; unused by a directional light.
     pub position: Vec3,
     pub color: Vec3,
+    /// Radiant intensity in W/sr (point, spot) or irradiance in W/m^2
+    /// (directional).
     pub intensity: f32,
+    pub kind: LightKind,
+    /// glTF's `range`: beyond this distance a point or spot light lights
+    /// nothing, with the smooth window `clamp(1 - (d / range)^4, 0, 1)` of
+    /// `KHR_lights_punctual`. `None`: unlimited (the paper's point light).
+    pub range: Option<f32>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    Point,
+    /// A point light whose intensity falls off with the angle from
+    /// `direction` (unit, the way the light points): full inside
+    /// `inner_cone`, zero outside `outer_cone` (half-angles in radians,
+    /// `0 <= inner < outer <= pi / 2`), and in between
+    /// `clamp((cos a - cos outer) / (cos inner - cos outer), 0, 1)^2`, the
+    /// falloff `KHR_lights_punctual` recommends.
+    Spot {
+        direction: Vec3,
+        inner_cone: f32,
+        outer_cone: f32,
+    },
+    /// Parallel light travelling along `direction` (unit). Its shadow rays
+    /// have no end.
+    Directional {
+        direction: Vec3,
+    },
+}
+
+impl Light {
+    /// A point light of `intensity` W/sr.
+    pub fn point(position: Vec3, color: Vec3, intensity: f32) -> Self {
+        Self {
+            position,
+            color,
+            intensity,
+            kind: LightKind::Point,
+            range: None,
+        }
+    }
+
+    pub fn is_directional(&self) -> bool {
+        matches!(self.kind, LightKind::Directional { .. })
+    }
+
+    /// Spot falloff as `scale` and `offset` of `clamp(cos a * scale +
+    /// offset, 0, 1)^2`: `(0, 1)` (no falloff) for point and directional
+    /// lights.
+    pub fn cone(&self) -> (f32, f32) {
+        match self.kind {
+            LightKind::Spot {
+                inner_cone,
+                outer_cone,
+                ..
+            } => {
+                let (ci, co) = (inner_cone.cos(), outer_cone.cos());
+                let scale = 1.0 / (ci - co).max(1e-3);
+                (scale, -co * scale)
+            }
+            _ => (0.0, 1.0),
+        }
+    }
+
+    /// The unit direction the light points or travels (zero for a point
+    /// light).
+    pub fn direction(&self) -> Vec3 {
+        match self.kind {
+            LightKind::Point => Vec3::ZERO,
+            LightKind::Spot { direction, .. } | LightKind::Directional { direction } => direction,
+        }
+    }
+}
+
+/// Texture coordinate wrapping along one axis (glTF's sampler modes).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Wrap {
+    #[default]
+    Repeat,
+    ClampToEdge,
+    MirroredRepeat,
+}
+
+/// Texel lookup: the nearest texel, or bilinear between the four nearest.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Filter {
+    Nearest,
+    #[default]
+    Linear,
+}
+
+/// An RGB image in linear colour that multiplies a material's albedo,
+/// looked up at the surface's texture coordinates. `(0, 0)` is the first
+/// texel of the first row (glTF's and OBJ loaders' convention after they
+/// flip what they must).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    /// `width * height` texels, row by row.
+    pub texels: Vec<Vec3>,
+    pub wrap_u: Wrap,
+    pub wrap_v: Wrap,
+    pub filter: Filter,
+}
+
+/// Largest texture side a scene may hold.
+pub const MAX_TEXTURE_SIDE: u32 = 16_384;
+
+fn wrap_index(i: i64, n: u32, wrap: Wrap) -> usize {
+    let n = n as i64;
+    (match wrap {
+        Wrap::Repeat => i.rem_euclid(n),
+        Wrap::ClampToEdge => i.clamp(0, n - 1),
+        Wrap::MirroredRepeat => {
+            let m = i.rem_euclid(2 * n);
+            if m < n { m } else { 2 * n - 1 - m }
+        }
+    }) as usize
+}
+
+impl Texture {
+    /// The texel at integer coordinates, wrapped.
+    fn texel(&self, x: i64, y: i64) -> Vec3 {
+        let x = wrap_index(x, self.width, self.wrap_u);
+        let y = wrap_index(y, self.height, self.wrap_v);
+        self.texels[y * self.width as usize + x]
+    }
+
+    /// The colour at `uv`, texel centres at `(i + 1/2) / width`. Coordinates
+    /// that are not finite give the first texel.
+    pub fn sample(&self, uv: Vec2) -> Vec3 {
+        if !uv.is_finite() {
+            return self.texels[0];
+        }
+        // Far outside [0, 1] every wrap mode is periodic or clamped; keep the
+        // integer conversion in range.
+        let x = (uv.x as f64 * self.width as f64).clamp(-1e15, 1e15);
+        let y = (uv.y as f64 * self.height as f64).clamp(-1e15, 1e15);
+        match self.filter {
+            Filter::Nearest => self.texel(x.floor() as i64, y.floor() as i64),
+            Filter::Linear => {
+                let (x, y) = (x - 0.5, y - 0.5);
+                let (x0, y0) = (x.floor(), y.floor());
+                let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
+                let (x0, y0) = (x0 as i64, y0 as i64);
+                let top = self.texel(x0, y0).lerp(self.texel(x0 + 1, y0), fx);
+                let bottom = self.texel(x0, y0 + 1).lerp(self.texel(x0 + 1, y0 + 1), fx);
+                top.lerp(bottom, fy)
+            }
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -71,7 +245,7 @@ pub struct Scene {
     pub max_depth: u32,
     pub materials: Vec<Material>,
     pub objects: Vec<Object>,
-    pub lights: Vec<PointLight>,
+    pub lights: Vec<Light>,
     /// Radius of the sphere lights of the soft-shadow ground truth, if given.
     pub soft_light_radius: Option<f32>,
     /// Light mesh parameters for LMM and LMM1 (defaults fit any scene).
@@ -119,6 +293,14 @@ fn finite(path: &str, v: f32) -> Result<(), ValidationError> {
     } else {
         Err(err(path, format!("{v} is not finite")))
     }
+}
+
+fn unit(path: &str, v: Vec3) -> Result<(), ValidationError> {
+    finite3(path, v)?;
+    if (v.length() - 1.0).abs() > 1e-3 {
+        return Err(err(path, format!("{v} is not a unit vector")));
+    }
+    Ok(())
 }
 
 /// Checks an image resolution against [`MAX_IMAGE_SIDE`] and [`MAX_PIXELS`].
@@ -200,6 +382,40 @@ impl Scene {
             if m.albedo.min_element() < 0.0 {
                 return Err(err(p("albedo"), "has a negative component"));
             }
+            if let Some(t) = &m.albedo_texture {
+                let side = 1..=MAX_TEXTURE_SIDE;
+                if !(side.contains(&t.width) && side.contains(&t.height)) {
+                    return Err(err(
+                        p("albedo_texture"),
+                        format!(
+                            "{} ({}x{}) is not between 1x1 and {MAX_TEXTURE_SIDE}x{MAX_TEXTURE_SIDE} texels",
+                            t.name, t.width, t.height
+                        ),
+                    ));
+                }
+                if t.texels.len() != t.width as usize * t.height as usize {
+                    return Err(err(
+                        p("albedo_texture"),
+                        format!(
+                            "{} has {} texels for {}x{}",
+                            t.name,
+                            t.texels.len(),
+                            t.width,
+                            t.height
+                        ),
+                    ));
+                }
+                if let Some(k) = t
+                    .texels
+                    .iter()
+                    .position(|c| !c.is_finite() || c.min_element() < 0.0)
+                {
+                    return Err(err(
+                        p("albedo_texture"),
+                        format!("{}: texel {k} is not a finite colour >= 0", t.name),
+                    ));
+                }
+            }
         }
         if self.objects.len() > MAX_MESH_ELEMENTS {
             return Err(err(
@@ -279,6 +495,24 @@ impl Scene {
                             finite3(&p(&format!("normals[{k}]")), *v)?;
                         }
                     }
+                    if let Some(uv) = &mesh.uvs {
+                        if uv.len() != mesh.positions.len() {
+                            return Err(err(
+                                p("uvs"),
+                                format!(
+                                    "has {} entries for {} vertices",
+                                    uv.len(),
+                                    mesh.positions.len()
+                                ),
+                            ));
+                        }
+                        if let Some(k) = uv.iter().position(|v| !v.is_finite()) {
+                            return Err(err(
+                                p(&format!("uvs[{k}]")),
+                                format!("{} is not finite", uv[k]),
+                            ));
+                        }
+                    }
                     let nv = mesh.positions.len() as u32;
                     for (k, t) in mesh.indices.iter().enumerate() {
                         if let Some(&bad) = t.iter().find(|&&i| i >= nv) {
@@ -307,6 +541,36 @@ impl Scene {
                     format!("lights[{i}].color"),
                     "has a negative component",
                 ));
+            }
+            if let Some(r) = l.range {
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(err(
+                        format!("lights[{i}].range"),
+                        format!("{r} is not a finite distance > 0"),
+                    ));
+                }
+            }
+            match l.kind {
+                LightKind::Point => {}
+                LightKind::Spot {
+                    direction,
+                    inner_cone,
+                    outer_cone,
+                } => {
+                    unit(&format!("lights[{i}].direction"), direction)?;
+                    let half = std::f32::consts::FRAC_PI_2;
+                    if !(inner_cone >= 0.0 && inner_cone < outer_cone && outer_cone <= half) {
+                        return Err(err(
+                            format!("lights[{i}].cone"),
+                            format!(
+                                "inner {inner_cone} and outer {outer_cone} radians are not 0 <= inner < outer <= pi/2"
+                            ),
+                        ));
+                    }
+                }
+                LightKind::Directional { direction } => {
+                    unit(&format!("lights[{i}].direction"), direction)?
+                }
             }
         }
         Ok(())

@@ -1,7 +1,7 @@
 //! Shapes: triangle meshes (optionally with per-vertex normals) and analytic
 //! spheres, with their scalar ray tests.
 
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Vec2, Vec3};
 
 use crate::geometry::{Aabb, Ray};
 
@@ -12,6 +12,8 @@ pub struct TriangleMesh {
     /// Per-vertex normals for smooth shading; `None` shades with face normals.
     pub normals: Option<Vec<Vec3>>,
     pub indices: Vec<[u32; 3]>,
+    /// Per-vertex texture coordinates, for textured materials.
+    pub uvs: Option<Vec<Vec2>>,
 }
 
 impl TriangleMesh {
@@ -20,6 +22,7 @@ impl TriangleMesh {
             positions,
             normals: None,
             indices,
+            uvs: None,
         }
     }
 

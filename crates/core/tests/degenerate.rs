@@ -34,6 +34,7 @@ fn assert_sound(what: &str, film: &Film) {
 
 fn shiny() -> Material {
     Material {
+        albedo_texture: None,
         name: "shiny".into(),
         albedo: Vec3::new(0.6, 0.5, 0.4),
         ks: 0.5,

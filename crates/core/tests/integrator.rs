@@ -54,7 +54,7 @@ fn diffuse(albedo: Vec3) -> Material {
     Material::diffuse("diffuse", albedo)
 }
 
-fn plane_scene(material: Material, lights: Vec<PointLight>) -> Scene {
+fn plane_scene(material: Material, lights: Vec<Light>) -> Scene {
     let plane = Arc::new(floor(20.0, 0.0));
     scene(
         vec![mesh_object("plane", &plane, 0, Affine3A::IDENTITY)],
@@ -64,7 +64,7 @@ fn plane_scene(material: Material, lights: Vec<PointLight>) -> Scene {
 }
 
 /// `Li * albedo * cos(theta)` for a point light over the plane `y = 0` at `p`.
-fn lambert(light: &PointLight, albedo: Vec3, p: Vec3) -> Vec3 {
+fn lambert(light: &Light, albedo: Vec3, p: Vec3) -> Vec3 {
     let to = light.position - p;
     let d2 = to.length_squared();
     let cos = to.y / d2.sqrt();
@@ -104,7 +104,9 @@ fn calibration_white_plane_under_a_10_w_sr_light_at_2_m() {
 #[test]
 fn lambert_follows_inverse_square_and_cosine_falloff() {
     let albedo = Vec3::new(0.8, 0.6, 0.4);
-    let lamp = PointLight {
+    let lamp = Light {
+        kind: LightKind::Point,
+        range: None,
         position: Vec3::new(0.0, 2.0, 0.0),
         color: Vec3::new(1.0, 0.5, 0.25),
         intensity: 30.0,
@@ -145,6 +147,7 @@ fn lambert_follows_inverse_square_and_cosine_falloff() {
 fn phong_highlight_matches_the_unnormalised_lobe() {
     let (albedo, ks, n) = (0.2, 0.5, 20.0);
     let m = Material {
+        albedo_texture: None,
         name: "shiny".into(),
         albedo: Vec3::splat(albedo),
         ks,
@@ -200,6 +203,7 @@ fn mirror_scene(kr: f32, max_depth: u32) -> Scene {
         vec![
             diffuse(Vec3::new(0.7, 0.5, 0.3)),
             Material {
+                albedo_texture: None,
                 name: "mirror".into(),
                 albedo: Vec3::ZERO,
                 ks: 0.0,

@@ -93,7 +93,7 @@ fn sharp_shadow_radius() -> f32 {
 
 /// A white plane `y = 0` (12 m square), a sphere of radius 1 at height 4,
 /// `lights`, and a camera straight above looking down.
-fn ball_scene(lights: Vec<PointLight>, side: u32, view_half_width: f32) -> Scene {
+fn ball_scene(lights: Vec<Light>, side: u32, view_half_width: f32) -> Scene {
     let plane = Arc::new(floor(6.0, 0.0));
     let mut s = scene(
         vec![
@@ -122,7 +122,7 @@ fn ball_scene(lights: Vec<PointLight>, side: u32, view_half_width: f32) -> Scene
     s
 }
 
-fn one_light() -> Vec<PointLight> {
+fn one_light() -> Vec<Light> {
     vec![light(Vec3::new(0.0, LIGHT_Y, 0.0), 50.0)]
 }
 
@@ -445,7 +445,7 @@ fn step_3_stops_light_leaking_through_a_thin_wall_and_lmm1_leaks() {
 // ---------------------------------------------------------------------------
 // 4. Laziness, each mask once, and thread-count independence.
 
-fn two_lights() -> Vec<PointLight> {
+fn two_lights() -> Vec<Light> {
     vec![
         light(Vec3::new(0.0, LIGHT_Y, 0.0), 50.0),
         light(Vec3::new(3.0, 7.0, -2.0), 30.0),
@@ -941,7 +941,7 @@ fn a_hundred_lights_use_masks_of_two_words() {
         Vec3::new(0.0, 9.0, 3.0),
         Vec3::new(0.0, 9.0, -3.0),
     ];
-    let lights: Vec<PointLight> = (0..100)
+    let lights: Vec<Light> = (0..100)
         .map(|i| {
             let j = i / 4;
             let jitter = Vec3::new(0.02 * (j % 5) as f32, 0.0, 0.02 * (j / 5) as f32);
@@ -1052,6 +1052,7 @@ fn mirror_reflected_shading_points_use_the_light_mesh() {
         vec![
             Material::diffuse("white", Vec3::splat(0.8)),
             Material {
+                albedo_texture: None,
                 name: "mirror".into(),
                 albedo: Vec3::ZERO,
                 ks: 0.0,

@@ -12,7 +12,7 @@ use common::{Rng, floor, mesh_object, scene, sphere_object};
 use lightmesh_core::integrator::{ShadingPoint, Whitted, Worker};
 use lightmesh_core::prelude::*;
 
-/// A shading point on a horizontal white plane at `p`, seen from above.
+/// A shading point on a horizontal plane of albedo 0.8 at `p`, seen from above.
 fn plane_point(p: Vec3) -> ShadingPoint {
     ShadingPoint {
         p,
@@ -20,6 +20,7 @@ fn plane_point(p: Vec3) -> ShadingPoint {
         n: Vec3::Y,
         rv: Vec3::Y,
         material: 0,
+        albedo: Vec3::splat(0.8),
         offset_scale: 1.0,
     }
 }

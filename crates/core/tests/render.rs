@@ -68,6 +68,7 @@ fn busy_scene(soup_size: usize) -> Scene {
     let materials = vec![
         Material::diffuse("ground", Vec3::splat(0.75)),
         Material {
+            albedo_texture: None,
             name: "red".into(),
             albedo: Vec3::new(0.8, 0.12, 0.1),
             ks: 0.4,
@@ -75,6 +76,7 @@ fn busy_scene(soup_size: usize) -> Scene {
             kr: 0.0,
         },
         Material {
+            albedo_texture: None,
             name: "mirror".into(),
             albedo: Vec3::splat(0.1),
             ks: 0.6,
@@ -82,6 +84,7 @@ fn busy_scene(soup_size: usize) -> Scene {
             kr: 0.8,
         },
         Material {
+            albedo_texture: None,
             name: "blue".into(),
             albedo: Vec3::new(0.12, 0.25, 0.8),
             ks: 0.4,
@@ -90,17 +93,23 @@ fn busy_scene(soup_size: usize) -> Scene {
         },
     ];
     let lights = vec![
-        PointLight {
+        Light {
+            kind: LightKind::Point,
+            range: None,
             position: Vec3::new(4.0, 7.0, 5.0),
             color: Vec3::new(1.0, 0.95, 0.85),
             intensity: 160.0,
         },
-        PointLight {
+        Light {
+            kind: LightKind::Point,
+            range: None,
             position: Vec3::new(-6.0, 5.0, 3.0),
             color: Vec3::new(0.55, 0.65, 1.0),
             intensity: 70.0,
         },
-        PointLight {
+        Light {
+            kind: LightKind::Point,
+            range: None,
             position: Vec3::new(2.0, 6.0, -3.0),
             color: Vec3::new(1.0, 0.75, 0.5),
             intensity: 70.0,

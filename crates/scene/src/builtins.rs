@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use lightmesh_core::camera::Camera;
 use lightmesh_core::glam::{Affine3A, DMat3, DVec3, Vec3};
-use lightmesh_core::scene::{Material, Object, PointLight, Scene, Shape};
+use lightmesh_core::scene::{Light, LightKind, Material, Object, Scene, Shape};
 use lightmesh_core::shape::Sphere;
 
 use crate::mesh::MeshBuilder;
@@ -21,7 +21,7 @@ use crate::mesh::MeshBuilder;
 pub(crate) struct Parts {
     pub materials: Vec<Material>,
     pub objects: Vec<(String, Shape, &'static str, Affine3A)>,
-    pub lights: Vec<PointLight>,
+    pub lights: Vec<Light>,
 }
 
 impl Parts {
@@ -90,6 +90,7 @@ impl Parts {
 
 pub(crate) fn material(name: &str, albedo: [f32; 3], ks: f32, n: f32, kr: f32) -> Material {
     Material {
+        albedo_texture: None,
         name: name.to_string(),
         albedo: Vec3::from_array(albedo),
         ks,
@@ -167,8 +168,10 @@ fn base_parts() -> Parts {
     p
 }
 
-fn light(position: [f64; 3], color: [f32; 3], intensity: f32) -> PointLight {
-    PointLight {
+fn light(position: [f64; 3], color: [f32; 3], intensity: f32) -> Light {
+    Light {
+        kind: LightKind::Point,
+        range: None,
         position: DVec3::from_array(position).as_vec3(),
         color: Vec3::from_array(color),
         intensity,

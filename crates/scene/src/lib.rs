@@ -66,6 +66,7 @@
 
 pub mod builtins;
 mod error;
+pub mod import;
 pub mod mesh;
 pub mod native;
 pub mod reference;
@@ -78,6 +79,7 @@ use lightmesh_core::scene::Scene;
 
 pub use builtins::{BUILTINS, builtin};
 pub use error::{Location, SceneError};
+pub use import::{ImportOptions, Imported, LightUnits, NamedCamera};
 pub use native::parse_toml;
 pub use reference::{parse_reference_json, to_reference_json};
 pub use street::street;

@@ -25,7 +25,8 @@ use lightmesh_core::geometry::Aabb;
 use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3};
 use lightmesh_core::lightmesh::{LightMeshSettings, MeshRegion};
 use lightmesh_core::scene::{
-    MAX_DEPTH, MAX_IMAGE_SIDE, Material, Object, PointLight, Scene, Shape, validate_resolution,
+    Light, LightKind, MAX_DEPTH, MAX_IMAGE_SIDE, Material, Object, Scene, Shape,
+    validate_resolution,
 };
 use lightmesh_core::shape::{Sphere, TriangleMesh};
 use serde::de::{self, Deserializer, IgnoredAny, SeqAccess, Visitor};
@@ -1143,6 +1144,7 @@ impl SceneFile {
                     .map(|x| x as f32)
             };
             materials.push(Material {
+                albedo_texture: None,
                 name: mname.clone(),
                 albedo: color(&m.albedo, || p("albedo"))?.as_vec3(),
                 ks: opt(&m.ks, "ks", 0.0)?,
@@ -1170,7 +1172,9 @@ impl SceneFile {
         for (i, l) in self.lights.iter().enumerate() {
             let l = l.get_ref();
             let p = |f: &str| format!("lights[{i}].{f}");
-            lights.push(PointLight {
+            lights.push(Light {
+                kind: LightKind::Point,
+                range: None,
                 position: vec3(&l.position, || p("position"))?.as_vec3(),
                 color: l
                     .color
@@ -1445,6 +1449,7 @@ impl SceneFile {
                     }
                 };
                 let shape = Shape::Mesh(Arc::new(TriangleMesh {
+                    uvs: None,
                     positions,
                     normals,
                     indices,

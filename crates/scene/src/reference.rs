@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use lightmesh_core::glam::{Affine3A, Vec3};
-use lightmesh_core::scene::{Material, Object, PointLight, Scene, Shape};
+use lightmesh_core::scene::{Light, LightKind, Material, Object, Scene, Shape};
 use lightmesh_core::shape::{Sphere, TriangleMesh};
 use serde::{Deserialize, Serialize};
 
@@ -315,6 +315,7 @@ fn convert(doc: ReferenceScene) -> Result<Scene, Invalid> {
     for (name, m) in &doc.materials {
         let p = |f: &str| format!("materials.{}.{f}", key(name));
         materials.push(Material {
+            albedo_texture: None,
             name: name.clone(),
             albedo: vec3(|| p("albedo"), m.albedo)?,
             ks: num(|| p("ks"), m.ks)?,
@@ -363,6 +364,7 @@ fn convert(doc: ReferenceScene) -> Result<Scene, Invalid> {
                 Object {
                     name: m.name,
                     shape: Shape::Mesh(Arc::new(TriangleMesh {
+                        uvs: None,
                         positions,
                         normals,
                         indices: m.triangles,
@@ -387,7 +389,9 @@ fn convert(doc: ReferenceScene) -> Result<Scene, Invalid> {
     }
     let mut lights = Vec::with_capacity(doc.lights.len());
     for (i, l) in doc.lights.iter().enumerate() {
-        lights.push(PointLight {
+        lights.push(Light {
+            kind: LightKind::Point,
+            range: None,
             position: vec3(|| format!("lights[{i}].position"), l.position)?,
             color: vec3(|| format!("lights[{i}].color"), l.color)?,
             intensity: num(|| format!("lights[{i}].intensity"), l.intensity)?,

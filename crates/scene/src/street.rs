@@ -21,7 +21,7 @@ use std::sync::Arc;
 
 use lightmesh_core::camera::Camera;
 use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DQuat, DVec3, Vec3};
-use lightmesh_core::scene::{PointLight, Scene, Shape};
+use lightmesh_core::scene::{Light, LightKind, Scene, Shape};
 use lightmesh_core::shape::TriangleMesh;
 
 use crate::builtins::{Parts, material};
@@ -599,7 +599,9 @@ fn lamps(p: &mut Parts, n: usize) {
             "lamp_glass",
             affine(m),
         );
-        p.lights.push(PointLight {
+        p.lights.push(Light {
+            kind: LightKind::Point,
+            range: None,
             position: m.transform_point3(lamp_light()).as_vec3(),
             color: Vec3::from_array(LAMP_COLOR),
             intensity: LAMP_INTENSITY,

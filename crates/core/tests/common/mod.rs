@@ -88,7 +88,7 @@ pub fn camera() -> Camera {
     }
 }
 
-pub fn scene(objects: Vec<Object>, materials: Vec<Material>, lights: Vec<PointLight>) -> Scene {
+pub fn scene(objects: Vec<Object>, materials: Vec<Material>, lights: Vec<Light>) -> Scene {
     Scene {
         name: "test".into(),
         camera: camera(),
@@ -125,8 +125,10 @@ pub fn sphere_object(name: &str, center: Vec3, radius: f32, material: u32, xf: A
     }
 }
 
-pub fn light(position: Vec3, intensity: f32) -> PointLight {
-    PointLight {
+pub fn light(position: Vec3, intensity: f32) -> Light {
+    Light {
+        kind: LightKind::Point,
+        range: None,
         position,
         color: Vec3::ONE,
         intensity,

@@ -1,0 +1,308 @@
+//! Scenes made by other tools (glTF 2.0, OBJ/MTL), read into the core's
+//! terms: materials, objects (instances of shared meshes), lights and named
+//! cameras, in the file's world space, with every warning about what could
+//! not be carried over.
+//!
+//! An [`Imported`] is either a whole scene ([`Imported::into_scene`]) or a
+//! part placed in a native scene (`[[imports]]` in the TOML format).
+
+use std::path::{Component, Path, PathBuf};
+
+use lightmesh_core::camera::Camera;
+use lightmesh_core::geometry::Aabb;
+use lightmesh_core::glam::Vec3;
+use lightmesh_core::scene::{Light, Material, Object, Scene};
+
+use crate::SceneError;
+
+/// How glTF light intensities (candela for point and spot lights, lux for
+/// directional ones) become lightmesh's W/sr and W/m^2.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LightUnits {
+    /// [`LightUnits::Blender`] for files whose `asset.generator` is
+    /// Blender's exporter, [`LightUnits::Photometric`] for all others.
+    #[default]
+    Auto,
+    /// The glTF specification's units at 683 lm/W: W/sr = cd / 683, W/m^2 =
+    /// lx / 683.
+    Photometric,
+    /// What Blender's exporter writes: point and spot lights as 683 times
+    /// their W/sr (divided by 683 here), sun lights as their W/m^2 unchanged.
+    Blender,
+    /// The numbers taken as W/sr and W/m^2 as they are.
+    Raw,
+}
+
+impl LightUnits {
+    pub const NAMES: [&'static str; 4] = ["auto", "photometric", "blender", "raw"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Photometric => "photometric",
+            Self::Blender => "blender",
+            Self::Raw => "raw",
+        }
+    }
+}
+
+impl std::str::FromStr for LightUnits {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "photometric" => Ok(Self::Photometric),
+            "blender" => Ok(Self::Blender),
+            "raw" => Ok(Self::Raw),
+            _ => Err(format!(
+                "unknown light units {s:?} (expected one of {})",
+                Self::NAMES.join(", ")
+            )),
+        }
+    }
+}
+
+/// Options of the importers.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImportOptions {
+    pub light_units: LightUnits,
+}
+
+/// A camera with the name the file gives it (or `camera N`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NamedCamera {
+    pub name: String,
+    pub camera: Camera,
+}
+
+/// What an imported file holds.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Imported {
+    /// Materials; objects index into this list.
+    pub materials: Vec<Material>,
+    /// Objects in the file's world space (node transforms applied). Meshes
+    /// used by several nodes are one `Arc` placed several times.
+    pub objects: Vec<Object>,
+    pub lights: Vec<Light>,
+    pub cameras: Vec<NamedCamera>,
+    /// What could not be carried over (an unsupported feature, a light type
+    /// mapped approximately), each once, naming the feature.
+    pub warnings: Vec<String>,
+    /// What was assumed (the light units, the camera), for the log.
+    pub notes: Vec<String>,
+}
+
+/// Default resolution of an imported scene: 960 pixels wide, the height
+/// from the camera's aspect ratio.
+pub const DEFAULT_WIDTH: u32 = 960;
+
+impl Imported {
+    /// Records `warning` unless the same text was recorded before.
+    pub fn warn(&mut self, warning: impl Into<String>) {
+        let w = warning.into();
+        if !self.warnings.contains(&w) {
+            self.warnings.push(w);
+        }
+    }
+
+    /// World-space bounds of the objects.
+    pub fn bounds(&self) -> Aabb {
+        Scene {
+            objects: self.objects.clone(),
+            ..empty_scene("")
+        }
+        .bounds()
+    }
+
+    /// A whole scene: the camera named `camera` (an error naming the
+    /// cameras there are if none has that name), else the file's first
+    /// camera, else [`default_camera`] framing the objects; black
+    /// background, depth 5, default light mesh.
+    pub fn into_scene(
+        mut self,
+        file: &str,
+        name: &str,
+        camera: Option<&str>,
+    ) -> Result<(Scene, Vec<String>, Vec<String>), SceneError> {
+        let bounds = self.bounds();
+        let chosen = match camera {
+            Some(want) => match self.cameras.iter().find(|c| c.name == want) {
+                Some(c) => {
+                    self.notes.push(format!("camera {:?}", c.name));
+                    c.camera.clone()
+                }
+                None => {
+                    let names: Vec<String> = self
+                        .cameras
+                        .iter()
+                        .map(|c| format!("{:?}", c.name))
+                        .collect();
+                    return Err(SceneError::Invalid {
+                        file: file.to_string(),
+                        location: None,
+                        path: "--camera".into(),
+                        message: format!(
+                            "no camera named {want:?} ({})",
+                            if names.is_empty() {
+                                "the file has no cameras".to_string()
+                            } else {
+                                format!("cameras: {}", names.join(", "))
+                            }
+                        ),
+                    });
+                }
+            },
+            None => match self.cameras.first() {
+                Some(c) => {
+                    if self.cameras.len() > 1 {
+                        self.notes.push(format!(
+                            "camera {:?}, the first of {} (choose with --camera)",
+                            c.name,
+                            self.cameras.len()
+                        ));
+                    }
+                    c.camera.clone()
+                }
+                None => {
+                    self.notes
+                        .push("the file has no camera: a default one frames the scene".into());
+                    default_camera(bounds, DEFAULT_WIDTH, DEFAULT_WIDTH * 3 / 4)
+                }
+            },
+        };
+        let scene = Scene {
+            camera: chosen,
+            materials: self.materials,
+            objects: self.objects,
+            lights: self.lights,
+            ..empty_scene(name)
+        };
+        Ok((scene, self.warnings, self.notes))
+    }
+}
+
+/// A scene with nothing in it and lightmesh's defaults.
+pub(crate) fn empty_scene(name: &str) -> Scene {
+    Scene {
+        name: name.to_string(),
+        camera: default_camera(Aabb::EMPTY, DEFAULT_WIDTH, DEFAULT_WIDTH * 3 / 4),
+        background: Vec3::ZERO,
+        max_depth: 5,
+        materials: Vec::new(),
+        objects: Vec::new(),
+        lights: Vec::new(),
+        soft_light_radius: None,
+        light_mesh: Default::default(),
+    }
+}
+
+/// A camera that frames `bounds`: from the front (+Z), a little above,
+/// looking at the centre with a 50 degree horizontal field of view, far
+/// enough that the bounding sphere fits.
+pub fn default_camera(bounds: Aabb, width: u32, height: u32) -> Camera {
+    let (center, radius) = if bounds.min.is_finite() && bounds.max.is_finite() {
+        (
+            (bounds.min + bounds.max) * 0.5,
+            ((bounds.max - bounds.min).length() * 0.5).max(1e-3),
+        )
+    } else {
+        (Vec3::ZERO, 1.0)
+    };
+    let hfov_deg: f32 = 50.0;
+    let aspect = width as f32 / height.max(1) as f32;
+    // The narrower of the two fields of view decides the distance.
+    let half = (hfov_deg.to_radians() * 0.5).tan();
+    let half_narrow = half.min(half / aspect);
+    let distance = radius / half_narrow.atan().sin();
+    let dir = Vec3::new(0.0, 0.35, 1.0).normalize();
+    Camera {
+        position: center + dir * distance,
+        look_at: center,
+        up: Vec3::Y,
+        hfov_deg,
+        width,
+        height,
+    }
+}
+
+/// Resolves `uri` (already percent-decoded) against `base`, the folder of
+/// the file that names it: relative paths that stay inside `base` only.
+/// Absolute paths, `..` leaving the folder, and URI schemes are refused.
+pub fn resolve_inside(base: &Path, uri: &str) -> Result<PathBuf, String> {
+    if uri.contains("://") || uri.starts_with('/') || uri.starts_with('\\') || uri.contains(':') {
+        return Err(format!(
+            "{uri:?} is not a relative path inside the scene's folder (only such paths and data: URIs are read)"
+        ));
+    }
+    let mut depth = 0i32;
+    for c in Path::new(uri).components() {
+        match c {
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+            Component::ParentDir => {
+                depth -= 1;
+                if depth < 0 {
+                    return Err(format!("{uri:?} leaves the scene's folder"));
+                }
+            }
+            Component::RootDir | Component::Prefix(_) => {
+                return Err(format!("{uri:?} is not a relative path"));
+            }
+        }
+    }
+    let path = base.join(uri);
+    // Symbolic links may still point out; compare canonical paths where the
+    // file exists (a missing file is reported by the reader).
+    if let (Ok(b), Ok(p)) = (base.canonicalize(), path.canonicalize()) {
+        if !p.starts_with(&b) {
+            return Err(format!("{uri:?} resolves outside the scene's folder"));
+        }
+    }
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn uris_stay_inside_the_folder() {
+        let base = Path::new("scenes");
+        assert!(resolve_inside(base, "a.bin").is_ok());
+        assert!(resolve_inside(base, "tex/../a.png").is_ok());
+        for bad in [
+            "../a.bin",
+            "tex/../../a.bin",
+            "/etc/passwd",
+            "http://example.com/a.bin",
+            "file:///etc/passwd",
+            "C:\\a.bin",
+        ] {
+            assert!(resolve_inside(base, bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn default_camera_sees_the_whole_box() {
+        let b = Aabb::new(Vec3::new(-1.0, 0.0, -2.0), Vec3::new(3.0, 1.0, 2.0));
+        let c = default_camera(b, 400, 300);
+        let f = (c.look_at - c.position).normalize();
+        let center = (b.min + b.max) * 0.5;
+        let r = (b.max - b.min).length() * 0.5;
+        // The bounding sphere is in front of the camera and inside the
+        // narrower (vertical) field of view.
+        let d = (center - c.position).length();
+        let vhalf = ((c.hfov_deg.to_radians() * 0.5).tan() * 300.0 / 400.0).atan();
+        assert!(d * vhalf.sin() >= r * 0.999);
+        assert!(f.dot(center - c.position) > 0.0);
+    }
+
+    #[test]
+    fn light_units_parse() {
+        for n in LightUnits::NAMES {
+            assert_eq!(n.parse::<LightUnits>().unwrap().name(), n);
+        }
+        assert!("lumens".parse::<LightUnits>().is_err());
+    }
+}
