@@ -20,6 +20,8 @@ use crate::{CliError, MeshArgs, input, output, resolution, thread_pool};
 pub struct CompareArgs {
     /// A scene file or the name of a built-in scene.
     scene: String,
+    #[command(flatten)]
+    load: crate::LoadArgs,
     /// The folder to write the report into (created if missing).
     #[arg(short, long, default_value = "compare")]
     output: PathBuf,
@@ -178,7 +180,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         .map_err(|e| input(format!("--methods: {e}")))?;
     let sweep = parse_sweep(&args.sweep).map_err(|e| input(format!("--sweep: {e}")))?;
     let pool = thread_pool(args.threads)?;
-    let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
+    let mut scene = args.load.load(&args.scene)?.scene;
     args.mesh.apply(&mut scene).map_err(input)?;
     crate::set_light_radius(&mut scene, args.light_radius)?;
     if !scene.soft_light_radius.is_some_and(|r| r > 0.0) {

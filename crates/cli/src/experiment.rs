@@ -49,6 +49,8 @@ pub struct CostModelArgs {
     /// by each count of --lights (same total intensity and mean colour).
     #[arg(long, default_value = "many")]
     scene: String,
+    #[command(flatten)]
+    load: crate::LoadArgs,
     /// Numbers of lights, comma-separated.
     #[arg(long, default_value = "1,4,16,64,256")]
     lights: String,
@@ -476,7 +478,7 @@ fn cost_model(args: CostModelArgs) -> Result<(), CliError> {
         )));
     }
     let pool = crate::thread_pool(args.threads)?;
-    let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
+    let mut scene = args.load.load(&args.scene)?.scene;
     args.mesh.apply(&mut scene).map_err(input)?;
     scene
         .validate()

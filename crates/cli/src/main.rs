@@ -12,6 +12,7 @@
 
 mod compare;
 mod experiment;
+mod info;
 mod output;
 
 use std::path::PathBuf;
@@ -45,6 +46,9 @@ enum Command {
     Diff(DiffArgs),
     /// Render a scene with several methods and write an HTML report against the reference.
     Compare(compare::CompareArgs),
+    /// What a scene holds: meshes, triangles, instances, lights by type, cameras,
+    /// materials, textures, bounds, and every warning of its importers.
+    Info(info::InfoArgs),
     /// Measurement experiments (`cost-model`: RRTA vs LMM vs LMM1 over lights and resolutions).
     #[command(subcommand)]
     Experiment(experiment::Experiment),
@@ -52,9 +56,12 @@ enum Command {
 
 #[derive(Args)]
 struct RenderArgs {
-    /// A scene file (.toml native format, .json reference layout) or the name of a built-in scene.
+    /// A scene file (.toml native format, .json reference layout, .gltf/.glb glTF 2.0,
+    /// .obj Wavefront) or the name of a built-in scene.
     #[arg(default_value = "base")]
     scene: String,
+    #[command(flatten)]
+    load: LoadArgs,
     /// Output image: .png (8-bit sRGB) or .exr (linear float). Written atomically.
     #[arg(short, long, default_value = "lightmesh.png")]
     output: PathBuf,
@@ -163,6 +170,41 @@ fn diff(args: DiffArgs) -> Result<(), CliError> {
 
 /// Light mesh parameters; each overrides the scene file's `[light_mesh]`.
 #[derive(Args, Clone, Debug, Default)]
+struct LoadArgs {
+    /// The camera to render through, by name, among a glTF file's cameras (default: the first).
+    #[arg(long)]
+    camera: Option<String>,
+    /// How glTF light intensities become W/sr: auto (Blender's convention for files Blender
+    /// wrote, else photometric), photometric (cd / 683), blender, raw.
+    #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<lightmesh_scene::LightUnits>())]
+    light_units: lightmesh_scene::LightUnits,
+}
+
+impl LoadArgs {
+    fn options(&self) -> lightmesh_scene::LoadOptions {
+        lightmesh_scene::LoadOptions {
+            camera: self.camera.clone(),
+            import: lightmesh_scene::ImportOptions {
+                light_units: self.light_units,
+            },
+        }
+    }
+
+    /// Loads `scene` (a file or a built-in), printing the loaders' notes
+    /// and warnings on stderr.
+    fn load(&self, scene: &str) -> Result<lightmesh_scene::Loaded, CliError> {
+        let loaded = lightmesh_scene::resolve_with(scene, &self.options()).map_err(input)?;
+        for n in &loaded.notes {
+            eprintln!("note: {n}");
+        }
+        for w in &loaded.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(loaded)
+    }
+}
+
+#[derive(Args)]
 pub struct MeshArgs {
     /// Light mesh step h, in scene units (default: the median object size / 16).
     #[arg(
@@ -240,6 +282,7 @@ fn main() -> ExitCode {
         Command::Experiment(e) => experiment::run(e),
         Command::Diff(args) => diff(args),
         Command::Compare(args) => compare::run(args),
+        Command::Info(args) => info::run(args),
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
                 println!("{name:<10} {about}");
@@ -403,7 +446,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let threads = pool.current_num_threads();
 
     // Load.
-    let mut scene = lightmesh_scene::resolve(&args.scene).map_err(input)?;
+    let mut scene = args.load.load(&args.scene)?.scene;
     args.mesh.apply(&mut scene).map_err(input)?;
     if let Some(r) = set_light_radius(&mut scene, args.light_radius)? {
         // LMM and LMM1 imitate sphere lights of that radius, unless a mesh

@@ -75,7 +75,7 @@ pub enum SceneError {
 
     /// Neither `.toml` (the native format) nor `.json` (the reference layout).
     #[error(
-        "{file}: unsupported file extension (expected .toml for the native scene format or .json for the reference-scene layout)"
+        "{file}: unsupported file extension (expected .toml for the native scene format, .json for the reference-scene layout, .gltf or .glb for glTF 2.0, .obj for Wavefront OBJ)"
     )]
     UnsupportedExtension { file: String },
 

@@ -10,8 +10,8 @@ use std::path::{Component, Path, PathBuf};
 
 use lightmesh_core::camera::Camera;
 use lightmesh_core::geometry::Aabb;
-use lightmesh_core::glam::Vec3;
-use lightmesh_core::scene::{Light, Material, Object, Scene};
+use lightmesh_core::glam::{Affine3A, Vec3};
+use lightmesh_core::scene::{Light, LightKind, Material, MaterialId, Object, Scene};
 
 use crate::SceneError;
 
@@ -124,7 +124,8 @@ impl Imported {
         file: &str,
         name: &str,
         camera: Option<&str>,
-    ) -> Result<(Scene, Vec<String>, Vec<String>), SceneError> {
+    ) -> Result<crate::Loaded, SceneError> {
+        self.check(file)?;
         let bounds = self.bounds();
         let chosen = match camera {
             Some(want) => match self.cameras.iter().find(|c| c.name == want) {
@@ -171,6 +172,13 @@ impl Imported {
                 }
             },
         };
+        if self.lights.is_empty() && !self.objects.is_empty() {
+            self.lights.push(headlight(&chosen, bounds));
+            self.notes.push(
+                "the file has no lights: one white point light above the camera lights the scene"
+                    .into(),
+            );
+        }
         let scene = Scene {
             camera: chosen,
             materials: self.materials,
@@ -178,7 +186,115 @@ impl Imported {
             lights: self.lights,
             ..empty_scene(name)
         };
-        Ok((scene, self.warnings, self.notes))
+        scene.validate().map_err(|e| SceneError::Invalid {
+            file: file.to_string(),
+            location: None,
+            path: e.path,
+            message: e.message,
+        })?;
+        Ok(crate::Loaded {
+            scene,
+            warnings: self.warnings,
+            notes: self.notes,
+            cameras: self.cameras,
+        })
+    }
+}
+
+/// What [`place`] leaves of an import once its geometry is in the scene.
+#[derive(Clone, Debug, Default)]
+pub struct Placed {
+    pub file: String,
+    pub cameras: Vec<NamedCamera>,
+    pub warnings: Vec<String>,
+    pub notes: Vec<String>,
+}
+
+impl Imported {
+    /// Checks the parts as [`Scene::validate`] would, with errors naming
+    /// `file` (the imported file) and the element there.
+    pub fn check(&self, file: &str) -> Result<(), SceneError> {
+        let scene = Scene {
+            materials: self.materials.clone(),
+            objects: self.objects.clone(),
+            lights: self.lights.clone(),
+            ..empty_scene("")
+        };
+        scene.validate().map_err(|e| SceneError::Invalid {
+            file: file.to_string(),
+            location: None,
+            path: e.path,
+            message: e.message,
+        })
+    }
+}
+
+/// Places `part` (read from `file`) into `scene` under `transform`: its
+/// objects, its materials (except those `remap` replaces with one of the
+/// scene's), and its lights if `lights`. Cameras are transformed and
+/// returned for the caller to choose from.
+pub fn place(
+    part: Imported,
+    file: &str,
+    transform: Affine3A,
+    lights: bool,
+    remap: impl Fn(&Material) -> Option<MaterialId>,
+    scene: &mut Scene,
+) -> Placed {
+    let mut ids = Vec::with_capacity(part.materials.len());
+    for m in &part.materials {
+        ids.push(remap(m).unwrap_or_else(|| {
+            scene.materials.push(m.clone());
+            scene.materials.len() as MaterialId - 1
+        }));
+    }
+    for mut o in part.objects {
+        o.material = ids[o.material as usize];
+        o.world_from_object = transform * o.world_from_object;
+        scene.objects.push(o);
+    }
+    let dir = |d: Vec3| transform.transform_vector3(d).normalize();
+    if lights {
+        for mut l in part.lights {
+            l.position = transform.transform_point3(l.position);
+            l.kind = match l.kind {
+                LightKind::Point => LightKind::Point,
+                LightKind::Spot {
+                    direction,
+                    inner_cone,
+                    outer_cone,
+                } => LightKind::Spot {
+                    direction: dir(direction),
+                    inner_cone,
+                    outer_cone,
+                },
+                LightKind::Directional { direction } => LightKind::Directional {
+                    direction: dir(direction),
+                },
+            };
+            scene.lights.push(l);
+        }
+    }
+    let cameras = part
+        .cameras
+        .into_iter()
+        .map(|mut c| {
+            let cam = &mut c.camera;
+            cam.position = transform.transform_point3(cam.position);
+            cam.look_at = transform.transform_point3(cam.look_at);
+            cam.up = dir(cam.up);
+            c
+        })
+        .collect();
+    let mut notes = part.notes;
+    if !lights {
+        notes.push("its lights are left out (lights = false)".into());
+    }
+    Placed {
+        file: file.to_string(),
+        cameras,
+        warnings: part.warnings,
+        notes,
     }
 }
 
@@ -195,6 +311,21 @@ pub(crate) fn empty_scene(name: &str) -> Scene {
         soft_light_radius: None,
         light_mesh: Default::default(),
     }
+}
+
+/// A light for a file that has none: above and behind the camera (by a
+/// quarter of its distance to the scene), bright enough that a white
+/// surface facing it at the scene's centre has radiance about 1.
+pub fn headlight(camera: &Camera, bounds: Aabb) -> Light {
+    let center = if bounds.min.is_finite() && bounds.max.is_finite() {
+        (bounds.min + bounds.max) * 0.5
+    } else {
+        camera.look_at
+    };
+    let distance = (center - camera.position).length().max(1e-3);
+    let position = camera.position + camera.up.normalize_or_zero() * (0.25 * distance);
+    let d = (center - position).length().max(1e-3);
+    Light::point(position, Vec3::ONE, std::f32::consts::PI * d * d)
 }
 
 /// A camera that frames `bounds`: from the front (+Z), a little above,

@@ -69,8 +69,10 @@ mod error;
 pub mod import;
 pub mod mesh;
 pub mod native;
+pub mod obj;
 pub mod reference;
 pub mod street;
+pub mod texture;
 mod validation;
 
 use std::path::Path;
@@ -83,6 +85,89 @@ pub use import::{ImportOptions, Imported, LightUnits, NamedCamera};
 pub use native::parse_toml;
 pub use reference::{parse_reference_json, to_reference_json};
 pub use street::street;
+
+/// A scene and what its loaders had to say about it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Loaded {
+    pub scene: Scene,
+    /// What could not be carried over from imported files, each once.
+    pub warnings: Vec<String>,
+    /// What was assumed (light units, the camera), for the log.
+    pub notes: Vec<String>,
+    /// The named cameras a glTF file (or a native file's imports) holds,
+    /// which `LoadOptions::camera` chooses from.
+    pub cameras: Vec<NamedCamera>,
+}
+
+impl Loaded {
+    fn plain(scene: Scene) -> Self {
+        Self {
+            scene,
+            warnings: Vec::new(),
+            notes: Vec::new(),
+            cameras: Vec::new(),
+        }
+    }
+}
+
+/// Options of [`load_with`] and [`resolve_with`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadOptions {
+    /// The camera to use, by name, among the cameras of a glTF file (or of
+    /// a native file's imports).
+    pub camera: Option<String>,
+    pub import: ImportOptions,
+}
+
+/// Largest scene file read into memory (4 GiB).
+pub const MAX_FILE_BYTES: u64 = 1 << 32;
+
+/// Reads `path` as bytes; a missing file is [`SceneError::NotFound`].
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>, SceneError> {
+    let file = path.display().to_string();
+    let io = |source: std::io::Error| match source.kind() {
+        std::io::ErrorKind::NotFound => SceneError::NotFound { file: file.clone() },
+        _ => SceneError::Read {
+            file: file.clone(),
+            source,
+        },
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if meta.is_dir() {
+        return Err(SceneError::Read {
+            file: file.clone(),
+            source: std::io::Error::other("is a directory"),
+        });
+    }
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(SceneError::Read {
+            file: file.clone(),
+            source: std::io::Error::other(format!(
+                "{} bytes exceed the limit of {MAX_FILE_BYTES}",
+                meta.len()
+            )),
+        });
+    }
+    std::fs::read(path).map_err(io)
+}
+
+/// The extension of `path`, lower case.
+fn extension(path: &Path) -> Option<String> {
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+}
+
+/// Reads a file made by another tool (`.obj`, `.gltf`, `.glb`) as parts to
+/// place in a scene.
+pub fn load_part(path: &Path, opts: &ImportOptions) -> Result<Imported, SceneError> {
+    let file = path.display().to_string();
+    let part = match extension(path).as_deref() {
+        Some("obj") => obj::load_obj(path, opts)?,
+        _ => return Err(SceneError::UnsupportedExtension { file }),
+    };
+    part.check(&file)?;
+    Ok(part)
+}
 
 /// Reads `path` as text; a missing file is [`SceneError::NotFound`].
 fn read(path: &Path) -> Result<String, SceneError> {
@@ -105,20 +190,41 @@ pub fn load_reference_json(path: impl AsRef<Path>) -> Result<Scene, SceneError> 
     parse_reference_json(&read(path)?, &path.display().to_string())
 }
 
-/// Loads a scene file, choosing the format by extension: `.toml` native,
-/// `.json` the reference layout (either case); anything else is refused
-/// before the file is read.
+/// Loads a scene file, choosing the format by extension (either case):
+/// `.toml` native, `.json` the reference layout, `.gltf` and `.glb` glTF
+/// 2.0, `.obj` Wavefront OBJ; anything else is refused before the file is
+/// read. Importers' warnings are dropped: [`load_with`] keeps them.
 pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
+    load_with(path, &LoadOptions::default()).map(|l| l.scene)
+}
+
+/// [`load`] with options, keeping the warnings and notes.
+pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Loaded, SceneError> {
     let path = path.as_ref();
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("toml") => load_toml(path),
-        Some("json") => load_reference_json(path),
-        _ => Err(SceneError::UnsupportedExtension {
-            file: path.display().to_string(),
-        }),
+    let file = path.display().to_string();
+    let no_cameras = |what: &str| {
+        Err(SceneError::Invalid {
+            file: file.clone(),
+            location: None,
+            path: "--camera".into(),
+            message: format!("{what} has one camera; --camera chooses among a glTF file's"),
+        })
+    };
+    match extension(path).as_deref() {
+        Some("toml") => {
+            let text = read(path)?;
+            let base = path.parent().unwrap_or(Path::new("."));
+            native::parse_toml_with(&text, &file, Some(base), opts)
+        }
+        Some("json") if opts.camera.is_some() => no_cameras("the reference layout"),
+        Some("json") => load_reference_json(path).map(Loaded::plain),
+        Some("obj" | "gltf" | "glb") => {
+            let name = path
+                .file_stem()
+                .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned());
+            load_part(path, &opts.import)?.into_scene(&file, &name, opts.camera.as_deref())
+        }
+        _ => Err(SceneError::UnsupportedExtension { file }),
     }
 }
 
@@ -127,10 +233,25 @@ pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
 /// neither a file nor a built-in is [`SceneError::UnknownBuiltin`] when it has
 /// no extension (a mistyped built-in) and [`SceneError::NotFound`] otherwise.
 pub fn resolve(arg: &str) -> Result<Scene, SceneError> {
+    resolve_with(arg, &LoadOptions::default()).map(|l| l.scene)
+}
+
+/// [`resolve`] with options, keeping the warnings and notes.
+pub fn resolve_with(arg: &str, opts: &LoadOptions) -> Result<Loaded, SceneError> {
     let path = Path::new(arg);
     if !path.exists() {
         if let Some(scene) = builtin(arg) {
-            return Ok(scene);
+            if opts.camera.is_some() {
+                return Err(SceneError::Invalid {
+                    file: arg.to_string(),
+                    location: None,
+                    path: "--camera".into(),
+                    message:
+                        "a built-in scene has one camera; --camera chooses among a glTF file's"
+                            .into(),
+                });
+            }
+            return Ok(Loaded::plain(scene));
         }
         if path.extension().is_none() {
             return Err(SceneError::UnknownBuiltin {
@@ -138,5 +259,5 @@ pub fn resolve(arg: &str) -> Result<Scene, SceneError> {
             });
         }
     }
-    load(path)
+    load_with(path, opts)
 }

@@ -18,11 +18,12 @@
 use std::collections::{BTreeMap, HashMap};
 use std::fmt;
 use std::ops::Range;
+use std::path::Path;
 use std::sync::Arc;
 
 use lightmesh_core::camera::Camera;
 use lightmesh_core::geometry::Aabb;
-use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3};
+use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3};
 use lightmesh_core::lightmesh::{LightMeshSettings, MeshRegion};
 use lightmesh_core::scene::{
     Light, LightKind, MAX_DEPTH, MAX_IMAGE_SIDE, Material, Object, Scene, Shape,
@@ -37,8 +38,11 @@ use crate::error::{Invalid, Location, SceneError, fmt3, key, num as fmt_num, to_
 use crate::mesh::MeshBuilder;
 use crate::reference::unknown_material;
 use crate::validation::{MeshKey, Section, map_validation};
+use crate::{LoadOptions, Loaded};
 
-/// A whole scene file. Everything but `[camera]` may be left out.
+/// A whole scene file. Every part may be left out; without a `[camera]`, the
+/// camera is the first imported file's (or the one `--camera` names), else
+/// one that frames the scene.
 ///
 /// ```
 /// let scene = lightmesh_scene::parse_toml(r#"
@@ -63,13 +67,17 @@ pub struct SceneFile {
     pub max_depth: Option<Spanned<u32>>,
     pub background: Option<Spanned<Vec3OrScalar>>,
     pub soft_light_radius: Option<Spanned<f64>>,
-    pub camera: Spanned<CameraDesc>,
+    pub camera: Option<Spanned<CameraDesc>>,
     #[serde(default)]
     pub materials: BTreeMap<String, Spanned<MaterialDesc>>,
     #[serde(default)]
     pub objects: Vec<Spanned<ObjectDesc>>,
     #[serde(default)]
     pub lights: Vec<Spanned<LightDesc>>,
+    #[serde(default)]
+    pub light_grids: Vec<Spanned<LightGridDesc>>,
+    #[serde(default)]
+    pub imports: Vec<Spanned<ImportDesc>>,
     pub light_mesh: Option<Spanned<LightMeshDesc>>,
 }
 
@@ -133,7 +141,8 @@ pub struct MaterialDesc {
     pub kr: Option<Spanned<f64>>,
 }
 
-/// `[[lights]]`: a point light.
+/// `[[lights]]`: a point light (the default), a spot light or a
+/// directional light.
 ///
 /// ```
 /// let scene = lightmesh_scene::parse_toml(r#"
@@ -144,17 +153,109 @@ pub struct MaterialDesc {
 /// position = [4, 7, 5]
 /// color = [1, 0.95, 0.85]   # linear RGB, default white
 /// intensity = 160           # W/sr
+/// range = 30                # optional: no light beyond (glTF's smooth window)
+///
+/// [[lights]]
+/// type = "spot"
+/// position = [0, 4, 0]
+/// direction = [0, -1, 0]    # where it points
+/// inner_cone_deg = 20       # full intensity inside; default 0
+/// outer_cone_deg = 35       # none outside; default 45, at most 90
+/// intensity = 300
+///
+/// [[lights]]
+/// type = "directional"
+/// direction = [-1, -2, -0.5]   # the way the light travels
+/// intensity = 2                # irradiance, W/m^2
 /// "#, "lights.toml")?;
 /// assert_eq!(scene.lights[0].intensity, 160.0);
+/// assert!(scene.lights[2].is_directional());
 /// # Ok::<(), lightmesh_scene::SceneError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct LightDesc {
-    pub position: Spanned<[f64; 3]>,
+    #[serde(rename = "type")]
+    pub kind: Option<Spanned<LightType>>,
+    pub position: Option<Spanned<[f64; 3]>>,
+    pub direction: Option<Spanned<[f64; 3]>>,
     pub color: Option<Spanned<Vec3OrScalar>>,
-    /// Radiant intensity in W/sr.
+    /// Radiant intensity in W/sr (irradiance in W/m^2 for directional).
     pub intensity: Spanned<f64>,
+    pub range: Option<Spanned<f64>>,
+    pub inner_cone_deg: Option<Spanned<f64>>,
+    pub outer_cone_deg: Option<Spanned<f64>>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightType {
+    Point,
+    Spot,
+    Directional,
+}
+
+/// `[[light_grids]]`: `count = [nx, ny, nz]` point lights evenly spaced
+/// over the box from `min` to `max` (cell centres), all of one colour and
+/// intensity: many lights in a few lines. At most 65536 lights per grid.
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// [[light_grids]]
+/// min = [-10, 6, -10]
+/// max = [10, 6, 10]
+/// count = [20, 1, 10]       # 200 lights
+/// intensity = 2             # W/sr each
+/// color = [1, 0.9, 0.8]     # default white
+/// "#, "grid.toml")?;
+/// assert_eq!(scene.lights.len(), 200);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LightGridDesc {
+    pub min: Spanned<[f64; 3]>,
+    pub max: Spanned<[f64; 3]>,
+    pub count: Spanned<[u32; 3]>,
+    pub color: Option<Spanned<Vec3OrScalar>>,
+    pub intensity: Spanned<f64>,
+}
+
+/// Most lights one `[[light_grids]]` entry makes.
+pub const MAX_GRID_LIGHTS: u64 = 65_536;
+
+/// `[[imports]]`: the objects, materials, lights and cameras of a glTF 2.0
+/// (`.gltf`, `.glb`) or OBJ (`.obj`) file, placed in this scene. `file` is
+/// relative to this file's folder. Imported materials keep their mapping
+/// (`docs/IMPORT.md`) unless `material` (all of them) or `materials`
+/// (imported name = native name) replace them with materials of this file.
+///
+/// ```no_run
+/// let scene = lightmesh_scene::load("scenes/blender.toml")?;
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+///
+/// ```toml
+/// [[imports]]
+/// file = "../assets/base-blender.glb"
+/// transform = { scale = 2, rotate_y_deg = 90 }   # applied on top of the file's own
+/// lights = false                  # drop the file's lights (default: keep them)
+/// light_units = "blender"         # auto (default), photometric, blender, raw
+/// materials = { ground = "marble" }   # or: material = "marble" for all
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportDesc {
+    pub file: Spanned<String>,
+    pub transform: Option<Spanned<TransformDesc>>,
+    pub lights: Option<bool>,
+    pub light_units: Option<Spanned<String>>,
+    pub material: Option<Spanned<String>>,
+    #[serde(default)]
+    pub materials: BTreeMap<String, Spanned<String>>,
 }
 
 /// `[light_mesh]`: the light mesh of LMM and LMM1 (soft shadows), all keys
@@ -680,8 +781,20 @@ impl<'de> Deserialize<'de> for Vec3OrScalar {
 /// Parses the native TOML format from `text`; `file` names it in errors and,
 /// without a `name` key, gives the scene its name (the file stem).
 pub fn parse_toml(text: &str, file: &str) -> Result<Scene, SceneError> {
+    parse_toml_with(text, file, None, &LoadOptions::default()).map(|l| l.scene)
+}
+
+/// [`parse_toml`] with the folder `[[imports]]` are found in (`None`: a
+/// file with imports is refused) and the load options, keeping the
+/// importers' warnings and notes.
+pub fn parse_toml_with(
+    text: &str,
+    file: &str,
+    base: Option<&Path>,
+    opts: &LoadOptions,
+) -> Result<Loaded, SceneError> {
     let doc: SceneFile = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;
-    doc.to_scene(text, file)
+    doc.to_scene_with(text, file, base, opts)
 }
 
 fn toml_error(e: &toml::de::Error, text: &str, file: &str) -> SceneError {
@@ -962,6 +1075,165 @@ fn non_negative(v: &Spanned<f64>, path: impl FnOnce() -> String) -> R<f64> {
     Ok(x)
 }
 
+/// `lights[i]`.
+fn light(i: usize, l: &Spanned<LightDesc>) -> R<Light> {
+    let span = l.span();
+    let l = l.get_ref();
+    let p = |f: &str| format!("lights[{i}].{f}");
+    let kind = l.kind.as_ref().map_or(LightType::Point, |k| *k.get_ref());
+    let name = match kind {
+        LightType::Point => "point",
+        LightType::Spot => "spot",
+        LightType::Directional => "directional",
+    };
+    let needs = |k: &str| {
+        Invalid::new(
+            format!("lights[{i}]"),
+            format!("a {name} light needs `{k}`"),
+        )
+        .at(span.clone())
+    };
+    let refuses = |k: &str, s: Range<usize>| {
+        Invalid::new(p(k), format!("is not a key of a {name} light")).at(s)
+    };
+    let unit = |v: &Spanned<[f64; 3]>| -> R<Vec3> {
+        let d = vec3(v, || p("direction"))?;
+        if d.length() == 0.0 {
+            return Err(Invalid::new(p("direction"), "is zero").at(v.span()));
+        }
+        Ok(d.normalize().as_vec3())
+    };
+    let position = match (&l.position, kind) {
+        (Some(v), LightType::Directional) => return Err(refuses("position", v.span())),
+        (Some(v), _) => vec3(v, || p("position"))?.as_vec3(),
+        (None, LightType::Directional) => Vec3::ZERO,
+        (None, _) => return Err(needs("position")),
+    };
+    if kind != LightType::Spot {
+        for (k, v) in [
+            ("inner_cone_deg", &l.inner_cone_deg),
+            ("outer_cone_deg", &l.outer_cone_deg),
+        ] {
+            if let Some(v) = v {
+                return Err(refuses(k, v.span()));
+            }
+        }
+    }
+    let kind = match kind {
+        LightType::Point => {
+            if let Some(d) = &l.direction {
+                return Err(refuses("direction", d.span()));
+            }
+            LightKind::Point
+        }
+        LightType::Spot => {
+            let direction = unit(l.direction.as_ref().ok_or_else(|| needs("direction"))?)?;
+            let inner = l
+                .inner_cone_deg
+                .as_ref()
+                .map_or(Ok(0.0), |v| non_negative(v, || p("inner_cone_deg")))?;
+            let outer = l
+                .outer_cone_deg
+                .as_ref()
+                .map_or(Ok(45.0), |v| non_negative(v, || p("outer_cone_deg")))?;
+            if !(inner < outer && outer <= 90.0) {
+                let s = l
+                    .outer_cone_deg
+                    .as_ref()
+                    .or(l.inner_cone_deg.as_ref())
+                    .map_or(span.clone(), |v| v.span());
+                return Err(Invalid::new(
+                    p("outer_cone_deg"),
+                    format!(
+                        "cones of {} and {} degrees are not 0 <= inner < outer <= 90",
+                        fmt_num(inner),
+                        fmt_num(outer)
+                    ),
+                )
+                .at(s));
+            }
+            LightKind::Spot {
+                direction,
+                inner_cone: (inner as f32).to_radians(),
+                outer_cone: (outer as f32).to_radians().min(std::f32::consts::FRAC_PI_2),
+            }
+        }
+        LightType::Directional => LightKind::Directional {
+            direction: unit(l.direction.as_ref().ok_or_else(|| needs("direction"))?)?,
+        },
+    };
+    let range = match &l.range {
+        Some(r) if kind_is_directional(&kind) => return Err(refuses("range", r.span())),
+        Some(r) => {
+            let v = num(r, || p("range"))?;
+            if v <= 0.0 {
+                return Err(Invalid::new(
+                    p("range"),
+                    format!("{} is not a distance > 0", fmt_num(v)),
+                )
+                .at(r.span()));
+            }
+            Some(v as f32)
+        }
+        None => None,
+    };
+    Ok(Light {
+        position,
+        color: l
+            .color
+            .as_ref()
+            .map_or(Ok(DVec3::ONE), |c| color(c, || p("color")))?
+            .as_vec3(),
+        intensity: non_negative(&l.intensity, || p("intensity"))? as f32,
+        kind,
+        range,
+    })
+}
+
+fn kind_is_directional(k: &LightKind) -> bool {
+    matches!(k, LightKind::Directional { .. })
+}
+
+/// `light_grids[i]`, appended to `lights`.
+fn light_grid(i: usize, g: &Spanned<LightGridDesc>, lights: &mut Vec<Light>) -> R<()> {
+    let g = g.get_ref();
+    let p = |f: &str| format!("light_grids[{i}].{f}");
+    let min = vec3(&g.min, || p("min"))?;
+    let max = vec3(&g.max, || p("max"))?;
+    if min.cmpgt(max).any() {
+        return Err(Invalid::new(p("max"), "is below `min` on some axis").at(g.max.span()));
+    }
+    let count = *g.count.get_ref();
+    let total = count.iter().map(|&c| c as u64).product::<u64>();
+    if total == 0 || total > MAX_GRID_LIGHTS {
+        return Err(Invalid::new(
+            p("count"),
+            format!("{total} lights is not in 1..={MAX_GRID_LIGHTS}"),
+        )
+        .at(g.count.span()));
+    }
+    let color = g
+        .color
+        .as_ref()
+        .map_or(Ok(DVec3::ONE), |c| color(c, || p("color")))?
+        .as_vec3();
+    let intensity = non_negative(&g.intensity, || p("intensity"))? as f32;
+    let n = DVec3::new(count[0] as f64, count[1] as f64, count[2] as f64);
+    for z in 0..count[2] {
+        for y in 0..count[1] {
+            for x in 0..count[0] {
+                let t = (DVec3::new(x as f64, y as f64, z as f64) + 0.5) / n;
+                lights.push(Light::point(
+                    (min + (max - min) * t).as_vec3(),
+                    color,
+                    intensity,
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn to_affine(m: DAffine3) -> Affine3A {
     Affine3A::from_mat3_translation(m.matrix3.as_mat3(), m.translation.as_vec3())
 }
@@ -1080,9 +1352,183 @@ impl SceneFile {
     /// file was parsed from (its spans index into it); `file` names it in
     /// errors and, without a `name` key, gives the scene its name.
     pub fn to_scene(&self, text: &str, file: &str) -> Result<Scene, SceneError> {
+        self.to_scene_with(text, file, None, &LoadOptions::default())
+            .map(|l| l.scene)
+    }
+
+    /// [`SceneFile::to_scene`] with `[[imports]]` read from `base` (see
+    /// [`parse_toml_with`]).
+    pub fn to_scene_with(
+        &self,
+        text: &str,
+        file: &str,
+        base: Option<&Path>,
+        opts: &LoadOptions,
+    ) -> Result<Loaded, SceneError> {
+        let mut scene = self.native_scene(text, file)?;
+        let mut loaded = Loaded {
+            scene: scene.clone(),
+            warnings: Vec::new(),
+            notes: Vec::new(),
+            cameras: Vec::new(),
+        };
+        let mut cameras = Vec::new();
+        for (i, import) in self.imports.iter().enumerate() {
+            let at = |e: Invalid| e.into_error(file, text);
+            let part = self.import(i, import, base, &mut scene).map_err(at)??;
+            let imported = part.file.clone();
+            loaded
+                .warnings
+                .extend(part.warnings.iter().map(|w| format!("{imported}: {w}")));
+            loaded
+                .notes
+                .extend(part.notes.iter().map(|w| format!("{imported}: {w}")));
+            cameras.extend(part.cameras);
+        }
+        scene.camera = match (&opts.camera, &self.camera) {
+            (Some(want), _) => match cameras.iter().find(|c| &c.name == want) {
+                Some(c) => c.camera.clone(),
+                None => {
+                    return Err(SceneError::Invalid {
+                        file: file.to_string(),
+                        location: None,
+                        path: "--camera".into(),
+                        message: format!(
+                            "no imported camera named {want:?} (cameras: {})",
+                            if cameras.is_empty() {
+                                "none".to_string()
+                            } else {
+                                cameras
+                                    .iter()
+                                    .map(|c| format!("{:?}", c.name))
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            }
+                        ),
+                    });
+                }
+            },
+            (None, Some(_)) => scene.camera,
+            (None, None) => match cameras.first() {
+                Some(c) => {
+                    loaded
+                        .notes
+                        .push(format!("camera {:?} of the first import", c.name));
+                    c.camera.clone()
+                }
+                None => {
+                    loaded
+                        .notes
+                        .push("no [camera]: a default camera frames the scene".into());
+                    crate::import::default_camera(scene.bounds(), 640, 480)
+                }
+            },
+        };
+        scene.validate().map_err(|e| SceneError::Invalid {
+            file: file.to_string(),
+            location: None,
+            path: e.path,
+            message: e.message,
+        })?;
+        loaded.scene = scene;
+        loaded.cameras = cameras;
+        Ok(loaded)
+    }
+
+    /// `imports[i]` read and placed into `scene`. The outer error is this
+    /// file's (a bad key), the inner the imported file's.
+    fn import(
+        &self,
+        i: usize,
+        import: &Spanned<ImportDesc>,
+        base: Option<&Path>,
+        scene: &mut Scene,
+    ) -> R<Result<crate::import::Placed, SceneError>> {
+        let d = import.get_ref();
+        let p = |f: &str| format!("imports[{i}].{f}");
+        let Some(base) = base else {
+            return Err(Invalid::new(
+                p("file"),
+                "imports are read relative to the scene file's folder; load the scene from a file",
+            )
+            .at(d.file.span()));
+        };
+        let mut options = crate::import::ImportOptions::default();
+        if let Some(u) = &d.light_units {
+            options.light_units = u
+                .get_ref()
+                .parse()
+                .map_err(|e: String| Invalid::new(p("light_units"), e).at(u.span()))?;
+        }
+        let transform = match &d.transform {
+            Some(t) => t.get_ref().to_affine(&p("transform"), t.span())?,
+            None => DAffine3::IDENTITY,
+        };
+        let material_ids: HashMap<&str, u32> = self
+            .materials
+            .keys()
+            .enumerate()
+            .map(|(i, k)| (k.as_str(), i as u32))
+            .collect();
+        let native = |m: &Spanned<String>, f: &str| -> R<u32> {
+            material_ids
+                .get(m.get_ref().as_str())
+                .copied()
+                .ok_or_else(|| {
+                    Invalid::new(p(f), unknown_material(m.get_ref(), self.materials.keys()))
+                        .at(m.span())
+                })
+        };
+        let all = d
+            .material
+            .as_ref()
+            .map(|m| native(m, "material"))
+            .transpose()?;
+        let mut by_name = HashMap::new();
+        for (name, m) in &d.materials {
+            by_name.insert(
+                name.clone(),
+                (native(m, &format!("materials.{}", key(name)))?, m.span()),
+            );
+        }
+        let path = base.join(d.file.get_ref());
+        let part = match crate::load_part(&path, &options) {
+            Ok(part) => part,
+            Err(e) => return Ok(Err(e)),
+        };
+        if let Some(name) = by_name
+            .keys()
+            .find(|n| !part.materials.iter().any(|m| &m.name == *n))
+        {
+            let (_, span) = &by_name[name];
+            let names: Vec<&str> = part.materials.iter().map(|m| m.name.as_str()).collect();
+            return Err(Invalid::new(
+                p(&format!("materials.{}", key(name))),
+                format!(
+                    "{} has no material named {name:?} (its materials: {})",
+                    d.file.get_ref(),
+                    names.join(", ")
+                ),
+            )
+            .at(span.clone()));
+        }
+        let remap =
+            |imported: &Material| all.or_else(|| by_name.get(&imported.name).map(|(id, _)| *id));
+        Ok(Ok(crate::import::place(
+            part,
+            &path.display().to_string(),
+            to_affine(transform),
+            d.lights.unwrap_or(true),
+            remap,
+            scene,
+        )))
+    }
+
+    /// The scene of this file alone (no imports), validated.
+    fn native_scene(&self, text: &str, file: &str) -> Result<Scene, SceneError> {
         let scene = self.convert(file).map_err(|e| e.into_error(file, text))?;
         let locate = |s: Section| match s {
-            Section::Camera => Some(self.camera.span()),
+            Section::Camera => self.camera.as_ref().map(|c| c.span()),
             Section::Background => self.background.as_ref().map(|b| b.span()),
             Section::MaxDepth => self.max_depth.as_ref().map(|b| b.span()),
             Section::SoftLightRadius => self.soft_light_radius.as_ref().map(|b| b.span()),
@@ -1111,7 +1557,11 @@ impl SceneFile {
                 .file_stem()
                 .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned())
         });
-        let camera = self.camera()?;
+        let camera = match &self.camera {
+            Some(c) => self.camera(c)?,
+            // Replaced by `with_imports` once the objects are known.
+            None => crate::import::default_camera(Aabb::EMPTY, 640, 480),
+        };
         let max_depth = match &self.max_depth {
             Some(d) => {
                 let v = *d.get_ref();
@@ -1170,19 +1620,10 @@ impl SceneFile {
         }
         let mut lights = Vec::with_capacity(self.lights.len());
         for (i, l) in self.lights.iter().enumerate() {
-            let l = l.get_ref();
-            let p = |f: &str| format!("lights[{i}].{f}");
-            lights.push(Light {
-                kind: LightKind::Point,
-                range: None,
-                position: vec3(&l.position, || p("position"))?.as_vec3(),
-                color: l
-                    .color
-                    .as_ref()
-                    .map_or(Ok(DVec3::ONE), |c| color(c, || p("color")))?
-                    .as_vec3(),
-                intensity: non_negative(&l.intensity, || p("intensity"))? as f32,
-            });
+            lights.push(light(i, l)?);
+        }
+        for (i, g) in self.light_grids.iter().enumerate() {
+            light_grid(i, g, &mut lights)?;
         }
         let light_mesh = match &self.light_mesh {
             Some(m) => m.get_ref().to_settings()?,
@@ -1201,8 +1642,8 @@ impl SceneFile {
         })
     }
 
-    fn camera(&self) -> R<Camera> {
-        let c = self.camera.get_ref();
+    fn camera(&self, camera: &Spanned<CameraDesc>) -> R<Camera> {
+        let c = camera.get_ref();
         let p = |f: &str| format!("camera.{f}");
         let width = c.width.as_ref().map_or(640, |w| *w.get_ref());
         let height = c.height.as_ref().map_or(480, |h| *h.get_ref());
@@ -1219,7 +1660,7 @@ impl SceneFile {
                     spanned(&c.width).or(spanned(&c.height)),
                 )
             };
-            return Err(Invalid::new(path, e.message).at(span.unwrap_or(self.camera.span())));
+            return Err(Invalid::new(path, e.message).at(span.unwrap_or(camera.span())));
         }
         let hfov = match &c.hfov {
             Some(h) => {

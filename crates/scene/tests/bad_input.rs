@@ -679,11 +679,12 @@ fn other_semantic_errors() {
             CAMERA.replace("look_at = [0, 0, 0]\n", ""),
             "scenes/bad.toml:1:1: camera: missing field `look_at`",
         ),
+        // Without [camera] a scene is fine (a default camera frames it);
+        // a camera without its position is not.
         (
-            "name = \"x\"\n".to_string(),
-            "scenes/bad.toml:1:1: missing field `camera`",
+            "[camera]\nlook_at = [0, 0, 0]\n".to_string(),
+            "scenes/bad.toml:1:1: camera: missing field `position`",
         ),
-        (String::new(), "scenes/bad.toml:1:1: missing field `camera`"),
     ];
     for (text, expect) in cases {
         let e = toml_err(text);
@@ -723,11 +724,11 @@ fn files_that_are_missing_unreadable_or_of_another_kind() {
     assert_eq!(e.to_string(), "no/such/scene.toml: file not found");
     let e = load("no/such/scene.json").unwrap_err();
     assert_eq!(e.to_string(), "no/such/scene.json: file not found");
-    let e = load("scene.obj").unwrap_err();
+    let e = load("scene.fbx").unwrap_err();
     assert!(matches!(e, SceneError::UnsupportedExtension { .. }));
     assert!(
         e.to_string()
-            .starts_with("scene.obj: unsupported file extension"),
+            .starts_with("scene.fbx: unsupported file extension"),
         "{e}"
     );
     let e = load("scene").unwrap_err();
