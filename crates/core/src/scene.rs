@@ -606,3 +606,54 @@ impl Scene {
             .map(|i| i as MaterialId)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(filter: Filter, wrap: Wrap) -> Texture {
+        // Texel x has value x (in every channel), 4 x 1.
+        Texture {
+            name: "ramp".into(),
+            width: 4,
+            height: 1,
+            texels: (0..4).map(|x| Vec3::splat(x as f32)).collect(),
+            wrap_u: wrap,
+            wrap_v: wrap,
+            filter,
+        }
+    }
+
+    fn at(t: &Texture, u: f32) -> f32 {
+        t.sample(Vec2::new(u, 0.5)).x
+    }
+
+    #[test]
+    fn nearest_picks_the_texel_under_the_coordinate_in_each_wrap_mode() {
+        let t = ramp(Filter::Nearest, Wrap::Repeat);
+        assert_eq!([at(&t, 0.1), at(&t, 0.3), at(&t, 0.99)], [0.0, 1.0, 3.0]);
+        assert_eq!([at(&t, 1.1), at(&t, -0.1)], [0.0, 3.0]);
+        let t = ramp(Filter::Nearest, Wrap::ClampToEdge);
+        assert_eq!([at(&t, 1.5), at(&t, -3.0)], [3.0, 0.0]);
+        let t = ramp(Filter::Nearest, Wrap::MirroredRepeat);
+        // 1.1 mirrors to 0.9, -0.1 to 0.1.
+        assert_eq!([at(&t, 1.1), at(&t, -0.1)], [3.0, 0.0]);
+        // Coordinates that are not finite, or huge, do not panic.
+        for u in [f32::NAN, f32::INFINITY, 1e30, -1e30] {
+            let _ = at(&t, u);
+            let _ = at(&ramp(Filter::Linear, Wrap::Repeat), u);
+        }
+    }
+
+    #[test]
+    fn linear_interpolates_between_texel_centres() {
+        let t = ramp(Filter::Linear, Wrap::ClampToEdge);
+        // Texel centres at (x + 1/2) / 4.
+        assert!((at(&t, 0.375) - 1.0).abs() < 1e-6);
+        assert!((at(&t, 0.5) - 1.5).abs() < 1e-6);
+        assert!((at(&t, 0.0) - 0.0).abs() < 1e-6);
+        // Repeat blends the last texel into the first across the seam.
+        let t = ramp(Filter::Linear, Wrap::Repeat);
+        assert!((at(&t, 0.0) - 1.5).abs() < 1e-6);
+    }
+}

@@ -17,7 +17,7 @@ use crate::SceneError;
 
 /// How glTF light intensities (candela for point and spot lights, lux for
 /// directional ones) become lightmesh's W/sr and W/m^2.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum LightUnits {
     /// [`LightUnits::Blender`] for files whose `asset.generator` is
     /// Blender's exporter, [`LightUnits::Photometric`] for all others.

@@ -1373,9 +1373,14 @@ impl SceneFile {
             cameras: Vec::new(),
         };
         let mut cameras = Vec::new();
+        // A file imported several times is read once, and its meshes are
+        // shared (instances of the two-level structure).
+        let mut cache = HashMap::new();
         for (i, import) in self.imports.iter().enumerate() {
             let at = |e: Invalid| e.into_error(file, text);
-            let part = self.import(i, import, base, &mut scene).map_err(at)??;
+            let part = self
+                .import(i, import, base, &mut cache, &mut scene)
+                .map_err(at)??;
             let imported = part.file.clone();
             loaded
                 .warnings
@@ -1442,6 +1447,7 @@ impl SceneFile {
         i: usize,
         import: &Spanned<ImportDesc>,
         base: Option<&Path>,
+        cache: &mut HashMap<(std::path::PathBuf, crate::LightUnits), crate::Imported>,
         scene: &mut Scene,
     ) -> R<Result<crate::import::Placed, SceneError>> {
         let d = import.get_ref();
@@ -1492,9 +1498,21 @@ impl SceneFile {
             );
         }
         let path = base.join(d.file.get_ref());
-        let part = match crate::load_part(&path, &options) {
-            Ok(part) => part,
-            Err(e) => return Ok(Err(e)),
+        let part = match cache.get(&(path.clone(), options.light_units)) {
+            Some(part) => {
+                // Warnings and notes were reported with the first placement.
+                let mut p = part.clone();
+                p.warnings.clear();
+                p.notes.clear();
+                p
+            }
+            None => match crate::load_part(&path, &options) {
+                Ok(part) => {
+                    cache.insert((path.clone(), options.light_units), part.clone());
+                    part
+                }
+                Err(e) => return Ok(Err(e)),
+            },
         };
         if let Some(name) = by_name
             .keys()

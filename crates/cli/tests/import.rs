@@ -1,0 +1,162 @@
+//! Scenes from other tools through the binary: `lightmesh info`, rendering
+//! an OBJ file, a native scene that imports one, and bad input.
+
+use std::path::PathBuf;
+use std::process::Output;
+
+mod common;
+use common::TempDir;
+
+fn shared() -> PathBuf {
+    let dir = std::env::var_os("LIGHTMESH_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
+    assert!(
+        dir.join("assets/bunny.obj").is_file(),
+        "{} has no assets/bunny.obj (set LIGHTMESH_SHARED)",
+        dir.display()
+    );
+    dir
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        text(&o.stdout),
+        text(&o.stderr)
+    );
+}
+
+fn input_error(o: &Output, parts: &[&str]) {
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "stderr:\n{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for p in parts {
+        assert!(err.contains(p), "{err:?} does not mention {p:?}");
+    }
+}
+
+#[test]
+fn info_summarises_an_obj_file_in_text_and_json() {
+    let dir = TempDir::new("info-obj");
+    let bunny = shared().join("assets/bunny.obj");
+    let o = dir.run(&["info", bunny.to_str().unwrap(), "--json", "info.json"]);
+    ok(&o);
+    let out = text(&o.stdout);
+    assert!(
+        out.contains("meshes       1 (3674 triangles; 3674 as placed)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("lights       1 (1 point, 0 spot, 0 directional)"),
+        "{out}"
+    );
+    assert!(out.contains("note: the file has no lights"), "{out}");
+    let j = dir.json("info.json");
+    assert_eq!(j["triangles"], 3674);
+    assert_eq!(j["instances"], 1);
+    assert_eq!(j["lights"]["point"], 1);
+    assert_eq!(j["warnings"].as_array().unwrap().len(), 0);
+    let b = &j["bounds"];
+    assert!(b[1][1].as_f64().unwrap() > 9.0, "{b}");
+}
+
+#[test]
+fn an_obj_renders_with_every_method_and_a_native_scene_lights_it_with_a_grid() {
+    let dir = TempDir::new("render-obj");
+    let bunny = shared().join("assets/bunny.obj");
+    for method in ["rrta", "lmm1"] {
+        let o = dir.run(&[
+            "render",
+            bunny.to_str().unwrap(),
+            "-o",
+            "bunny.png",
+            "--width",
+            "64",
+            "--method",
+            method,
+        ]);
+        ok(&o);
+        let img = image::open(dir.path("bunny.png")).unwrap().into_rgb8();
+        assert_eq!(img.dimensions(), (64, 48));
+        let lit = img.pixels().filter(|p| p[0] > 20).count();
+        assert!(lit > 200, "{method}: {lit} lit pixels");
+    }
+    std::fs::copy(&bunny, dir.path("bunny.obj")).unwrap();
+    dir.write(
+        "lit.toml",
+        r#"
+[camera]
+position = [0, 1.2, 3]
+look_at = [0, 0.5, 0]
+
+[materials.floor]
+albedo = 0.6
+
+[[objects]]
+type = "quad"
+material = "floor"
+size = [10, 10]
+
+[[imports]]
+file = "bunny.obj"
+transform = { scale = 0.1 }
+
+[[imports]]
+file = "bunny.obj"
+transform = { scale = 0.05, translate = [0.8, 0, 0] }
+
+[[light_grids]]
+min = [-2, 3, -2]
+max = [2, 3, 2]
+count = [10, 1, 20]
+intensity = 0.2
+"#,
+    );
+    let o = dir.run(&["info", "lit.toml"]);
+    ok(&o);
+    let out = text(&o.stdout);
+    // One mesh for the two imports of the same file: instances.
+    assert!(out.contains("meshes       2 ("), "{out}");
+    assert!(out.contains("instances    3 "), "{out}");
+    assert!(out.contains("lights       200 (200 point"), "{out}");
+    let o = dir.run(&[
+        "render", "lit.toml", "-o", "lit.png", "--width", "48", "--method", "lmm1",
+    ]);
+    ok(&o);
+}
+
+#[test]
+fn bad_import_input_exits_2_with_the_file_and_place() {
+    let dir = TempDir::new("bad-import");
+    let bunny = shared().join("assets/bunny.obj");
+    let b = bunny.to_str().unwrap();
+    input_error(
+        &dir.run(&["info", "missing.obj"]),
+        &["missing.obj: file not found"],
+    );
+    input_error(
+        &dir.run(&["render", b, "--camera", "side", "-o", "x.png"]),
+        &["--camera: no camera named \"side\" (the file has no cameras)"],
+    );
+    input_error(
+        &dir.run(&["render", "base", "--camera", "side", "-o", "x.png"]),
+        &["a built-in scene has one camera"],
+    );
+    input_error(
+        &dir.run(&["info", b, "--light-units", "lumens"]),
+        &["unknown light units \"lumens\""],
+    );
+    dir.write("nan.obj", "v 0 0 0\nv 1 0 0\nv 0 NaN 1\nf 1 2 3\n");
+    input_error(
+        &dir.run(&["render", "nan.obj", "-o", "x.png"]),
+        &["nan.obj:3:1: `v`: NaN is not a finite number"],
+    );
+    assert!(!dir.path("x.png").exists());
+}
