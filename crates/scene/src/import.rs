@@ -201,7 +201,7 @@ pub(crate) fn empty_scene(name: &str) -> Scene {
 /// looking at the centre with a 50 degree horizontal field of view, far
 /// enough that the bounding sphere fits.
 pub fn default_camera(bounds: Aabb, width: u32, height: u32) -> Camera {
-    let (center, radius) = if bounds.min.is_finite() && bounds.max.is_finite() {
+    let (mut center, radius) = if bounds.min.is_finite() && bounds.max.is_finite() {
         (
             (bounds.min + bounds.max) * 0.5,
             ((bounds.max - bounds.min).length() * 0.5).max(1e-3),
@@ -214,10 +214,19 @@ pub fn default_camera(bounds: Aabb, width: u32, height: u32) -> Camera {
     // The narrower of the two fields of view decides the distance.
     let half = (hfov_deg.to_radians() * 0.5).tan();
     let half_narrow = half.min(half / aspect);
-    let distance = radius / half_narrow.atan().sin();
     let dir = Vec3::new(0.0, 0.35, 1.0).normalize();
+    let frame = |center: Vec3, radius: f32| center + dir * (radius / half_narrow.atan().sin());
+    let mut position = frame(center, radius);
+    // Bounds too large for f32 (their size or the distance overflows, or
+    // rounding bends the view direction) are not framed: the camera looks
+    // at the origin instead.
+    let view = (center - position).normalize_or_zero();
+    if !(position.is_finite() && center.is_finite() && view.dot(-dir) > 0.999) {
+        center = Vec3::ZERO;
+        position = frame(center, 1.0);
+    }
     Camera {
-        position: center + dir * distance,
+        position,
         look_at: center,
         up: Vec3::Y,
         hfov_deg,
@@ -296,6 +305,21 @@ mod tests {
         let vhalf = ((c.hfov_deg.to_radians() * 0.5).tan() * 300.0 / 400.0).atan();
         assert!(d * vhalf.sin() >= r * 0.999);
         assert!(f.dot(center - c.position) > 0.0);
+    }
+
+    #[test]
+    fn default_camera_survives_huge_bounds() {
+        for b in [
+            Aabb::new(Vec3::splat(-3e38), Vec3::new(3e38, 1.0, 3e38)),
+            Aabb::new(Vec3::new(0.0, 0.0, 1e30), Vec3::new(1.0, 1.0, 1e30)),
+        ] {
+            let c = default_camera(b, 400, 300);
+            let f = (c.look_at - c.position).normalize();
+            assert!(
+                c.position.is_finite() && f.cross(c.up).length() > 0.5,
+                "{c:?}"
+            );
+        }
     }
 
     #[test]
