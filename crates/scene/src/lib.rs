@@ -66,6 +66,7 @@
 
 pub mod builtins;
 mod error;
+pub mod gltf;
 pub mod import;
 pub mod mesh;
 pub mod native;
