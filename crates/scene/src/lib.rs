@@ -66,6 +66,7 @@
 
 pub mod builtins;
 mod error;
+pub mod gltf;
 pub mod import;
 pub mod mesh;
 pub mod native;
@@ -163,6 +164,7 @@ pub fn load_part(path: &Path, opts: &ImportOptions) -> Result<Imported, SceneErr
     let file = path.display().to_string();
     let part = match extension(path).as_deref() {
         Some("obj") => obj::load_obj(path, opts)?,
+        Some("gltf" | "glb") => gltf::load_gltf(path, opts)?,
         _ => return Err(SceneError::UnsupportedExtension { file }),
     };
     part.check(&file)?;

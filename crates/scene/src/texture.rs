@@ -1,63 +1,82 @@
 //! Texture images (PNG, JPEG) decoded into the core's linear
 //! [`Texture`]s, with limits on their size checked before decoding.
 
-use std::io::Cursor;
 use std::path::Path;
 
-use image::{ImageReader, Limits};
 use lightmesh_core::glam::Vec3;
 use lightmesh_core::scene::{Filter, MAX_TEXTURE_SIDE, Texture, Wrap};
 
-/// The sRGB transfer function undone, for an 8-bit channel.
-fn srgb_to_linear(c: u8) -> f32 {
-    let c = c as f32 / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
+/// Most texels of one texture (8192 x 8192), checked before decoding.
+pub const MAX_TEXELS: u64 = 1 << 26;
+
+/// Decodes a PNG or JPEG image of sRGB colour into linear texels, refusing
+/// images over [`MAX_TEXTURE_SIDE`] a side or [`MAX_TEXELS`] in all before
+/// decoding them. Errors are messages for the caller to place.
+pub fn decode_srgb(bytes: &[u8]) -> Result<(u32, u32, Vec<Vec3>), String> {
+    use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
+    let mut reader = ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| e.to_string())?;
+    if !matches!(reader.format(), Some(ImageFormat::Png | ImageFormat::Jpeg)) {
+        return Err("is neither PNG nor JPEG (the formats lightmesh reads)".into());
     }
+    let mut limits = Limits::default();
+    limits.max_image_width = Some(MAX_TEXTURE_SIDE);
+    limits.max_image_height = Some(MAX_TEXTURE_SIDE);
+    reader.limits(limits);
+    let decoder = reader.into_decoder().map_err(|e| e.to_string())?;
+    let (w, h) = decoder.dimensions();
+    if w == 0 || h == 0 || w as u64 * h as u64 > MAX_TEXELS {
+        return Err(format!(
+            "{w}x{h} texels is empty or more than the limit of {MAX_TEXELS}"
+        ));
+    }
+    let image = DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
+    let srgb = |c: f32| {
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let texels = match image {
+        DynamicImage::ImageLuma16(_)
+        | DynamicImage::ImageLumaA16(_)
+        | DynamicImage::ImageRgb16(_)
+        | DynamicImage::ImageRgba16(_) => {
+            let lut: Vec<f32> = (0..=u16::MAX).map(|v| srgb(v as f32 / 65535.0)).collect();
+            image
+                .to_rgb16()
+                .pixels()
+                .map(|p| Vec3::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]))
+                .collect()
+        }
+        _ => {
+            let lut: Vec<f32> = (0..=u8::MAX).map(|v| srgb(v as f32 / 255.0)).collect();
+            image
+                .to_rgb8()
+                .pixels()
+                .map(|p| Vec3::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize]))
+                .collect()
+        }
+    };
+    Ok((w, h, texels))
 }
 
 /// Decodes an image file's bytes (PNG or JPEG, told apart by their
-/// content) into a texture of sRGB-encoded colour made linear. Images larger
-/// than [`MAX_TEXTURE_SIDE`] on a side are refused from their header, before
-/// anything is allocated for their pixels.
+/// content) into a texture of sRGB-encoded colour made linear
+/// ([`decode_srgb`]).
 pub fn decode_texture(
     bytes: &[u8],
     name: &str,
     wrap: [Wrap; 2],
     filter: Filter,
 ) -> Result<Texture, String> {
-    let mut reader = ImageReader::new(Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| format!("cannot read the image: {e}"))?;
-    if reader.format().is_none() {
-        return Err("not a PNG or JPEG image".into());
-    }
-    let mut limits = Limits::default();
-    limits.max_image_width = Some(MAX_TEXTURE_SIDE);
-    limits.max_image_height = Some(MAX_TEXTURE_SIDE);
-    limits.max_alloc = Some(1 << 30);
-    reader.limits(limits);
-    let img = reader
-        .decode()
-        .map_err(|e| format!("cannot decode the image: {e}"))?
-        .into_rgb8();
-    let table: Vec<f32> = (0..=255).map(srgb_to_linear).collect();
-    let texels = img
-        .pixels()
-        .map(|p| {
-            Vec3::new(
-                table[p[0] as usize],
-                table[p[1] as usize],
-                table[p[2] as usize],
-            )
-        })
-        .collect();
+    let (width, height, texels) = decode_srgb(bytes)?;
     Ok(Texture {
         name: name.to_string(),
-        width: img.width(),
-        height: img.height(),
+        width,
+        height,
         texels,
         wrap_u: wrap[0],
         wrap_v: wrap[1],
@@ -82,6 +101,8 @@ pub fn read_texture(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use std::io::Cursor;
 
     fn png(w: u32, h: u32, rgb: [u8; 3]) -> Vec<u8> {
         let img = image::RgbImage::from_pixel(w, h, image::Rgb(rgb));
@@ -125,7 +146,6 @@ mod tests {
         let mut p = png(1, 1, [0, 0, 0]);
         p[16..20].copy_from_slice(&100_000u32.to_be_bytes());
         p[20..24].copy_from_slice(&100_000u32.to_be_bytes());
-        let e = decode_texture(&p, "t", [Wrap::Repeat; 2], Filter::Linear).unwrap_err();
-        assert!(e.contains("decode"), "{e}");
+        assert!(decode_texture(&p, "t", [Wrap::Repeat; 2], Filter::Linear).is_err());
     }
 }

@@ -206,7 +206,7 @@ fn bad_obj_input_names_the_file_the_place_and_the_problem() {
     write(&dir, "nothere.png", "not a png");
     let msg = load_obj(&p, &opts()).unwrap_err().to_string();
     assert!(
-        msg.contains("materials (m).map_Kd") && msg.contains("not a PNG or JPEG"),
+        msg.contains("materials (m).map_Kd") && msg.contains("neither PNG nor JPEG"),
         "{msg}"
     );
     // A negative colour.
