@@ -31,13 +31,24 @@
 //! it; between equal volumes the later one wins), else the outer level. Each
 //! level's lattice extends `r` past its box, so points near a region's face
 //! still find a whole interpolation sphere.
+//!
+//! # Dynamic scenes
+//! The paper's "Dynamic scenes" (`shared/docs/PAPER.md`): a mask depends only
+//! on the geometry and on the lights' positions, so the camera, materials and
+//! light colours or intensities can change freely between frames. A moving
+//! light invalidates its own bit, and a moving object the masks of light
+//! points whose segments might cross where it went.
+//! [`LightMesh::next_frame`] carries a mesh to the next frame by those rules:
+//! it keeps every mask that stays valid, retraces moved lights' bits, and
+//! drops the rest, which are then traced again lazily when needed.
 
 use std::ptr;
 use std::sync::atomic::{AtomicPtr, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 use std::time::Instant;
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
 use crate::accel::Accelerator;
 use crate::geometry::{Aabb, Ray};
@@ -705,6 +716,23 @@ impl Level {
         })
     }
 
+    /// The same lattice (name, box, parameters, origin and dimensions) with
+    /// empty storage; its key is set by the mesh that takes it.
+    fn empty_copy(&self) -> Self {
+        let max_dim = *self.dims.iter().max().expect("three axes") as u64;
+        Self {
+            name: self.name.clone(),
+            bounds: self.bounds,
+            params: self.params,
+            origin: self.origin,
+            inv_step: self.inv_step,
+            dims: self.dims,
+            volume: self.volume,
+            tree: Tree::new(max_dim),
+            key: self.key,
+        }
+    }
+
     /// How far, in cells, rounding can move a distance computed near the
     /// lattice coordinates `u` within `radius`: a few ulps of the largest
     /// coordinate involved, with a floor.
@@ -786,6 +814,127 @@ pub struct MeshCounters {
     pub table_bytes: u64,
 }
 
+/// What changed between the frame a mesh was filled for and the next one
+/// (the paper's "Dynamic scenes"; see [`LightMesh::next_frame`]).
+#[derive(Clone, Copy, Debug)]
+pub struct FrameChange<'a> {
+    /// The next frame's lights: same number and order as the mesh's.
+    pub lights: &'a [Light],
+    /// World-space boxes swept by the objects that moved between the two
+    /// frames (for each moved object, the union of its old and new world
+    /// bounds). Conservative: a box may be larger than the object, never
+    /// smaller. An empty box is ignored, an infinite one covers everything.
+    pub swept: &'a [Aabb],
+}
+
+/// What [`LightMesh::next_frame`] did, for the per-frame statistics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FrameReuse {
+    /// Computed light points carried over with their mask unchanged or with
+    /// moved lights' bits retraced.
+    pub kept: u64,
+    /// Computed light points dropped because a segment to some light that did
+    /// not move could cross a swept box (they are traced again, lazily, if a
+    /// shading point needs them).
+    pub invalidated: u64,
+    /// Lights whose position (or, for a directional light, direction) changed.
+    pub lights_moved: u32,
+    /// Shadow segments traced to refresh moved lights' bits on kept points.
+    pub segments: u64,
+}
+
+/// Margin of the swept-box test, relative to the largest coordinate
+/// magnitude involved (the box's, and the segment's ends'; at least 1): each
+/// swept box is grown by `SWEPT_MARGIN * (1 + magnitude)` on every side before
+/// a segment is tested against it. The accelerator finds hits in object space
+/// (a transformed ray, the watertight triangle test, the sphere's quadratic)
+/// and world bounds are transformed corners, each rounded in `f32`, so a hit
+/// can lie a little outside its object's world box. Measured
+/// (`crates/core/tests/dynamic.rs`): at most 6 ulps of the magnitude for
+/// transforms of condition number up to 100, 37 up to a few thousand
+/// (sheared), growing slowly beyond; 256 ulps leaves a wide margin and is
+/// 3 mm at 100 m from the origin.
+pub const SWEPT_MARGIN: f32 = 256.0 * f32::EPSILON;
+
+/// A swept box prepared for [`LightMesh::next_frame`]'s conservative test,
+/// in `f64` (whose rounding is negligible beside [`SWEPT_MARGIN`]).
+struct SweptBox {
+    min: DVec3,
+    max: DVec3,
+    /// Largest coordinate magnitude of the box.
+    magnitude: f64,
+    /// The box is not finite: it may meet any segment.
+    everything: bool,
+}
+
+impl SweptBox {
+    /// `None` for an empty box, which meets nothing.
+    fn new(b: &Aabb, index: usize) -> Result<Option<Self>, ValidationError> {
+        if b.min.is_nan() || b.max.is_nan() {
+            return Err(err(
+                format!("swept[{index}]"),
+                format!("box {} .. {} has a NaN coordinate", b.min, b.max),
+            ));
+        }
+        if b.is_empty() {
+            return Ok(None);
+        }
+        let (min, max) = (b.min.as_dvec3(), b.max.as_dvec3());
+        Ok(Some(Self {
+            min,
+            max,
+            magnitude: min.abs().max(max.abs()).max_element(),
+            everything: !(b.min.is_finite() && b.max.is_finite()),
+        }))
+    }
+
+    /// The margin for a segment whose ends have coordinates up to `m` in
+    /// magnitude.
+    #[inline]
+    fn margin(&self, m: f64) -> f64 {
+        SWEPT_MARGIN as f64 * (1.0 + self.magnitude.max(m))
+    }
+
+    /// Whether the box grown by the margin for magnitude `m` overlaps
+    /// `[lo, hi]`.
+    #[inline]
+    fn overlaps(&self, lo: DVec3, hi: DVec3, m: f64) -> bool {
+        let g = self.margin(m);
+        self.everything || ((self.min - g).cmple(hi).all() && (self.max + g).cmpge(lo).all())
+    }
+
+    /// Whether `o + t d`, `0 <= t <= t_end`, can meet the box: the slab test
+    /// against the box grown by the margin for magnitude `m`. A direction that
+    /// is not finite, or zero on a ray without end, may meet anything.
+    #[inline]
+    fn meets(&self, o: DVec3, d: DVec3, t_end: f64, m: f64) -> bool {
+        if self.everything || !(o.is_finite() && d.is_finite()) {
+            return true;
+        }
+        if t_end.is_infinite() && d == DVec3::ZERO {
+            return true;
+        }
+        let g = self.margin(m);
+        let (lo, hi) = (self.min - g, self.max + g);
+        let (mut t0, mut t1) = (0.0f64, t_end);
+        for a in 0..3 {
+            if d[a] == 0.0 {
+                if o[a] < lo[a] || o[a] > hi[a] {
+                    return false;
+                }
+                continue;
+            }
+            let (n, f) = ((lo[a] - o[a]) / d[a], (hi[a] - o[a]) / d[a]);
+            t0 = t0.max(n.min(f));
+            t1 = t1.min(n.max(f));
+            if t0 > t1 {
+                return false;
+            }
+        }
+        true
+    }
+}
+
 /// The light mesh: levels, their sparse storage, and the lights it masks.
 pub struct LightMesh {
     /// Regions first, smallest first (later first among equal volumes); the
@@ -838,6 +987,47 @@ fn floor(x: f32) -> f32 {
 #[inline]
 fn ceil(x: f32) -> f32 {
     -floor(-x)
+}
+
+/// Gives `levels` the keys of a new mesh: a serial number no other mesh has,
+/// and each level's index.
+fn set_keys(levels: &mut [Level]) {
+    static SERIAL: AtomicU64 = AtomicU64::new(0);
+    let serial = SERIAL.fetch_add(1, Ordering::Relaxed);
+    for (i, l) in levels.iter_mut().enumerate() {
+        l.key = (serial, i);
+    }
+}
+
+/// What a mask needs of a light: its position, or for a directional light
+/// the unit direction towards it with `true`.
+fn light_key(l: &Light) -> (Vec3, bool) {
+    match l.kind {
+        LightKind::Directional { direction } => (-direction, true),
+        _ => (l.position, false),
+    }
+}
+
+/// `V(i, x)` for the light keyed `light` ([`light_key`]): one shadow segment
+/// from the light point `x` to the light, or a ray without end towards a
+/// directional light. A light at `x` itself is visible.
+#[inline]
+fn light_visible<A: Accelerator>(light: (Vec3, bool), x: Vec3, accel: &A) -> bool {
+    let (l, directional) = light;
+    if directional {
+        !accel.occluded(&Ray::new(x, l), f32::INFINITY)
+    } else {
+        let v = l - x;
+        let len = v.length();
+        len == 0.0 || !accel.occluded(&Ray::new(x, v / len), len)
+    }
+}
+
+/// Index within its brick of lattice point `c`.
+#[inline]
+fn cell_index(c: [u32; 3]) -> usize {
+    let m = (1u32 << BRICK_BITS) - 1;
+    ((c[0] & m) | ((c[1] & m) << BRICK_BITS) | ((c[2] & m) << (2 * BRICK_BITS))) as usize
 }
 
 fn resolve(
@@ -920,21 +1110,11 @@ impl LightMesh {
             }
             levels.push(outer_level);
         }
-        static SERIAL: AtomicU64 = AtomicU64::new(0);
-        let serial = SERIAL.fetch_add(1, Ordering::Relaxed);
-        for (i, l) in levels.iter_mut().enumerate() {
-            l.key = (serial, i);
-        }
+        set_keys(&mut levels);
         Ok(Self {
             levels,
             has_outer,
-            lights: lights
-                .iter()
-                .map(|l| match l.kind {
-                    LightKind::Directional { direction } => (-direction, true),
-                    _ => (l.position, false),
-                })
-                .collect(),
+            lights: lights.iter().map(light_key).collect(),
             masks: MaskTable::new(lights.len()),
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
@@ -1181,9 +1361,7 @@ impl LightMesh {
             level.dims
         );
         let brick = level.tree.brick(c);
-        let m = (1u32 << BRICK_BITS) - 1;
-        let local = (c[0] & m) | ((c[1] & m) << BRICK_BITS) | ((c[2] & m) << (2 * BRICK_BITS));
-        let cell = &brick.cells[local as usize];
+        let cell = &brick.cells[cell_index(c)];
         let overflows = &level.tree.overflows;
         let v = cell.load(Ordering::Acquire);
         if v >= FIRST_ID {
@@ -1245,15 +1423,8 @@ impl LightMesh {
     /// point `x` to each light.
     pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
         let mut mask = vec![0u64; self.masks.words];
-        for (i, &(l, directional)) in self.lights.iter().enumerate() {
-            let visible = if directional {
-                !accel.occluded(&Ray::new(x, l), f32::INFINITY)
-            } else {
-                let v = l - x;
-                let len = v.length();
-                len == 0.0 || !accel.occluded(&Ray::new(x, v / len), len)
-            };
-            if visible {
+        for (i, &light) in self.lights.iter().enumerate() {
+            if light_visible(light, x, accel) {
                 mask[i / 64] |= 1 << (i % 64);
             }
         }
@@ -1296,6 +1467,175 @@ impl LightMesh {
     }
 }
 
+/// Whether two light keys ([`light_key`]) trace different segments: any bit
+/// that differs (`-0.0` and `0.0` give rays of different slab inverses).
+fn light_moved(a: (Vec3, bool), b: (Vec3, bool)) -> bool {
+    a.1 != b.1 || a.0.to_array().map(f32::to_bits) != b.0.to_array().map(f32::to_bits)
+}
+
+impl LightMesh {
+    /// The mesh for the next frame of an animation (the paper's "Dynamic
+    /// scenes"): the same levels (lattices, at the same coordinates), holding
+    /// every mask of this one that stays valid. `accel` is the NEXT frame's
+    /// geometry.
+    ///
+    /// For each computed light point of this mesh:
+    /// - if a segment from it to some light that did not move can cross a box
+    ///   of `change.swept` (a conservative segment/box test, the box grown by
+    ///   [`SWEPT_MARGIN`]; towards a directional light, the ray without end),
+    ///   it is dropped: left empty, to be traced again lazily if a shading
+    ///   point needs it;
+    /// - else it is kept, and the bits of the lights that moved are retraced
+    ///   against `accel`, one segment per moved light (in parallel).
+    ///
+    /// So camera, material, light colour and intensity changes keep every
+    /// mask; a moving light retraces only its own bit; a moving object drops
+    /// only the masks whose segments it could have crossed. Every stored
+    /// mask is then, bit for bit, what [`LightMesh::evaluate`] gives against
+    /// `accel`: a frame rendered inside a sequence is the frame rendered on
+    /// its own. That holds for accelerators where an object's occlusion of a
+    /// segment does not depend on where the others are (as in
+    /// [`crate::accel::SceneAccel`], whose top level only culls).
+    ///
+    /// The new mesh's lights are `change.lights`; its counters start with
+    /// `computed` = the kept points and `segments` = the segments traced here.
+    /// Errors: a light count other than this mesh's, or a swept box with a NaN.
+    pub fn next_frame<A: Accelerator + Sync>(
+        &self,
+        change: &FrameChange,
+        accel: &A,
+    ) -> Result<(LightMesh, FrameReuse), ValidationError> {
+        if change.lights.len() != self.lights.len() {
+            return Err(err(
+                "lights",
+                format!(
+                    "the next frame has {} lights, the light mesh {}: a mesh carries over only \
+                     while the lights keep their number and order",
+                    change.lights.len(),
+                    self.lights.len()
+                ),
+            ));
+        }
+        let mut boxes = Vec::new();
+        for (i, b) in change.swept.iter().enumerate() {
+            boxes.extend(SweptBox::new(b, i)?);
+        }
+        let keys: Vec<(Vec3, bool)> = change.lights.iter().map(light_key).collect();
+        // The lights that moved (their bits are retraced) and those that did
+        // not (their segments are tested against the swept boxes).
+        let mut moved = Vec::new();
+        let mut still_points = Vec::new();
+        let mut still_dirs = Vec::new();
+        for (i, (&old, &new)) in self.lights.iter().zip(&keys).enumerate() {
+            if light_moved(old, new) {
+                moved.push((i, new));
+            } else if new.1 {
+                still_dirs.push(new.0.as_dvec3());
+            } else {
+                still_points.push(new.0);
+            }
+        }
+        // The box of the still point lights: where no box meets the hull of
+        // a light point and these lights, none of its segments to them can
+        // meet it either.
+        let lights_box = Aabb::from_points(still_points.iter().copied());
+        let (lights_lo, lights_hi) = (lights_box.min.as_dvec3(), lights_box.max.as_dvec3());
+        let lights_magnitude = lights_lo.abs().max(lights_hi.abs()).max_element();
+        // A still light that is not finite traces segments no box test can
+        // bound: any swept box may meet them.
+        let odd_light = still_points.iter().any(|l| !l.is_finite())
+            || still_dirs.iter().any(|d| !d.is_finite());
+
+        let mut levels: Vec<Level> = self.levels.iter().map(Level::empty_copy).collect();
+        set_keys(&mut levels);
+        let next = LightMesh {
+            levels,
+            has_outer: self.has_outer,
+            lights: keys,
+            masks: MaskTable::new(change.lights.len()),
+            computed: AtomicU64::new(0),
+            segments: AtomicU64::new(0),
+        };
+
+        // Whether a segment from `x` to some still light can cross a swept box.
+        let crosses = |x: Vec3| -> bool {
+            if odd_light && !boxes.is_empty() {
+                return true;
+            }
+            let o = x.as_dvec3();
+            let ox = o.abs().max_element();
+            boxes.iter().any(|b| {
+                let m = ox.max(lights_magnitude);
+                let near_points =
+                    !still_points.is_empty() && b.overlaps(lights_lo.min(o), lights_hi.max(o), m);
+                (near_points
+                    && still_points.iter().any(|&l| {
+                        // `evaluate` traces nothing for a light at `x`.
+                        (l - x).length() != 0.0 && {
+                            let l = l.as_dvec3();
+                            b.meets(o, l - o, 1.0, ox.max(l.abs().max_element()))
+                        }
+                    }))
+                    || still_dirs.iter().any(|&d| b.meets(o, d, f64::INFINITY, ox))
+            })
+        };
+
+        let points = self.computed_points();
+        let words = self.masks.words;
+        let kept: u64 = points
+            .par_iter()
+            .map_init(
+                || vec![0u64; words],
+                |mask, &(li, c, id)| {
+                    let x = self.levels[li].point(c);
+                    if crosses(x) {
+                        return 0u64;
+                    }
+                    for (w, v) in mask.iter_mut().zip(self.mask(id)) {
+                        *w = v;
+                    }
+                    for &(i, key) in &moved {
+                        let bit = 1u64 << (i % 64);
+                        if light_visible(key, x, accel) {
+                            mask[i / 64] |= bit;
+                        } else {
+                            mask[i / 64] &= !bit;
+                        }
+                    }
+                    next.store(li, c, mask);
+                    1
+                },
+            )
+            .sum();
+        let segments = kept * moved.len() as u64;
+        next.segments.store(segments, Ordering::Relaxed);
+        let reuse = FrameReuse {
+            kept,
+            invalidated: points.len() as u64 - kept,
+            lights_moved: moved.len() as u32,
+            segments,
+        };
+        Ok((next, reuse))
+    }
+
+    /// Stores `mask` as the computed mask of light point `c` of level
+    /// `level` (an index into [`LightMesh::levels`]), which must be empty:
+    /// interns it, gives it a palette slot and publishes the cell, as a
+    /// lazy lookup would. Returns the mask's id.
+    fn store(&self, level: usize, c: [u32; 3], mask: &[u64]) -> u32 {
+        let level = &self.levels[level];
+        let brick = level.tree.brick(c);
+        let cell = &brick.cells[cell_index(c)];
+        let claimed = cell.compare_exchange(EMPTY, BUSY, Ordering::Acquire, Ordering::Acquire);
+        assert!(claimed.is_ok(), "light point {c:?} stored twice");
+        let id = self.masks.intern(mask);
+        let slot = brick.slot_of(id, &level.tree.overflows);
+        cell.store(FIRST_ID + slot as u8, Ordering::Release);
+        self.computed.fetch_add(1, Ordering::Relaxed);
+        id
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1317,6 +1657,40 @@ mod tests {
             assert_eq!(got, expect, "id {id}");
             expect.1 += 1;
         }
+    }
+
+    #[test]
+    fn swept_boxes_meet_segments_within_their_margin() {
+        let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        let sb = SweptBox::new(&b, 0).unwrap().unwrap();
+        let g = sb.margin(2.0);
+        let d = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
+        // Through the box, along an axis (zero components) and diagonally.
+        assert!(sb.meets(d(-1.0, 0.5, 0.5), d(3.0, 0.0, 0.0), 1.0, 2.0));
+        assert!(sb.meets(d(-1.0, -1.0, -1.0), d(3.0, 3.0, 3.0), 1.0, 2.0));
+        // Starting or ending inside.
+        assert!(sb.meets(d(0.5, 0.5, 0.5), d(9.0, 0.0, 0.0), 1.0, 2.0));
+        assert!(sb.meets(d(-2.0, 0.5, 0.5), d(2.5, 0.0, 0.0), 1.0, 2.0));
+        // Stopping short: within the margin it meets, beyond it does not.
+        let short = |gap: f64| sb.meets(d(-2.0, 0.5, 0.5), d(2.0 - gap, 0.0, 0.0), 1.0, 2.0);
+        assert!(short(0.5 * g));
+        assert!(!short(2.0 * g));
+        // Passing beside the box, within and beyond the margin, along an axis.
+        assert!(sb.meets(d(-1.0, 1.0 + 0.5 * g, 0.5), d(3.0, 0.0, 0.0), 1.0, 2.0));
+        assert!(!sb.meets(d(-1.0, 1.0 + 2.0 * g, 0.5), d(3.0, 0.0, 0.0), 1.0, 2.0));
+        // Rays without end: towards the box, and away from it.
+        assert!(sb.meets(d(-5.0, 0.5, 0.5), d(1.0, 0.01, 0.0), f64::INFINITY, 5.0));
+        assert!(!sb.meets(d(-5.0, 0.5, 0.5), d(-1.0, 0.0, 0.0), f64::INFINITY, 5.0));
+        // Degenerate directions may meet anything.
+        assert!(sb.meets(d(-5.0, 0.5, 0.5), DVec3::ZERO, f64::INFINITY, 5.0));
+        assert!(sb.meets(d(-5.0, 0.5, 0.5), d(f64::NAN, 0.0, 0.0), 1.0, 5.0));
+        // Overlaps of hulls, and boxes that are empty or infinite.
+        assert!(sb.overlaps(d(1.0 + 0.5 * g, 0.0, 0.0), d(3.0, 1.0, 1.0), 2.0));
+        assert!(!sb.overlaps(d(1.0 + 2.0 * g, 0.0, 0.0), d(3.0, 1.0, 1.0), 2.0));
+        assert!(SweptBox::new(&Aabb::EMPTY, 0).unwrap().is_none());
+        let all = Aabb::new(Vec3::NEG_INFINITY, Vec3::INFINITY);
+        let all = SweptBox::new(&all, 0).unwrap().unwrap();
+        assert!(all.meets(d(1e9, 0.0, 0.0), d(1.0, 0.0, 0.0), 1.0, 1e9));
     }
 
     #[test]
