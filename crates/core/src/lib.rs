@@ -49,6 +49,7 @@
 //! ```
 
 pub mod accel;
+pub mod animation;
 pub mod bvh;
 pub mod camera;
 pub mod film;
