@@ -197,6 +197,7 @@ impl Imported {
             warnings: self.warnings,
             notes: self.notes,
             cameras: self.cameras,
+            animation: None,
         })
     }
 }

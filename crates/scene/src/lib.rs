@@ -64,6 +64,7 @@
 //! [`resolve`] is what a command line wants: a file if there is one, else a
 //! built-in of that name.
 
+pub mod animations;
 pub mod builtins;
 mod error;
 pub mod gltf;
@@ -83,7 +84,7 @@ use lightmesh_core::scene::Scene;
 pub use builtins::{BUILTINS, builtin};
 pub use error::{Location, SceneError};
 pub use import::{ImportOptions, Imported, LightUnits, NamedCamera};
-pub use native::parse_toml;
+pub use native::{parse_toml, parse_toml_with};
 pub use reference::{parse_reference_json, to_reference_json};
 pub use street::street;
 
@@ -98,6 +99,8 @@ pub struct Loaded {
     /// The named cameras a glTF file (or a native file's imports) holds,
     /// which `LoadOptions::camera` chooses from.
     pub cameras: Vec<NamedCamera>,
+    /// Keyframes over the scene, if it is animated.
+    pub animation: Option<lightmesh_core::animation::Animation>,
 }
 
 impl Loaded {
@@ -107,6 +110,7 @@ impl Loaded {
             warnings: Vec::new(),
             notes: Vec::new(),
             cameras: Vec::new(),
+            animation: None,
         }
     }
 }
@@ -253,7 +257,11 @@ pub fn resolve_with(arg: &str, opts: &LoadOptions) -> Result<Loaded, SceneError>
                             .into(),
                 });
             }
-            return Ok(Loaded::plain(scene));
+            let animation = animations::builtin_animation(arg, &scene);
+            return Ok(Loaded {
+                animation,
+                ..Loaded::plain(scene)
+            });
         }
         if path.extension().is_none() {
             return Err(SceneError::UnknownBuiltin {

@@ -21,9 +21,10 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
 
+use lightmesh_core::animation::{Animation, Interpolation, Target, Track, Value};
 use lightmesh_core::camera::Camera;
 use lightmesh_core::geometry::Aabb;
-use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3, Vec3};
+use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3, Quat, Vec3};
 use lightmesh_core::lightmesh::{LightMeshSettings, MeshRegion};
 use lightmesh_core::scene::{
     Light, LightKind, MAX_DEPTH, MAX_IMAGE_SIDE, Material, Object, Scene, Shape,
@@ -78,6 +79,7 @@ pub struct SceneFile {
     pub light_grids: Vec<Spanned<LightGridDesc>>,
     #[serde(default)]
     pub imports: Vec<Spanned<ImportDesc>>,
+    pub animation: Option<Spanned<AnimationDesc>>,
     pub light_mesh: Option<Spanned<LightMeshDesc>>,
 }
 
@@ -222,6 +224,72 @@ pub struct LightGridDesc {
     pub count: Spanned<[u32; 3]>,
     pub color: Option<Spanned<Vec3OrScalar>>,
     pub intensity: Spanned<f64>,
+}
+
+/// `[animation]`: keyframe tracks, played at `fps` (default 24) for
+/// `duration` seconds (default: the last key's time). Each
+/// `[[animation.tracks]]` animates one `target` through `times` (seconds,
+/// increasing) and as many `values`, with `interpolation` `linear`
+/// (default), `smooth` (Catmull-Rom through the keys) or `step`.
+///
+/// Targets: `camera.position`, `camera.look_at`, `camera.hfov`;
+/// `lights[I].position`, `.direction`, `.color`, `.intensity` (I counts
+/// `[[lights]]`, then `[[light_grids]]`, then imported lights);
+/// `materials.NAME.albedo`, `.ks`, `.n`, `.kr`; `objects.NAME.translate`
+/// (world-space offset), `.rotate_deg` (`[x, y, z]` degrees about the
+/// object's own origin, `Rz Ry Rx`), `.scale` (in the object's own frame).
+///
+/// ```
+/// let scene = lightmesh_scene::parse_toml_with(r#"
+/// # [camera]
+/// # position = [0, 1, 5]
+/// # look_at = [0, 0, 0]
+/// # [materials.white]
+/// # albedo = 1
+/// # [[objects]]
+/// # type = "sphere"
+/// # name = "ball"
+/// # material = "white"
+/// # radius = 1
+/// # [[lights]]
+/// # position = [0, 5, 0]
+/// # intensity = 10
+/// [animation]
+/// fps = 24
+/// duration = 2
+///
+/// [[animation.tracks]]
+/// target = "objects.ball.translate"
+/// times = [0, 1, 2]
+/// values = [[0, 0, 0], [2, 0, 0], [0, 0, 0]]
+/// interpolation = "smooth"
+///
+/// [[animation.tracks]]
+/// target = "lights[0].intensity"
+/// times = [0, 0.5, 1]
+/// values = [10, 0, 10]
+/// interpolation = "step"
+/// "#, "anim.toml", None, &Default::default())?;
+/// assert_eq!(scene.animation.unwrap().frames(), 48);
+/// # Ok::<(), lightmesh_scene::SceneError>(())
+/// ```
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnimationDesc {
+    pub fps: Option<Spanned<f64>>,
+    pub duration: Option<Spanned<f64>>,
+    #[serde(default)]
+    pub tracks: Vec<Spanned<TrackDesc>>,
+}
+
+/// One `[[animation.tracks]]` entry (see [`AnimationDesc`]).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackDesc {
+    pub target: Spanned<String>,
+    pub interpolation: Option<Spanned<String>>,
+    pub times: Spanned<Vec<f64>>,
+    pub values: Spanned<Vec<Vec3OrScalar>>,
 }
 
 /// Most lights one `[[light_grids]]` entry makes.
@@ -1075,6 +1143,163 @@ fn non_negative(v: &Spanned<f64>, path: impl FnOnce() -> String) -> R<f64> {
     Ok(x)
 }
 
+/// `[animation]` over the finished `scene` (imports included).
+fn animation(a: &Spanned<AnimationDesc>, scene: &Scene) -> R<Animation> {
+    let d = a.get_ref();
+    let fps = match &d.fps {
+        Some(f) => {
+            let v = num(f, || "animation.fps".into())?;
+            if !(v > 0.0 && v <= 1000.0) {
+                return Err(Invalid::new(
+                    "animation.fps",
+                    format!("{} is not in (0, 1000]", fmt_num(v)),
+                )
+                .at(f.span()));
+            }
+            v as f32
+        }
+        None => 24.0,
+    };
+    let mut tracks = Vec::with_capacity(d.tracks.len());
+    let mut last = 0.0f32;
+    for (i, t) in d.tracks.iter().enumerate() {
+        let name = format!("animation.tracks[{i}]");
+        let p = |f: &str| format!("{name}.{f}");
+        let t = t.get_ref();
+        let target = target(t.target.get_ref(), scene)
+            .map_err(|m| Invalid::new(p("target"), m).at(t.target.span()))?;
+        let interpolation = match t
+            .interpolation
+            .as_ref()
+            .map(|s| (s.get_ref().as_str(), s.span()))
+        {
+            None | Some(("linear", _)) => Interpolation::Linear,
+            Some(("smooth", _)) => Interpolation::Smooth,
+            Some(("step", _)) => Interpolation::Step,
+            Some((other, span)) => {
+                return Err(Invalid::new(
+                    p("interpolation"),
+                    format!("unknown interpolation {other:?} (expected linear, smooth or step)"),
+                )
+                .at(span));
+            }
+        };
+        let mut times = Vec::with_capacity(t.times.get_ref().len());
+        for (k, &x) in t.times.get_ref().iter().enumerate() {
+            let x = to_f32(x)
+                .map_err(|m| Invalid::new(p(&format!("times[{k}]")), m).at(t.times.span()))?;
+            times.push(x);
+        }
+        let mut values = Vec::with_capacity(t.values.get_ref().len());
+        for (k, v) in t.values.get_ref().iter().enumerate() {
+            let v = crate::error::to_f32x3(v.0)
+                .map_err(|m| Invalid::new(p(&format!("values[{k}]")), m).at(t.values.span()))?;
+            let v = Vec3::from_array(v);
+            values.push(if target.is_rotation() {
+                let r = v * (std::f32::consts::PI / 180.0);
+                Value::Rotation(
+                    Quat::from_rotation_z(r.z)
+                        * Quat::from_rotation_y(r.y)
+                        * Quat::from_rotation_x(r.x),
+                )
+            } else {
+                Value::Vec(v)
+            });
+        }
+        if let Some(&x) = times.last() {
+            last = last.max(x);
+        }
+        tracks.push(Track {
+            target,
+            interpolation,
+            times,
+            values,
+            name,
+        });
+    }
+    let duration = match &d.duration {
+        Some(v) => non_negative(v, || "animation.duration".into())? as f32,
+        None => last,
+    };
+    Ok(Animation {
+        fps,
+        duration,
+        tracks,
+    })
+}
+
+/// An animation target named as in the file.
+fn target(s: &str, scene: &Scene) -> Result<Target, String> {
+    let bad = || {
+        format!(
+            "unknown target {s:?} (expected camera.position|look_at|hfov, lights[I].position|direction|color|intensity, materials.NAME.albedo|ks|n|kr or objects.NAME.translate|rotate_deg|scale)"
+        )
+    };
+    if let Some(f) = s.strip_prefix("camera.") {
+        return match f {
+            "position" => Ok(Target::CameraPosition),
+            "look_at" => Ok(Target::CameraLookAt),
+            "hfov" => Ok(Target::CameraHfov),
+            _ => Err(bad()),
+        };
+    }
+    if let Some(rest) = s.strip_prefix("lights[") {
+        let (i, f) = rest.split_once("].").ok_or_else(bad)?;
+        let i: usize = i.parse().map_err(|_| bad())?;
+        if i >= scene.lights.len() {
+            return Err(format!(
+                "light {i} does not exist (the scene has {})",
+                scene.lights.len()
+            ));
+        }
+        return match f {
+            "position" => Ok(Target::LightPosition(i)),
+            "direction" => Ok(Target::LightDirection(i)),
+            "color" => Ok(Target::LightColor(i)),
+            "intensity" => Ok(Target::LightIntensity(i)),
+            _ => Err(bad()),
+        };
+    }
+    // NAME may hold dots: the field is after the last one.
+    let (head, field) = s.rsplit_once('.').ok_or_else(bad)?;
+    if let Some(name) = head.strip_prefix("materials.") {
+        let i = scene
+            .materials
+            .iter()
+            .position(|m| m.name == name)
+            .ok_or_else(|| format!("no material named {name:?}"))?;
+        return match field {
+            "albedo" => Ok(Target::MaterialAlbedo(i)),
+            "ks" => Ok(Target::MaterialKs(i)),
+            "n" => Ok(Target::MaterialN(i)),
+            "kr" => Ok(Target::MaterialKr(i)),
+            _ => Err(bad()),
+        };
+    }
+    if let Some(name) = head.strip_prefix("objects.") {
+        let found: Vec<usize> = (0..scene.objects.len())
+            .filter(|&i| scene.objects[i].name == name)
+            .collect();
+        let i = match found[..] {
+            [i] => i,
+            [] => return Err(format!("no object named {name:?}")),
+            _ => {
+                return Err(format!(
+                    "{} objects are named {name:?}: give the one to animate its own name",
+                    found.len()
+                ));
+            }
+        };
+        return match field {
+            "translate" => Ok(Target::ObjectTranslate(i)),
+            "rotate_deg" => Ok(Target::ObjectRotate(i)),
+            "scale" => Ok(Target::ObjectScale(i)),
+            _ => Err(bad()),
+        };
+    }
+    Err(bad())
+}
+
 /// `lights[i]`.
 fn light(i: usize, l: &Spanned<LightDesc>) -> R<Light> {
     let span = l.span();
@@ -1371,6 +1596,7 @@ impl SceneFile {
             warnings: Vec::new(),
             notes: Vec::new(),
             cameras: Vec::new(),
+            animation: None,
         };
         let mut cameras = Vec::new();
         // A file imported several times is read once, and its meshes are
@@ -1435,6 +1661,23 @@ impl SceneFile {
             path: e.path,
             message: e.message,
         })?;
+        if let Some(a) = &self.animation {
+            let animation = animation(a, &scene).map_err(|e| e.into_error(file, text))?;
+            animation.validate(&scene).map_err(|e| {
+                let track = e
+                    .path
+                    .strip_prefix("animation.tracks[")
+                    .and_then(|r| r.split(']').next())
+                    .and_then(|i| i.parse::<usize>().ok());
+                let span = track
+                    .and_then(|i| a.get_ref().tracks.get(i))
+                    .map_or(a.span(), |t| t.span());
+                Invalid::new(e.path, e.message)
+                    .at(span)
+                    .into_error(file, text)
+            })?;
+            loaded.animation = Some(animation);
+        }
         loaded.scene = scene;
         loaded.cameras = cameras;
         Ok(loaded)

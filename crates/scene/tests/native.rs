@@ -126,6 +126,23 @@ fn scene_format_guide_snippets_parse() {
             };
             format!("{}\n{prelude}{}\n", top.join("\n"), rest.join("\n"))
         };
+        if body.contains("[[imports]]") {
+            // Imports read files: the block runs in a folder holding the
+            // shared assets it names.
+            let dir =
+                std::env::temp_dir().join(format!("lightmesh-guide-{}-{line}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            for a in ["bunny.obj", "base-blender.glb"] {
+                std::fs::copy(common::shared_dir().join("assets").join(a), dir.join(a)).unwrap();
+            }
+            let scene = dir.join("guide.toml");
+            std::fs::write(&scene, &full).unwrap();
+            if let Err(e) = lightmesh_scene::load_with(&scene, &Default::default()) {
+                panic!("docs/SCENE_FORMAT.md, the block at line {line} does not load: {e}\n{full}");
+            }
+            let _ = std::fs::remove_dir_all(&dir);
+            continue;
+        }
         if let Err(e) = parse_toml(&full, "SCENE_FORMAT.md") {
             panic!("docs/SCENE_FORMAT.md, the block at line {line} does not parse: {e}\n{full}");
         }
