@@ -77,6 +77,23 @@ enum Cmd {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// Animation: frames with the light mesh carried over against frames from scratch, side by side.
+    Animate {
+        /// A built-in animated scene.
+        #[arg(long, default_value = "street")]
+        scene: String,
+        #[arg(long, default_value_t = 1280)]
+        width: u32,
+        #[arg(long, default_value_t = 720)]
+        height: u32,
+        /// Frames rendered from the start of the animation.
+        #[arg(long, default_value_t = 8)]
+        frames: u32,
+        #[arg(long, default_value = "lmm")]
+        method: Method,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
 }
 
 fn main() {
@@ -100,6 +117,14 @@ fn main() {
             threads,
             segments,
         } => segment_lengths(&scene, threads, segments),
+        Cmd::Animate {
+            scene,
+            width,
+            height,
+            frames,
+            method,
+            threads,
+        } => animate(&scene, width, height, frames, method, threads),
     }
 }
 
@@ -455,6 +480,82 @@ fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize)
         println!(
             "| {name} | {method} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
             t.masks, t.gather, t.visibility, t.shading, other
+        );
+    }
+}
+
+/// Renders `frames` frames of `name`'s animation, with only the camera
+/// moving and with everything moving, each with the light mesh carried over
+/// and from scratch, interleaved frame by frame in one run.
+fn animate(name: &str, width: u32, height: u32, frames: u32, method: Method, threads: usize) {
+    use lightmesh_core::animation::{Sequence, Target};
+    let pool = pool(threads);
+    let mut base = bench_scene(name);
+    base.camera.width = width;
+    base.camera.height = height;
+    let full = lightmesh_scene::animations::builtin_animation(name, &base)
+        .unwrap_or_else(|| panic!("{name} has no built-in animation"));
+    let mut camera_only = full.clone();
+    camera_only.tracks.retain(|t| {
+        matches!(
+            t.target,
+            Target::CameraPosition | Target::CameraLookAt | Target::CameraHfov
+        )
+    });
+    let frames = frames.clamp(2, full.frames());
+    let settings = RenderSettings {
+        width,
+        height,
+        spp: 1,
+        method,
+    };
+    println!(
+        "{name} animated, {width}x{height}, {method}, {threads} threads, frames 0..{}; \
+         reused = one mesh carried across frames, scratch = a fresh mesh each frame \
+         (same structure, same frames, interleaved).\n",
+        frames - 1
+    );
+    println!(
+        "| animation | frame | reused s | scratch s | scratch / reused | masks reused | invalidated | invalidated share | traced | mesh update s | top level s |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for (label, animation) in [("camera only", &camera_only), ("everything", &full)] {
+        let mut reused = Sequence::new(&base, animation, settings.clone(), false).expect("valid");
+        let mut scratch = Sequence::new(&base, animation, settings.clone(), true).expect("valid");
+        let (mut first, mut sum_r, mut sum_s) = (0.0, 0.0, 0.0);
+        for f in 0..frames {
+            let rows = std::sync::atomic::AtomicUsize::new(0);
+            let (_, r) = pool.install(|| reused.render(f, &rows)).expect("renders");
+            let (_, s) = pool.install(|| scratch.render(f, &rows)).expect("renders");
+            let (tr, ts) = (
+                r.render_seconds + r.mesh_update_seconds,
+                s.render_seconds + s.mesh_update_seconds,
+            );
+            if f == 0 {
+                first = tr;
+            } else {
+                sum_r += tr;
+                sum_s += ts;
+            }
+            println!(
+                "| {label} | {f} | {tr:.3} | {ts:.3} | {:.2}x | {} | {} | {:.2}% | {} | {:.4} | {:.4} |",
+                ts / tr,
+                r.masks_reused,
+                r.masks_invalidated,
+                100.0 * r.invalidated_share,
+                r.masks_computed,
+                r.mesh_update_seconds,
+                r.accel_seconds
+            );
+        }
+        let n = (frames - 1) as f64;
+        println!(
+            "| **{label}** | 1..{} mean | {:.3} | {:.3} | **{:.2}x** vs scratch, **{:.2}x** vs frame 0 ({first:.3} s) | | | | | | |",
+            frames - 1,
+            sum_r / n,
+            sum_s / n,
+            sum_s / sum_r,
+            first / (sum_r / n)
         );
     }
 }

@@ -10,6 +10,7 @@
 //! Exit codes: 0 success, 2 bad input (scene file, arguments, output path),
 //! 1 any other failure (for example a full disk).
 
+mod animate;
 mod compare;
 mod experiment;
 mod info;
@@ -46,6 +47,8 @@ enum Command {
     Diff(DiffArgs),
     /// Render a scene with several methods and write an HTML report against the reference.
     Compare(compare::CompareArgs),
+    /// Render the frames of an animated scene, keeping one light mesh across them.
+    Animate(animate::AnimateArgs),
     /// What a scene holds: meshes, triangles, instances, lights by type, cameras,
     /// materials, textures, bounds, and every warning of its importers.
     Info(info::InfoArgs),
@@ -283,6 +286,7 @@ fn main() -> ExitCode {
         Command::Diff(args) => diff(args),
         Command::Compare(args) => compare::run(args),
         Command::Info(args) => info::run(args),
+        Command::Animate(args) => animate::run(args),
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
                 println!("{name:<10} {about}");

@@ -165,10 +165,15 @@ pub fn read_image(path: &Path) -> std::result::Result<lightmesh_metrics::Image, 
 
 /// Writes a text file atomically (used for `--stats`).
 pub fn write_text(path: &Path, text: &str) -> Result<()> {
+    write_bytes(path, text.as_bytes())
+}
+
+/// Writes `bytes` to `path` atomically.
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = TempFile::beside(path);
     let mut f =
         fs::File::create(&tmp.0).with_context(|| format!("cannot create {}", tmp.0.display()))?;
-    f.write_all(text.as_bytes())?;
+    f.write_all(bytes)?;
     f.sync_all()?;
     fs::rename(&tmp.0, path).with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())

@@ -1,0 +1,488 @@
+//! `lightmesh animate`: the frames of an animated scene, one light mesh kept
+//! across them (the paper's "Dynamic scenes"), as shardable jobs.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicUsize;
+use std::time::Instant;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use lightmesh_core::animation::{Animation, FrameStats, Sequence, Target};
+use lightmesh_core::prelude::*;
+use serde::Serialize;
+
+use crate::{
+    CliError, LoadArgs, MeshArgs, input, output, resolution, set_light_radius, thread_pool,
+};
+
+#[derive(Args)]
+pub struct AnimateArgs {
+    /// An animated scene: a native file with [animation], or a built-in (`base`, `street`).
+    scene: String,
+    #[command(flatten)]
+    load: LoadArgs,
+    /// Frame files: a run of `#` is replaced by the zero-padded frame number
+    /// (`frames/frame_####.png`); .png or .exr. Each is written atomically.
+    #[arg(short, long, default_value = "frames/frame_####.png")]
+    output: String,
+    /// Frames to render, `A..B` (inclusive) or one number (default: all).
+    #[arg(long)]
+    frames: Option<String>,
+    /// Frames per second (default: the animation's).
+    #[arg(long)]
+    fps: Option<f32>,
+    /// Render only every N-th frame starting at I (`I/N`, 0 <= I < N), for
+    /// one job of a job array per shard.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Render frames whose file exists (default: skip them, so a killed run resumes).
+    #[arg(long)]
+    overwrite: bool,
+    /// Tracks to play, comma-separated from camera, lights, materials, objects (default: all).
+    #[arg(long)]
+    tracks: Option<String>,
+    /// A fresh light mesh every frame (for measuring what reuse saves).
+    #[arg(long)]
+    from_scratch: bool,
+    /// Also write an animated GIF of the range's finished frames (at most 480 pixels wide).
+    #[arg(long)]
+    preview: Option<PathBuf>,
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per pixel (a square number).
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// Direct light: rrta, lmm, lmm1 or reference.
+    #[arg(long, default_value = "rrta")]
+    method: Method,
+    #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
+    light_samples: u32,
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    light_radius: Option<f32>,
+    /// Only `cpu` so far: the GPU path is the subject of its own issue.
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    #[command(flatten)]
+    mesh: MeshArgs,
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Per-frame statistics as JSON.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// No progress bar or per-frame lines.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// A frame's statistics as the JSON has them.
+#[derive(Serialize)]
+struct FrameRecord {
+    #[serde(flatten)]
+    stats: FrameStats,
+    write_seconds: f64,
+}
+
+#[derive(Serialize)]
+struct AnimateStats {
+    scene: String,
+    method: &'static str,
+    width: u32,
+    height: u32,
+    fps: f32,
+    from_scratch: bool,
+    frames: Vec<FrameRecord>,
+    skipped: Vec<u32>,
+}
+
+/// `A..B`, `A`: an inclusive frame range inside `0..n`.
+fn parse_frames(s: &str, n: u32) -> Result<(u32, u32), String> {
+    let num = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("--frames: {t:?} is not a frame number"))
+    };
+    let (a, b) = match s.split_once("..") {
+        Some((a, b)) => (num(a)?, num(b.trim_start_matches('='))?),
+        None => {
+            let f = num(s)?;
+            (f, f)
+        }
+    };
+    if a > b {
+        return Err(format!("--frames: {a}..{b} is empty (A must not exceed B)"));
+    }
+    if b >= n {
+        return Err(format!(
+            "--frames: frame {b} is past the end (the animation has frames 0..{})",
+            n - 1
+        ));
+    }
+    Ok((a, b))
+}
+
+fn parse_shard(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("--shard: {s:?} is not I/N with 0 <= I < N");
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (u32, u32) = (
+        i.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The file of frame `f`: the last run of `#` replaced by the number,
+/// zero-padded to the run's length (`_####` is added before the extension
+/// when the pattern has none).
+pub fn frame_path(pattern: &str, f: u32) -> PathBuf {
+    let pattern = if pattern.contains('#') {
+        pattern.to_string()
+    } else {
+        let p = Path::new(pattern);
+        let stem = p
+            .file_stem()
+            .map_or("frame".into(), |s| s.to_string_lossy());
+        let ext = p.extension().map_or("png".into(), |s| s.to_string_lossy());
+        p.with_file_name(format!("{stem}_####.{ext}"))
+            .to_string_lossy()
+            .into_owned()
+    };
+    let end = pattern.rfind('#').expect("has a #") + 1;
+    let start = pattern[..end].trim_end_matches('#').len();
+    let width = end - start;
+    PathBuf::from(format!(
+        "{}{f:0width$}{}",
+        &pattern[..start],
+        &pattern[end..]
+    ))
+}
+
+fn keep_tracks(animation: &mut Animation, spec: &str) -> Result<(), String> {
+    let kinds: Vec<&str> = spec.split(',').map(str::trim).collect();
+    for k in &kinds {
+        if !["camera", "lights", "materials", "objects"].contains(k) {
+            return Err(format!(
+                "--tracks: unknown kind {k:?} (expected camera, lights, materials, objects)"
+            ));
+        }
+    }
+    animation.tracks.retain(|t| {
+        let kind = match t.target {
+            Target::CameraPosition | Target::CameraLookAt | Target::CameraHfov => "camera",
+            Target::LightPosition(_)
+            | Target::LightDirection(_)
+            | Target::LightColor(_)
+            | Target::LightIntensity(_) => "lights",
+            Target::MaterialAlbedo(_)
+            | Target::MaterialKs(_)
+            | Target::MaterialN(_)
+            | Target::MaterialKr(_) => "materials",
+            _ => "objects",
+        };
+        kinds.contains(&kind)
+    });
+    Ok(())
+}
+
+pub fn run(args: AnimateArgs) -> Result<(), CliError> {
+    if args.device != "cpu" {
+        return Err(input(format!(
+            "--device {}: only `cpu` renders animations so far (the GPU light mesh is not built yet)",
+            args.device
+        )));
+    }
+    let t_start = Instant::now();
+    let pool = thread_pool(args.threads)?;
+    if let Some(s) = &args.stats {
+        output::check_text_path(s).map_err(|e| input(format!("--stats: {e}")))?;
+    }
+    if let Some(p) = &args.preview {
+        if p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref()
+            != Some("gif")
+        {
+            return Err(input(format!(
+                "--preview {}: the preview is a .gif file",
+                p.display()
+            )));
+        }
+    }
+    // The folder is made when the first frame is written.
+    let first = frame_path(&args.output, 0);
+    if output::Format::from_path(&first).is_none() {
+        return Err(input(format!(
+            "--output: {}: unsupported output format (use a .png or .exr file name)",
+            args.output
+        )));
+    }
+
+    let loaded = args.load.load(&args.scene)?;
+    let mut base = loaded.scene;
+    let Some(mut animation) = loaded.animation else {
+        return Err(input(format!(
+            "{}: the scene has no animation (add an [animation] table, or use a built-in animated scene: base, street)",
+            args.scene
+        )));
+    };
+    if let Some(fps) = args.fps {
+        animation.fps = fps;
+    }
+    if let Some(spec) = &args.tracks {
+        keep_tracks(&mut animation, spec).map_err(input)?;
+    }
+    animation
+        .validate(&base)
+        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+    args.mesh.apply(&mut base).map_err(input)?;
+    if let Some(r) = set_light_radius(&mut base, args.light_radius)? {
+        if args.method.uses_mesh() && args.mesh.mesh_step.is_none() && args.mesh.penumbra.is_none()
+        {
+            base.light_mesh.penumbra =
+                Some(2.0 * lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r);
+            base.light_mesh.step = None;
+        }
+    }
+    let method = match args.method {
+        Method::Reference { .. } => Method::Reference {
+            samples: args.light_samples,
+        },
+        m => m,
+    };
+    let (width, height) = resolution(&base, args.width, args.height)?;
+    base.camera.width = width;
+    base.camera.height = height;
+    let settings = RenderSettings {
+        width,
+        height,
+        spp: args.spp,
+        method,
+    };
+    settings
+        .validate()
+        .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
+    base.validate()
+        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+
+    let n = animation.frames();
+    let (a, b) = match &args.frames {
+        Some(s) => parse_frames(s, n).map_err(input)?,
+        None => (0, n - 1),
+    };
+    let (shard, shards) = match &args.shard {
+        Some(s) => parse_shard(s).map_err(input)?,
+        None => (0, 1),
+    };
+    let selected: Vec<u32> = (a..=b).filter(|f| f % shards == shard).collect();
+
+    let mut sequence = Sequence::new(&base, &animation, settings, args.from_scratch)
+        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(selected.len() as u64);
+        b.set_style(
+            ProgressStyle::with_template("{spinner} frames [{bar:40}] {pos}/{len}, {eta} left")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        b
+    };
+    let mut stats = AnimateStats {
+        scene: base.name.clone(),
+        method: method.name(),
+        width,
+        height,
+        fps: animation.fps,
+        from_scratch: args.from_scratch,
+        frames: Vec::new(),
+        skipped: Vec::new(),
+    };
+    remove_stale_partials(&args.output, &selected);
+    for &f in &selected {
+        let path = frame_path(&args.output, f);
+        if path.exists() && !args.overwrite {
+            stats.skipped.push(f);
+            bar.inc(1);
+            continue;
+        }
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                CliError::Other(anyhow::anyhow!("cannot create {}: {e}", dir.display()))
+            })?;
+        }
+        let rows = AtomicUsize::new(0);
+        let (film, fs) = pool
+            .install(|| sequence.render(f, &rows))
+            .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+        let t = Instant::now();
+        output::write_image(&film, &path)?;
+        let write_seconds = t.elapsed().as_secs_f64();
+        if !args.quiet {
+            bar.println(format!(
+                "frame {f:>4} ({:6.3} s): render {:.3} s, top level {:.4} s, mesh update {:.4} s; masks reused {}, invalidated {} ({:.1}%), traced {}; wrote {}",
+                fs.time,
+                fs.render_seconds,
+                fs.accel_seconds,
+                fs.mesh_update_seconds,
+                fs.masks_reused,
+                fs.masks_invalidated,
+                100.0 * fs.invalidated_share,
+                fs.masks_computed,
+                path.display()
+            ));
+        }
+        bar.inc(1);
+        stats.frames.push(FrameRecord {
+            stats: fs,
+            write_seconds,
+        });
+    }
+    bar.finish_and_clear();
+
+    if let Some(p) = &args.preview {
+        write_preview(p, &args.output, a..=b, animation.fps)?;
+    }
+    let rendered = stats.frames.len();
+    let render_total: f64 = stats.frames.iter().map(|f| f.stats.render_seconds).sum();
+    eprintln!(
+        "{}: {rendered} frames rendered, {} skipped (already on disk), {width}x{height}, {}; render {render_total:.2} s, total {:.2} s",
+        stats.scene,
+        stats.skipped.len(),
+        method.name(),
+        t_start.elapsed().as_secs_f64()
+    );
+    if let Some(s) = &args.stats {
+        let json = serde_json::to_string_pretty(&stats).map_err(|e| CliError::Other(e.into()))?;
+        output::write_text(s, &(json + "\n"))?;
+    }
+    Ok(())
+}
+
+/// Removes the temporary files a killed run left for the frames this run
+/// owns (`.NAME.PID.partial.EXT` beside `NAME`); other shards' frames are
+/// left alone.
+fn remove_stale_partials(pattern: &str, frames: &[u32]) {
+    let mut by_dir: std::collections::HashMap<PathBuf, Vec<String>> = Default::default();
+    for &f in frames {
+        let p = frame_path(pattern, f);
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if let Some(name) = p.file_name() {
+            by_dir
+                .entry(dir)
+                .or_default()
+                .push(format!(".{}.", name.to_string_lossy()));
+        }
+    }
+    for (dir, prefixes) in by_dir {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let prefixes: std::collections::HashSet<String> = prefixes.into_iter().collect();
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if !name.contains(".partial.") {
+                continue;
+            }
+            // `.NAME.` up to the process id.
+            let owned = name
+                .match_indices('.')
+                .skip(1)
+                .any(|(i, _)| prefixes.contains(&name[..=i]));
+            if owned {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// An animated GIF of the frames of `range` that are on disk, scaled to at
+/// most 480 pixels wide, written atomically.
+fn write_preview(
+    path: &Path,
+    pattern: &str,
+    range: std::ops::RangeInclusive<u32>,
+    fps: f32,
+) -> Result<(), CliError> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    use image::{Delay, Frame, RgbaImage};
+    let mut frames = Vec::new();
+    let delay = Delay::from_numer_denom_ms(1000, (fps.round() as u32).max(1));
+    for f in range {
+        let p = frame_path(pattern, f);
+        if !p.exists() {
+            continue;
+        }
+        let img = output::read_image(&p).map_err(input)?;
+        let rgb = image::RgbImage::from_raw(img.width, img.height, img.srgb8)
+            .ok_or_else(|| input(format!("{}: bad image size", p.display())))?;
+        let rgb = if rgb.width() > 480 {
+            let h = (rgb.height() as u64 * 480 / rgb.width() as u64).max(1) as u32;
+            image::imageops::resize(&rgb, 480, h, image::imageops::FilterType::Triangle)
+        } else {
+            rgb
+        };
+        let rgba: RgbaImage = image::DynamicImage::ImageRgb8(rgb).into_rgba8();
+        frames.push(Frame::from_parts(rgba, 0, 0, delay));
+    }
+    if frames.is_empty() {
+        return Err(input(format!(
+            "--preview {}: no finished frames to show",
+            path.display()
+        )));
+    }
+    let mut bytes = Vec::new();
+    {
+        let mut enc = GifEncoder::new_with_speed(&mut bytes, 20);
+        enc.set_repeat(Repeat::Infinite)
+            .map_err(|e| CliError::Other(e.into()))?;
+        enc.encode_frames(frames)
+            .map_err(|e| CliError::Other(e.into()))?;
+    }
+    output::write_bytes(path, &bytes)?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_paths_pad_the_last_run_of_hashes() {
+        assert_eq!(
+            frame_path("f/frame_####.png", 7),
+            PathBuf::from("f/frame_0007.png")
+        );
+        assert_eq!(frame_path("a#b_##.exr", 123), PathBuf::from("a#b_123.exr"));
+        assert_eq!(frame_path("out.png", 3), PathBuf::from("out_0003.png"));
+        assert_eq!(frame_path("x_#.png", 12345), PathBuf::from("x_12345.png"));
+    }
+
+    #[test]
+    fn frame_ranges_and_shards_parse_strictly() {
+        assert_eq!(parse_frames("0..9", 10), Ok((0, 9)));
+        assert_eq!(parse_frames("4", 10), Ok((4, 4)));
+        assert_eq!(parse_frames("2..=5", 10), Ok((2, 5)));
+        assert!(parse_frames("5..2", 10).is_err());
+        assert!(
+            parse_frames("0..10", 10)
+                .unwrap_err()
+                .contains("past the end")
+        );
+        assert!(parse_frames("x", 10).is_err());
+        assert_eq!(parse_shard("1/4"), Ok((1, 4)));
+        assert!(parse_shard("4/4").is_err());
+        assert!(parse_shard("0/0").is_err());
+        assert!(parse_shard("1-4").is_err());
+    }
+}

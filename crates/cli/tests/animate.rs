@@ -1,0 +1,437 @@
+//! `lightmesh animate`: frames rendered in a sequence equal frames rendered
+//! alone, bit for bit; shards and resumed runs give the same frames; the
+//! statistics show the masks reused; bad keyframes exit 2.
+
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::TempDir;
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        text(&o.stdout),
+        text(&o.stderr)
+    );
+}
+
+/// A ball that moves over a floor, a second ball that stays, a light that
+/// moves, a light that blinks, and a camera that moves: 12 frames.
+const SCENE: &str = r#"
+[camera]
+position = [0, 4, 8]
+look_at = [0, 0.5, 0]
+width = 48
+height = 36
+
+[materials.white]
+albedo = 0.7
+
+[[objects]]
+type = "quad"
+material = "white"
+size = [12, 12]
+
+[[objects]]
+type = "sphere"
+name = "mover"
+material = "white"
+center = [0, 1, 0]
+radius = 0.6
+
+[[objects]]
+type = "sphere"
+name = "still"
+material = "white"
+center = [2.5, 0.5, -1]
+radius = 0.5
+
+[[lights]]
+position = [2, 5, 2]
+intensity = 40
+
+[[lights]]
+position = [-3, 4, 1]
+intensity = 30
+
+[animation]
+fps = 4
+duration = 3
+
+[[animation.tracks]]
+target = "objects.mover.translate"
+times = [0, 3]
+values = [[-2, 0, 0], [2, 0, 0]]
+
+[[animation.tracks]]
+target = "lights[0].position"
+times = [0, 1.5, 3]
+values = [[2, 5, 2], [0, 5, 3], [2, 5, 2]]
+interpolation = "smooth"
+
+[[animation.tracks]]
+target = "lights[1].intensity"
+times = [0, 1, 2]
+values = [30, 5, 30]
+interpolation = "step"
+
+[[animation.tracks]]
+target = "camera.position"
+times = [0, 3]
+values = [[0, 4, 8], [3, 4, 7]]
+"#;
+
+fn files(dir: &TempDir, sub: &str) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.path(sub))
+        .unwrap()
+        .map(|e| e.unwrap())
+        .filter(|e| !e.file_name().to_string_lossy().starts_with('.'))
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn frames_in_a_sequence_equal_frames_rendered_alone_bit_for_bit() {
+    let dir = TempDir::new("animate-alone");
+    dir.write("anim.toml", SCENE);
+    for method in ["lmm", "lmm1"] {
+        let seq = format!("seq_{method}");
+        let o = dir.run(&[
+            "animate",
+            "anim.toml",
+            "-o",
+            &format!("{seq}/f_##.exr"),
+            "--method",
+            method,
+            "--stats",
+            &format!("{seq}.json"),
+            "-q",
+        ]);
+        ok(&o);
+        let frames = files(&dir, &seq);
+        assert_eq!(frames.len(), 12, "{method}");
+        for k in [0u32, 3, 7, 11] {
+            let alone = format!("alone_{method}");
+            let o = dir.run(&[
+                "animate",
+                "anim.toml",
+                "-o",
+                &format!("{alone}/f_##.exr"),
+                "--method",
+                method,
+                "--frames",
+                &k.to_string(),
+                "-q",
+            ]);
+            ok(&o);
+            let name = format!("f_{k:02}.exr");
+            let a = std::fs::read(dir.path(&alone).join(&name)).unwrap();
+            let s = &frames.iter().find(|(n, _)| *n == name).unwrap().1;
+            assert!(
+                a == *s,
+                "{method}: frame {k} differs between the sequence and alone"
+            );
+        }
+        // The moving objects and lights kept most masks; every frame after
+        // the first reused some.
+        let j = dir.json(&format!("{seq}.json"));
+        let fr = j["frames"].as_array().unwrap();
+        for f in &fr[1..] {
+            assert!(f["masks_reused"].as_u64().unwrap() > 0, "{f}");
+            assert!(f["lights_moved"].as_u64().unwrap() <= 1, "{f}");
+        }
+        let invalidated: u64 = fr
+            .iter()
+            .map(|f| f["masks_invalidated"].as_u64().unwrap())
+            .sum();
+        assert!(invalidated > 0, "the moving ball invalidated nothing?");
+    }
+}
+
+#[test]
+fn camera_only_frames_reuse_every_mask() {
+    let dir = TempDir::new("animate-camera");
+    dir.write("anim.toml", SCENE);
+    let o = dir.run(&[
+        "animate",
+        "anim.toml",
+        "-o",
+        "f/f_##.png",
+        "--method",
+        "lmm1",
+        "--tracks",
+        "camera,lights",
+        "--frames",
+        "0..5",
+        "--stats",
+        "s.json",
+        "-q",
+    ]);
+    ok(&o);
+    let j = dir.json("s.json");
+    let fr = j["frames"].as_array().unwrap();
+    assert_eq!(fr.len(), 6);
+    // Frame 1 on: nothing invalidated (no object moved), light 0 moved.
+    for f in &fr[1..] {
+        assert_eq!(f["masks_invalidated"], 0, "{f}");
+        assert_eq!(f["objects_moved"], 0, "{f}");
+    }
+    let o = dir.run(&[
+        "animate",
+        "anim.toml",
+        "-o",
+        "c/f_##.png",
+        "--method",
+        "lmm1",
+        "--tracks",
+        "camera",
+        "--frames",
+        "0..5",
+        "--stats",
+        "c.json",
+        "-q",
+    ]);
+    ok(&o);
+    let j = dir.json("c.json");
+    for f in &j["frames"].as_array().unwrap()[1..] {
+        // Nothing moved that shadows: every mask reused, no segment retraced.
+        assert_eq!(f["masks_invalidated"], 0, "{f}");
+        assert_eq!(f["segments_moved_lights"], 0, "{f}");
+        assert!(f["masks_reused"].as_u64().unwrap() > 0, "{f}");
+    }
+}
+
+#[test]
+fn shards_and_resumed_runs_give_the_same_frames() {
+    let dir = TempDir::new("animate-shards");
+    dir.write("anim.toml", SCENE);
+    let base = ["animate", "anim.toml", "--method", "lmm1", "-q"];
+    let run = |extra: &[&str]| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(extra);
+        dir.run(&a)
+    };
+    ok(&run(&["-o", "all/f_##.png"]));
+    ok(&run(&["-o", "sh/f_##.png", "--shard", "0/3"]));
+    assert_eq!(files(&dir, "sh").len(), 4);
+    ok(&run(&["-o", "sh/f_##.png", "--shard", "1/3"]));
+    ok(&run(&["-o", "sh/f_##.png", "--shard", "2/3"]));
+    assert_eq!(files(&dir, "all"), files(&dir, "sh"));
+    // A rerun skips what is on disk; --overwrite renders again.
+    let o = run(&["-o", "sh/f_##.png"]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains("0 frames rendered, 12 skipped"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = run(&["-o", "sh/f_##.png", "--overwrite", "--frames", "3..4"]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains("2 frames rendered, 0 skipped"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(files(&dir, "all"), files(&dir, "sh"));
+}
+
+#[test]
+fn a_killed_run_resumes_with_no_frame_lost_or_corrupt() {
+    let dir = TempDir::new("animate-kill");
+    dir.write("anim.toml", SCENE);
+    ok(&dir.run(&[
+        "animate",
+        "anim.toml",
+        "-o",
+        "ref/f_##.png",
+        "--method",
+        "lmm",
+        "-q",
+        "--width",
+        "160",
+    ]));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lightmesh"))
+        .args([
+            "animate",
+            "anim.toml",
+            "-o",
+            "run/f_##.png",
+            "--method",
+            "lmm",
+            "-q",
+            "--width",
+            "160",
+        ])
+        .current_dir(dir.path(""))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it once it has written a frame or two (or give up waiting).
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(20) {
+        let done = std::fs::read_dir(dir.path("run"))
+            .map(|d| {
+                d.filter(|e| {
+                    !e.as_ref()
+                        .unwrap()
+                        .file_name()
+                        .to_string_lossy()
+                        .starts_with('.')
+                })
+                .count()
+            })
+            .unwrap_or(0);
+        if done >= 2 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = files(&dir, "run").len();
+    assert!(
+        (1..48).contains(&before),
+        "killed after {before} of 48 frames"
+    );
+    // Every frame written so far is whole.
+    let reference = files(&dir, "ref");
+    for (name, bytes) in files(&dir, "run") {
+        assert!(
+            reference.contains(&(name.clone(), bytes)),
+            "{name} is not the finished frame"
+        );
+    }
+    let o = dir.run(&[
+        "animate",
+        "anim.toml",
+        "-o",
+        "run/f_##.png",
+        "--method",
+        "lmm",
+        "-q",
+        "--width",
+        "160",
+    ]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains(&format!("{} skipped", before)),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(files(&dir, "run"), reference);
+    // No partial file is left behind.
+    let hidden: Vec<_> = std::fs::read_dir(dir.path("run"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".partial."))
+        .collect();
+    assert!(hidden.is_empty(), "{hidden:?}");
+}
+
+#[test]
+fn the_preview_is_a_gif_of_every_frame_and_built_ins_animate() {
+    let dir = TempDir::new("animate-preview");
+    let o = dir.run(&[
+        "animate",
+        "base",
+        "-o",
+        "b/f_###.png",
+        "--frames",
+        "0..3",
+        "--width",
+        "40",
+        "--preview",
+        "base.gif",
+        "-q",
+    ]);
+    ok(&o);
+    let file = std::fs::File::open(dir.path("base.gif")).unwrap();
+    let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file)).unwrap();
+    use image::AnimationDecoder;
+    let frames = decoder.into_frames().collect_frames().unwrap();
+    assert_eq!(frames.len(), 4);
+    // The camera orbits: the frames differ.
+    assert_ne!(frames[0].buffer(), frames[3].buffer());
+}
+
+#[test]
+fn bad_animation_input_exits_2() {
+    let dir = TempDir::new("animate-bad");
+    let err = |args: &[&str], want: &str| {
+        let o = dir.run(args);
+        let e = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{e}");
+        assert!(!e.contains("panicked"), "{e}");
+        assert!(e.contains(want), "{e:?} lacks {want:?}");
+    };
+    err(
+        &["animate", "many", "-o", "x/f_#.png"],
+        "many: the scene has no animation",
+    );
+    dir.write("anim.toml", SCENE);
+    err(
+        &["animate", "anim.toml", "--frames", "0..99"],
+        "--frames: frame 99 is past the end",
+    );
+    err(
+        &["animate", "anim.toml", "--shard", "3/3"],
+        "--shard: \"3/3\" is not I/N",
+    );
+    err(
+        &["animate", "anim.toml", "--tracks", "sky"],
+        "--tracks: unknown kind \"sky\"",
+    );
+    err(
+        &["animate", "anim.toml", "--device", "gpu"],
+        "--device gpu: only `cpu`",
+    );
+    err(
+        &["animate", "anim.toml", "-o", "f_#.jpg"],
+        "unsupported output format",
+    );
+    let bad = |from: &str, to: &str| SCENE.replacen(from, to, 1);
+    dir.write("unsorted.toml", &bad("times = [0, 3]", "times = [3, 0]"));
+    err(
+        &["animate", "unsorted.toml"],
+        "animation.tracks[0].times[1]: 0 does not come after 3",
+    );
+    dir.write(
+        "nan.toml",
+        &bad("values = [30, 5, 30]", "values = [30, nan, 30]"),
+    );
+    err(
+        &["animate", "nan.toml"],
+        "animation.tracks[2].values[1]: [NaN, NaN, NaN] is not finite",
+    );
+    dir.write(
+        "target.toml",
+        &bad("objects.mover.translate", "objects.nobody.translate"),
+    );
+    err(
+        &["animate", "target.toml"],
+        "animation.tracks[0].target: no object named \"nobody\"",
+    );
+    dir.write(
+        "count.toml",
+        &bad("values = [[-2, 0, 0], [2, 0, 0]]", "values = [[-2, 0, 0]]"),
+    );
+    err(
+        &["animate", "count.toml"],
+        "animation.tracks[0].keys: 2 times for 1 values",
+    );
+}
