@@ -160,3 +160,70 @@ fn bad_import_input_exits_2_with_the_file_and_place() {
     );
     assert!(!dir.path("x.png").exists());
 }
+
+#[test]
+fn a_blender_gltf_renders_through_its_camera_and_units_are_told() {
+    let dir = TempDir::new("gltf-cli");
+    let glb = shared().join("assets/base-blender.glb");
+    let g = glb.to_str().unwrap();
+    let o = dir.run(&["info", g, "--json", "info.json"]);
+    ok(&o);
+    let out = text(&o.stdout);
+    assert!(out.contains("cameras      1 (cam)"), "{out}");
+    assert!(
+        out.contains("lights       3 (3 point, 0 spot, 0 directional)"),
+        "{out}"
+    );
+    assert!(out.contains("note: lights: Blender's exporter"), "{out}");
+    let j = dir.json("info.json");
+    // The camera's 4:3 aspect ratio is kept.
+    assert_eq!(
+        (
+            j["camera"]["width"].as_u64(),
+            j["camera"]["height"].as_u64()
+        ),
+        (Some(960), Some(720))
+    );
+    assert!((j["camera"]["hfov_deg"].as_f64().unwrap() - 60.0).abs() < 0.01);
+    // Rendered by name through its camera with LMM1; the log says what was assumed.
+    let o = dir.run(&[
+        "render", g, "--camera", "cam", "--width", "64", "--method", "lmm1", "-o", "b.png",
+    ]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains("divided by 683"),
+        "{}",
+        text(&o.stderr)
+    );
+    let img = image::open(dir.path("b.png")).unwrap().into_rgb8();
+    assert_eq!(img.dimensions(), (64, 48));
+    // Raw units take 109280 "cd" as W/sr: the image is far brighter.
+    let o = dir.run(&[
+        "render",
+        g,
+        "--light-units",
+        "raw",
+        "--width",
+        "64",
+        "-o",
+        "raw.png",
+    ]);
+    ok(&o);
+    let mean = |p: &str| {
+        let i = image::open(dir.path(p)).unwrap().into_rgb8();
+        i.pixels().map(|p| p[1] as f64).sum::<f64>() / (i.width() * i.height()) as f64
+    };
+    assert!(
+        mean("raw.png") > mean("b.png") + 50.0,
+        "{} vs {}",
+        mean("raw.png"),
+        mean("b.png")
+    );
+    let o = dir.run(&["render", g, "--camera", "top", "-o", "x.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("no camera named \"top\" (cameras: \"cam\")"),
+        "{}",
+        text(&o.stderr)
+    );
+}
