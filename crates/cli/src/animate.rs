@@ -8,12 +8,9 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use lightmesh_core::animation::{Animation, FrameStats, Sequence, Target};
-use lightmesh_core::prelude::*;
 use serde::Serialize;
 
-use crate::{
-    CliError, LoadArgs, MeshArgs, input, output, resolution, set_light_radius, thread_pool,
-};
+use crate::{CliError, LoadArgs, ShadeArgs, input, output, thread_pool};
 
 #[derive(Args)]
 pub struct AnimateArgs {
@@ -47,25 +44,11 @@ pub struct AnimateArgs {
     /// Also write an animated GIF of the range's finished frames (at most 480 pixels wide).
     #[arg(long)]
     preview: Option<PathBuf>,
-    #[arg(long)]
-    width: Option<u32>,
-    #[arg(long)]
-    height: Option<u32>,
-    /// Samples per pixel (a square number).
-    #[arg(long, default_value_t = 1)]
-    spp: u32,
-    /// Direct light: rrta, lmm, lmm1 or reference.
-    #[arg(long, default_value = "rrta")]
-    method: Method,
-    #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
-    light_samples: u32,
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
-    light_radius: Option<f32>,
+    #[command(flatten)]
+    shade: ShadeArgs,
     /// Only `cpu` so far: the GPU path is the subject of its own issue.
     #[arg(long, default_value = "cpu")]
     device: String,
-    #[command(flatten)]
-    mesh: MeshArgs,
     #[arg(long)]
     threads: Option<usize>,
     /// Per-frame statistics as JSON.
@@ -239,35 +222,8 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     animation
         .validate(&base)
         .map_err(|e| input(format!("{}: {e}", args.scene)))?;
-    args.mesh.apply(&mut base).map_err(input)?;
-    if let Some(r) = set_light_radius(&mut base, args.light_radius)? {
-        if args.method.uses_mesh() && args.mesh.mesh_step.is_none() && args.mesh.penumbra.is_none()
-        {
-            base.light_mesh.penumbra =
-                Some(2.0 * lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r);
-            base.light_mesh.step = None;
-        }
-    }
-    let method = match args.method {
-        Method::Reference { .. } => Method::Reference {
-            samples: args.light_samples,
-        },
-        m => m,
-    };
-    let (width, height) = resolution(&base, args.width, args.height)?;
-    base.camera.width = width;
-    base.camera.height = height;
-    let settings = RenderSettings {
-        width,
-        height,
-        spp: args.spp,
-        method,
-    };
-    settings
-        .validate()
-        .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
-    base.validate()
-        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+    let settings = args.shade.apply(&mut base, &args.scene)?;
+    let (width, height, method) = (settings.width, settings.height, settings.method);
 
     let n = animation.frames();
     let (a, b) = match &args.frames {

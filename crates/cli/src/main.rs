@@ -68,6 +68,23 @@ struct RenderArgs {
     /// Output image: .png (8-bit sRGB) or .exr (linear float). Written atomically.
     #[arg(short, long, default_value = "lightmesh.png")]
     output: PathBuf,
+    #[command(flatten)]
+    shade: ShadeArgs,
+    /// Worker threads (default: all cores). The image is the same for any count.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Write timings and ray counts as JSON to this file.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// How a scene is rendered: resolution, samples, method and light mesh,
+/// shared by `render` and `animate`.
+#[derive(Args)]
+struct ShadeArgs {
     /// Image width in pixels (default: the scene's; with only --width, the height keeps the aspect ratio).
     #[arg(long)]
     width: Option<u32>,
@@ -91,15 +108,48 @@ struct RenderArgs {
     light_radius: Option<f32>,
     #[command(flatten)]
     mesh: MeshArgs,
-    /// Worker threads (default: all cores). The image is the same for any count.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Write timings and ray counts as JSON to this file.
-    #[arg(long)]
-    stats: Option<PathBuf>,
-    /// Print nothing but errors.
-    #[arg(short, long)]
-    quiet: bool,
+}
+
+impl ShadeArgs {
+    /// Applies the flags to `scene` (named `name` in errors) and returns
+    /// the render settings, both validated.
+    fn apply(&self, scene: &mut Scene, name: &str) -> Result<RenderSettings, CliError> {
+        self.mesh.apply(scene).map_err(input)?;
+        if let Some(r) = set_light_radius(scene, self.light_radius)? {
+            // LMM and LMM1 imitate sphere lights of that radius, unless a
+            // mesh flag says otherwise.
+            if self.method.uses_mesh()
+                && self.mesh.mesh_step.is_none()
+                && self.mesh.penumbra.is_none()
+            {
+                let radius = lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r;
+                scene.light_mesh.penumbra = Some(2.0 * radius);
+                scene.light_mesh.step = None;
+            }
+        }
+        let method = match self.method {
+            Method::Reference { .. } => Method::Reference {
+                samples: self.light_samples,
+            },
+            m => m,
+        };
+        let (width, height) = resolution(scene, self.width, self.height)?;
+        scene.camera.width = width;
+        scene.camera.height = height;
+        let settings = RenderSettings {
+            width,
+            height,
+            spp: self.spp,
+            method,
+        };
+        settings
+            .validate()
+            .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
+        scene
+            .validate()
+            .map_err(|e| input(format!("{name}: {e}")))?;
+        Ok(settings)
+    }
 }
 
 #[derive(Args)]
@@ -451,50 +501,20 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
 
     // Load.
     let mut scene = args.load.load(&args.scene)?.scene;
-    args.mesh.apply(&mut scene).map_err(input)?;
-    if let Some(r) = set_light_radius(&mut scene, args.light_radius)? {
-        // LMM and LMM1 imitate sphere lights of that radius, unless a mesh
-        // flag says otherwise.
-        if args.method.uses_mesh() && args.mesh.mesh_step.is_none() && args.mesh.penumbra.is_none()
-        {
-            let radius = lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r;
-            scene.light_mesh.penumbra = Some(2.0 * radius);
-            scene.light_mesh.step = None;
-        }
-    }
-    let method = match args.method {
-        Method::Reference { .. } => Method::Reference {
-            samples: args.light_samples,
-        },
-        m => m,
-    };
-    let (width, height) = resolution(&scene, args.width, args.height)?;
-    scene.camera.width = width;
-    scene.camera.height = height;
-    let settings = RenderSettings {
-        width,
-        height,
-        spp: args.spp,
-        method,
-    };
-    settings
-        .validate()
-        .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
-    scene
-        .validate()
-        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+    let settings = args.shade.apply(&mut scene, &args.scene)?;
+    let (width, height) = (settings.width, settings.height);
     let t_load = t_start.elapsed();
 
     // Build the acceleration structure, and resolve the light mesh (its
     // masks are filled lazily while rendering).
     let t = Instant::now();
     let accel = pool.install(|| SceneAccel::build(&scene));
-    let mesh = if args.method.uses_mesh() {
+    let mesh = if args.shade.method.uses_mesh() {
         Some(LightMesh::for_scene(&scene).map_err(|e| {
             // Name the flag when a flag set the value.
             let flag = match e.path.as_str() {
-                "light_mesh.step" if args.mesh.mesh_step.is_some() => Some("--mesh-step"),
-                "light_mesh.penumbra" if args.mesh.penumbra.is_some() => Some("--penumbra"),
+                "light_mesh.step" if args.shade.mesh.mesh_step.is_some() => Some("--mesh-step"),
+                "light_mesh.penumbra" if args.shade.mesh.penumbra.is_some() => Some("--penumbra"),
                 _ => None,
             };
             match flag {
@@ -561,10 +581,10 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let rays_per_second = counts.total() as f64 / t_render.as_secs_f64().max(1e-9);
     let stats = Stats {
         scene: scene.name.clone(),
-        method: args.method.name(),
+        method: args.shade.method.name(),
         width,
         height,
-        spp: args.spp,
+        spp: args.shade.spp,
         threads,
         objects: scene.objects.len(),
         triangles: scene.triangle_count(),
