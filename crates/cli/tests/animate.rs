@@ -2,25 +2,11 @@
 //! alone, bit for bit; shards and resumed runs give the same frames; the
 //! statistics show the masks reused; bad keyframes exit 2.
 
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::TempDir;
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        text(&o.stdout),
-        text(&o.stderr)
-    );
-}
+use common::{TempDir, ok, text};
 
 /// A ball that moves over a floor, a second ball that stays, a light that
 /// moves, a light that blinks, and a camera that moves: 12 frames.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::Output;
 
 mod common;
-use common::TempDir;
+use common::{TempDir, ok, text};
 
 fn shared() -> PathBuf {
     let dir = std::env::var_os("LIGHTMESH_SHARED")
@@ -17,20 +17,6 @@ fn shared() -> PathBuf {
         dir.display()
     );
     dir
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn ok(o: &Output) {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        text(&o.stdout),
-        text(&o.stderr)
-    );
 }
 
 fn input_error(o: &Output, parts: &[&str]) {
