@@ -41,6 +41,8 @@ pub struct Info {
     pub materials: usize,
     pub textures: Vec<String>,
     pub bounds: Option<[[f32; 3]; 2]>,
+    /// Keyframes, if the scene is animated.
+    pub animation: Option<AnimationInfo>,
     pub warnings: Vec<String>,
     pub notes: Vec<String>,
 }
@@ -50,6 +52,16 @@ pub struct LightCounts {
     pub point: usize,
     pub spot: usize,
     pub directional: usize,
+}
+
+#[derive(Serialize, Debug, Default, PartialEq)]
+pub struct AnimationInfo {
+    pub fps: f32,
+    pub duration: f32,
+    pub frames: u32,
+    pub tracks: usize,
+    /// Objects some track moves.
+    pub moving_objects: usize,
 }
 
 #[derive(Serialize, Debug, Default, PartialEq)]
@@ -108,6 +120,13 @@ pub fn summarize(loaded: &lightmesh_scene::Loaded) -> Info {
             LightKind::Directional { .. } => info.lights.directional += 1,
         }
     }
+    info.animation = loaded.animation.as_ref().map(|a| AnimationInfo {
+        fps: a.fps,
+        duration: a.duration,
+        frames: a.frames(),
+        tracks: a.tracks.len(),
+        moving_objects: a.moving_objects().len(),
+    });
     if !s.objects.is_empty() {
         let b = s.bounds();
         info.bounds = Some([b.min.to_array(), b.max.to_array()]);
@@ -181,6 +200,15 @@ pub fn text(info: &Info) -> String {
             None => "empty".into(),
         },
     );
+    if let Some(a) = &info.animation {
+        line(
+            "animation",
+            format!(
+                "{} frames at {} fps ({} s), {} tracks, {} moving objects",
+                a.frames, a.fps, a.duration, a.tracks, a.moving_objects
+            ),
+        );
+    }
     line("warnings", info.warnings.len().to_string());
     for w in &info.warnings {
         out.push_str(&format!("  - {w}\n"));

@@ -339,7 +339,12 @@ fn main() -> ExitCode {
         Command::Animate(args) => animate::run(args),
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
-                println!("{name:<10} {about}");
+                let animated = if lightmesh_scene::animations::ANIMATED.contains(name) {
+                    format!(" (animated: `lightmesh animate {name}`)")
+                } else {
+                    String::new()
+                };
+                println!("{name:<10} {about}{animated}");
             }
             Ok(())
         }

@@ -16,6 +16,9 @@ fn track(name: &str, target: Target, interpolation: Interpolation, keys: &[(f32,
     }
 }
 
+/// The built-in scenes that have an animation.
+pub const ANIMATED: &[&str] = &["base", "street"];
+
 /// The animation of built-in scene `name` (built as [`crate::builtin`]
 /// builds it), if it has one.
 pub fn builtin_animation(name: &str, scene: &Scene) -> Option<Animation> {
@@ -188,5 +191,13 @@ mod tests {
         assert_eq!(a.moving_objects().len(), 6 * 3 + 12);
         assert_eq!(a.frames(), 144);
         assert!(builtin_animation("many", &s).is_none());
+        for (name, _) in crate::BUILTINS {
+            let s = crate::builtin(name).unwrap();
+            assert_eq!(
+                builtin_animation(name, &s).is_some(),
+                ANIMATED.contains(name),
+                "{name}"
+            );
+        }
     }
 }
