@@ -7,6 +7,19 @@
 //! ([`crate::lightmesh::LightMesh::next_frame`]). An [`Animation`] never adds
 //! or removes objects or lights, so the per-object acceleration structures
 //! are built once and only the top level follows the motion.
+//!
+//! Two kinds of motion combine: [`Track`]s on single targets (the native
+//! format's `[animation]`), and a [`NodeGraph`], the node hierarchy of a
+//! glTF file whose channels animate node transforms that objects, lights
+//! and the camera hang from. The graph is evaluated first; tracks apply on
+//! top.
+
+mod nodes;
+
+pub use nodes::{
+    MIN_SCALE, Node, NodeChannel, NodeGraph, NodeInterpolation, NodePath, Rest, camera_pose,
+    light_pose, slerp_shortest, trs_local, usable_scale,
+};
 
 use std::sync::atomic::AtomicUsize;
 use std::time::Instant;
@@ -152,13 +165,16 @@ impl Track {
     }
 }
 
-/// An animation: tracks over the scene, played at `fps` for `duration`
-/// seconds.
+/// An animation: tracks over the scene, and optionally a node hierarchy
+/// whose animated transforms place objects, lights and the camera (glTF's
+/// model), played at `fps` for `duration` seconds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Animation {
     pub fps: f32,
     pub duration: f32,
     pub tracks: Vec<Track>,
+    /// Evaluated before the tracks, which then apply on top.
+    pub nodes: Option<NodeGraph>,
 }
 
 /// Most frames an animation may have.
@@ -183,7 +199,8 @@ impl Animation {
     }
 
     /// Sorted, finite keys, targets inside `scene`, values of the right
-    /// kind, a positive frame rate and duration.
+    /// kind, a positive frame rate and duration, and a node graph that
+    /// passes [`NodeGraph::validate`].
     pub fn validate(&self, scene: &Scene) -> Result<(), ValidationError> {
         if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= 1000.0) {
             return Err(err(
@@ -276,13 +293,22 @@ impl Animation {
                 }
             }
         }
+        if let Some(g) = &self.nodes {
+            g.validate(scene)?;
+        }
         Ok(())
     }
 
-    /// `base` at time `t`: every track's value applied. Object transforms
-    /// become `T(translate) * base * R(rotate) * S(scale)`.
+    /// `base` at time `t`: the node graph's transforms, then every track's
+    /// value applied. Object tracks make an object's transform
+    /// `T(translate) * M * R(rotate) * S(scale)`, with `M` its transform
+    /// in the base scene or, if it hangs from an animated node, the node's
+    /// world transform at `t`.
     pub fn scene_at(&self, base: &Scene, t: f32) -> Scene {
         let mut s = base.clone();
+        if let Some(g) = &self.nodes {
+            g.apply(t, &mut s);
+        }
         let mut moves: Vec<(Vec3, Quat, Vec3)> =
             vec![(Vec3::ZERO, Quat::IDENTITY, Vec3::ONE); s.objects.len()];
         let mut moved = vec![false; s.objects.len()];
@@ -329,14 +355,14 @@ impl Animation {
             if moved[i] {
                 let (tr, r, sc) = moves[i];
                 o.world_from_object = Affine3A::from_translation(tr)
-                    * base.objects[i].world_from_object
+                    * o.world_from_object
                     * Affine3A::from_scale_rotation_translation(sc, r, Vec3::ZERO);
             }
         }
         s
     }
 
-    /// The objects some track moves.
+    /// The objects some track moves, or that hang from an animated node.
     pub fn moving_objects(&self) -> Vec<usize> {
         let mut v: Vec<usize> = self
             .tracks
@@ -348,6 +374,9 @@ impl Animation {
                 _ => None,
             })
             .collect();
+        if let Some(g) = &self.nodes {
+            v.extend(g.moving_objects());
+        }
         v.sort_unstable();
         v.dedup();
         v

@@ -65,6 +65,7 @@ fn base(scene: &Scene) -> Animation {
                 ],
             ),
         ],
+        nodes: None,
     }
 }
 
@@ -166,6 +167,7 @@ fn street(scene: &Scene) -> Animation {
         fps: 24.0,
         duration,
         tracks,
+        nodes: None,
     }
 }
 

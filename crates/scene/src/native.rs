@@ -1225,6 +1225,7 @@ fn animation(a: &Spanned<AnimationDesc>, scene: &Scene) -> R<Animation> {
         fps,
         duration,
         tracks,
+        nodes: None,
     })
 }
 
