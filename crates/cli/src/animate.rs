@@ -17,7 +17,8 @@ use crate::{
 
 #[derive(Args)]
 pub struct AnimateArgs {
-    /// An animated scene: a native file with [animation], or a built-in (`base`, `street`).
+    /// An animated scene: a native file with [animation] or animated imports, an animated
+    /// glTF file, or a built-in (`base`, `street`).
     scene: String,
     #[command(flatten)]
     load: LoadArgs,
@@ -185,6 +186,19 @@ fn keep_tracks(animation: &mut Animation, spec: &str) -> Result<(), String> {
         };
         kinds.contains(&kind)
     });
+    // A glTF node hierarchy moves objects, lights and the camera: keep the
+    // bindings of the kinds asked for.
+    if let Some(g) = &mut animation.nodes {
+        if !kinds.contains(&"objects") {
+            g.objects.clear();
+        }
+        if !kinds.contains(&"lights") {
+            g.lights.clear();
+        }
+        if !kinds.contains(&"camera") {
+            g.camera = None;
+        }
+    }
     Ok(())
 }
 
@@ -226,7 +240,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     let mut base = loaded.scene;
     let Some(mut animation) = loaded.animation else {
         return Err(input(format!(
-            "{}: the scene has no animation (add an [animation] table, or use a built-in animated scene: base, street)",
+            "{}: the scene has no animation (add an [animation] table, import an animated glTF file, or use a built-in animated scene: base, street)",
             args.scene
         )));
     };

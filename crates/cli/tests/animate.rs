@@ -369,6 +369,119 @@ fn the_preview_is_a_gif_of_every_frame_and_built_ins_animate() {
     assert_ne!(frames[0].buffer(), frames[3].buffer());
 }
 
+/// A glTF file with its buffer beside it: a square on an arm that swings
+/// over a floor (translation and rotation of the arm, LINEAR), the camera
+/// moving in (a second animation, as Blender writes one per action).
+fn animated_gltf(dir: &TempDir) {
+    let mut bin: Vec<u8> = Vec::new();
+    let mut views = Vec::new();
+    let mut accessors = Vec::new();
+    let mut add = |data: &[f32], ty: &str, count: usize| {
+        views.push(
+            serde_json::json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len() * 4}),
+        );
+        bin.extend(data.iter().flat_map(|x| x.to_le_bytes()));
+        accessors.push(serde_json::json!({"bufferView": views.len() - 1, "componentType": 5126, "count": count, "type": ty}));
+        accessors.len() - 1
+    };
+    #[rustfmt::skip]
+    let square = add(&[-1.0, -1.0, 0.0, 1.0, -1.0, 0.0, 1.0, 1.0, 0.0, -1.0, -1.0, 0.0, 1.0, 1.0, 0.0, -1.0, 1.0, 0.0], "VEC3", 6);
+    let times = add(&[0.0, 1.0, 2.0], "SCALAR", 3);
+    let arm_t = add(&[-3.0, 0.0, 0.0, 0.0, 2.0, 0.0, 3.0, 0.0, 0.0], "VEC3", 3);
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    #[rustfmt::skip]
+    let arm_r = add(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, h, h, 0.0, 0.0, 1.0, 0.0], "VEC4", 3);
+    let cam_t = add(&[0.0, 0.0, 12.0, 0.0, 0.0, 9.0, 0.0, 0.0, 12.0], "VEC3", 3);
+    let doc = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0, "scenes": [{"nodes": [0, 2, 3]}],
+        "nodes": [
+            {"name": "Arm", "children": [1]},
+            {"name": "Square", "mesh": 0, "translation": [1.5, 0, 0]},
+            {"name": "Cam", "camera": 0, "translation": [0, 0, 12]},
+            {"name": "Floor", "mesh": 0, "translation": [0, 0, -1], "scale": [8, 8, 1]}
+        ],
+        "cameras": [{"type": "perspective", "perspective": {"yfov": 0.9, "aspectRatio": 1.333, "znear": 0.1}}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": square}}]}],
+        "animations": [
+            {"name": "ArmAction",
+             "samplers": [{"input": times, "output": arm_t}, {"input": times, "output": arm_r}],
+             "channels": [{"sampler": 0, "target": {"node": 0, "path": "translation"}},
+                          {"sampler": 1, "target": {"node": 0, "path": "rotation"}}]},
+            {"name": "CamAction",
+             "samplers": [{"input": times, "output": cam_t}],
+             "channels": [{"sampler": 0, "target": {"node": 2, "path": "translation"}}]}
+        ],
+        "buffers": [{"byteLength": bin.len(), "uri": "anim.bin"}],
+        "bufferViews": views,
+        "accessors": accessors
+    });
+    std::fs::write(dir.path("anim.bin"), &bin).unwrap();
+    dir.write("anim.gltf", &doc.to_string());
+}
+
+#[test]
+fn gltf_animations_play() {
+    let dir = TempDir::new("animate-gltf");
+    animated_gltf(&dir);
+    let o = dir.run(&[
+        "animate",
+        "anim.gltf",
+        "-o",
+        "g/f_#.png",
+        "--fps",
+        "2",
+        "--width",
+        "48",
+        "--height",
+        "36",
+        "--stats",
+        "g.json",
+    ]);
+    ok(&o);
+    let log = text(&o.stderr);
+    assert!(
+        log.contains("animations played together (they animate different nodes): \"ArmAction\" (animations[0]), \"CamAction\" (animations[1])"),
+        "{log}"
+    );
+    // 2 s at 2 fps: four frames; the square moves in every frame after the
+    // first, and so does the camera.
+    let frames = files(&dir, "g");
+    assert_eq!(frames.len(), 4);
+    let j = dir.json("g.json");
+    let fr = j["frames"].as_array().unwrap();
+    for f in &fr[1..] {
+        assert_eq!(f["objects_moved"].as_u64(), Some(1), "{f}");
+    }
+    assert!(frames.windows(2).all(|w| w[0].1 != w[1].1));
+    // --tracks camera: the nodes move the camera only.
+    let o = dir.run(&[
+        "animate",
+        "anim.gltf",
+        "-o",
+        "c/f_#.png",
+        "--fps",
+        "2",
+        "--width",
+        "48",
+        "--height",
+        "36",
+        "--stats",
+        "c.json",
+        "--tracks",
+        "camera",
+        "-q",
+    ]);
+    ok(&o);
+    let j = dir.json("c.json");
+    let fr = j["frames"].as_array().unwrap();
+    assert!(
+        fr.iter().all(|f| f["objects_moved"].as_u64() == Some(0)),
+        "{j}"
+    );
+    assert_ne!(files(&dir, "c")[0].1, files(&dir, "c")[2].1);
+}
+
 #[test]
 fn bad_animation_input_exits_2() {
     let dir = TempDir::new("animate-bad");

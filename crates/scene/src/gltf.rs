@@ -26,6 +26,31 @@
 //!   as [`LightUnits::Blender`] and all others as
 //!   [`LightUnits::Photometric`]; a note says which was assumed.
 //!
+//! # Animations
+//!
+//! Node animations are played: their `translation`, `rotation` and `scale`
+//! channels become the [`Imported::animation`], a [`NodeGraph`] over the
+//! nodes of the scene (parents first), each object bound to its node (one
+//! object per node and primitive), each light to its node, and each camera
+//! knowing its node ([`NamedCamera::node`]) so that the camera chosen
+//! follows it. Blender's exporter writes one glTF animation per action, so
+//! objects animated side by side arrive as several animations that Blender
+//! plays together, while the clips of one object (a walk, a run) are
+//! alternatives: every animation is played, on one clock, except one that
+//! animates a node an animation before it animates (named in a note). The
+//! animation lasts until its last key and plays at
+//! [`DEFAULT_FPS`] (glTF keeps no frame rate). `LINEAR`, `STEP` and
+//! `CUBICSPLINE` samplers are read as the specification says; inputs must
+//! be `SCALAR` floats, finite, `>= 0` and increasing, outputs `VEC3` floats
+//! for translation and scale and `VEC4` floats or normalized integers for
+//! rotation, one per key (three for `CUBICSPLINE`). An animated node's rest
+//! transform is its TRS (a `matrix`, which the specification forbids on
+//! animated nodes, is decomposed with a warning); scales animated to zero
+//! become [`MIN_SCALE`](lightmesh_core::animation::MIN_SCALE), so every
+//! frame stays renderable. Channels on nodes outside the scene are noted;
+//! morph target `weights` and unknown paths are warned about and left out.
+//! Errors name `animations[a].channels[c]` or `animations[a].samplers[s]`.
+//!
 //! # Materials
 //!
 //! A glTF metallic-roughness material (with `KHR_materials_ior` and
@@ -52,7 +77,8 @@
 //! # What is not carried over
 //!
 //! Each of these is reported once, as a warning naming it: skins and morph
-//! targets (meshes are drawn as they are stored), animations, orthographic
+//! targets (meshes are drawn as they are stored; animated joints and
+//! weights have no effect), orthographic
 //! cameras, vertex colours, emission, normal, occlusion, metallic-roughness
 //! and specular textures, alpha modes `MASK` and `BLEND` (drawn opaque),
 //! textures on `TEXCOORD_1` and above, `KHR_texture_transform`,
@@ -84,6 +110,10 @@ use std::sync::Arc;
 use ::gltf::json;
 use json::accessor::{ComponentType, GenericComponentType, IndexComponentType, Type};
 use json::validation::Checked;
+use lightmesh_core::animation::{
+    Animation, Node, NodeChannel, NodeGraph, NodeInterpolation, NodePath, Rest, Value, camera_pose,
+    light_pose, trs_local,
+};
 use lightmesh_core::camera::Camera;
 use lightmesh_core::glam::{Affine3A, Mat4, Quat, Vec2, Vec3, Vec4};
 use lightmesh_core::scene::{
@@ -95,7 +125,7 @@ use lightmesh_core::shape::TriangleMesh;
 use crate::SceneError;
 use crate::error::Location;
 use crate::import::{
-    DEFAULT_WIDTH, ImportOptions, Imported, LightUnits, NamedCamera, resolve_inside,
+    DEFAULT_FPS, DEFAULT_WIDTH, ImportOptions, Imported, LightUnits, NamedCamera, resolve_inside,
 };
 
 /// Extensions this importer honours; any other in `extensionsRequired` is
@@ -197,7 +227,13 @@ fn parse_container(bytes: &[u8], file: &str) -> Result<::gltf::Gltf, SceneError>
         ::gltf::Error::Deserialize(e) => {
             let full = e.to_string();
             let suffix = format!(" at line {} column {}", e.line(), e.column());
-            let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+            let mut message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+            // Only an animation channel's target requires a `node`.
+            if message == "missing field `node`" {
+                message.push_str(
+                    " (an animation channel's target has no node: channels of KHR_animation_pointer are not supported)",
+                );
+            }
             if is_glb {
                 parse(format!(
                     "JSON chunk, line {} column {}: {message}",
@@ -288,6 +324,25 @@ const TEXCOORD: Want = Want {
             || (normalized && matches!(c, ComponentType::U8 | ComponentType::U16))
     },
     expected: "VEC2 of floats or of normalized unsigned bytes or shorts",
+};
+
+const TIMES: Want = Want {
+    ty: Type::Scalar,
+    allowed: |c, _| c == ComponentType::F32,
+    expected: "SCALAR of floats (key times in seconds)",
+};
+
+const ROTATIONS: Want = Want {
+    ty: Type::Vec4,
+    allowed: |c, normalized| {
+        c == ComponentType::F32
+            || (normalized
+                && matches!(
+                    c,
+                    ComponentType::I8 | ComponentType::U8 | ComponentType::I16 | ComponentType::U16
+                ))
+    },
+    expected: "VEC4 of floats or of normalized bytes or shorts (rotation quaternions)",
 };
 
 const INDICES: Want = Want {
@@ -742,6 +797,24 @@ impl<'a> Doc<'a> {
         }))
     }
 
+    fn read_floats(&self, a: usize, ctx: &str, semantic: &str) -> Result<Vec<f32>, SceneError> {
+        let l = self.locate(a, ctx, semantic, &TIMES)?;
+        Ok(l.decode(0.0, |b| component(b, l.comp, false)))
+    }
+
+    fn read_rotations(&self, a: usize, ctx: &str, semantic: &str) -> Result<Vec<Vec4>, SceneError> {
+        let l = self.locate(a, ctx, semantic, &ROTATIONS)?;
+        let size = l.comp.size();
+        Ok(l.decode(Vec4::ZERO, |b| {
+            Vec4::new(
+                component(b, l.comp, l.normalized),
+                component(&b[size..], l.comp, l.normalized),
+                component(&b[2 * size..], l.comp, l.normalized),
+                component(&b[3 * size..], l.comp, l.normalized),
+            )
+        }))
+    }
+
     fn read_indices(&self, a: usize, ctx: &str) -> Result<Vec<u32>, SceneError> {
         let l = self.locate(a, ctx, "indices", &INDICES)?;
         Ok(l.decode(0, |b| unsigned(b, l.comp)))
@@ -991,6 +1064,17 @@ struct Builder {
     not_triangles: usize,
     singular: usize,
     orthographic: usize,
+    /// The played animations' channels, on glTF node indices until the
+    /// node graph is built.
+    channels: Vec<NodeChannel>,
+    /// Per glTF node: whether a channel of a played animation animates it.
+    animated: Vec<bool>,
+    /// With channels: the nodes reached, parents first, with their parent
+    /// and rest transform.
+    order: Vec<(usize, Option<usize>, Rest)>,
+    /// `(object, glTF node)` and `(light, glTF node)` of what was placed.
+    object_nodes: Vec<(usize, usize)>,
+    light_nodes: Vec<(usize, usize)>,
 }
 
 impl Builder {
@@ -1039,10 +1123,7 @@ impl Builder {
                 e => self.out.warn(format!("extension {e}: not supported, ignored")),
             }
         }
-        if !root.animations.is_empty() {
-            self.out
-                .warn(format!("animations: {} ignored", root.animations.len()));
-        }
+        self.read_animation(doc)?;
         if !root.skins.is_empty() {
             self.out.warn(format!(
                 "skins: {} ignored (skinned meshes are drawn as stored)",
@@ -1128,6 +1209,7 @@ impl Builder {
             }
         }
         self.traverse(doc, &roots)?;
+        self.build_animation(doc);
 
         if self.not_triangles > 0 {
             self.out.warn(format!(
@@ -1179,7 +1261,8 @@ impl Builder {
     /// each node carries.
     fn traverse(&mut self, doc: &Doc, roots: &[usize]) -> Result<(), SceneError> {
         enum Step {
-            Enter(usize, Affine3A),
+            /// A node, its parent's world transform and its parent.
+            Enter(usize, Affine3A, Option<usize>),
             Leave(usize),
         }
         let nodes = &doc.root.nodes;
@@ -1188,15 +1271,15 @@ impl Builder {
         let mut stack: Vec<Step> = roots
             .iter()
             .rev()
-            .map(|&r| Step::Enter(r, Affine3A::IDENTITY))
+            .map(|&r| Step::Enter(r, Affine3A::IDENTITY, None))
             .collect();
         while let Some(step) = stack.pop() {
-            let (i, parent) = match step {
+            let (i, parent, parent_node) = match step {
                 Step::Leave(i) => {
                     state[i] = 2;
                     continue;
                 }
-                Step::Enter(i, parent) => (i, parent),
+                Step::Enter(i, parent, parent_node) => (i, parent, parent_node),
             };
             let path = format!("nodes[{i}]");
             match state[i] {
@@ -1215,7 +1298,23 @@ impl Builder {
                 _ => state[i] = 1,
             }
             let node = &nodes[i];
-            let local = local_transform(node).map_err(|m| doc.err(&path, m))?;
+            let mut local = local_transform(node).map_err(|m| doc.err(&path, m))?;
+            if !self.channels.is_empty() {
+                // An animated node's rest pose as the animation computes it,
+                // so that the base scene is the animation's rest pose.
+                let rest = if self.animated[i] {
+                    let (translation, rotation, scale) = self.animated_rest(doc, i)?;
+                    local = trs_local(translation, rotation, scale);
+                    Rest::Trs {
+                        translation,
+                        rotation,
+                        scale,
+                    }
+                } else {
+                    Rest::Matrix(local)
+                };
+                self.order.push((i, parent_node, rest));
+            }
             let world = parent * local;
             self.place(doc, i, &world)?;
             stack.push(Step::Leave(i));
@@ -1237,7 +1336,7 @@ impl Builder {
                         ),
                     ));
                 }
-                stack.push(Step::Enter(c, world));
+                stack.push(Step::Enter(c, world, Some(i)));
             }
         }
         Ok(())
@@ -1276,6 +1375,7 @@ impl Builder {
                             format!("more than {MAX_MESH_ELEMENTS} objects"),
                         ));
                     }
+                    self.object_nodes.push((self.out.objects.len(), i));
                     self.out.objects.push(Object {
                         name: if mesh.primitives.len() > 1 {
                             format!("{base}.{p}")
@@ -1297,9 +1397,342 @@ impl Builder {
             .as_ref()
             .and_then(|e| e.khr_lights_punctual.as_ref())
         {
+            let before = self.out.lights.len();
             self.light(doc, l.light.value(), i, world)?;
+            if self.out.lights.len() > before {
+                self.light_nodes.push((before, i));
+            }
         }
         Ok(())
+    }
+
+    /// The translation, rotation and scale of animated `nodes[i]` (a
+    /// `matrix` decomposed, with a warning).
+    fn animated_rest(&mut self, doc: &Doc, i: usize) -> Result<(Vec3, Quat, Vec3), SceneError> {
+        let node = &doc.root.nodes[i];
+        let (scale, rotation, translation) = match node.matrix {
+            Some(m) => {
+                self.out.warn(
+                    "animated nodes with a matrix: decomposed into translation, rotation and scale (glTF animates only those)",
+                );
+                let (s, r, t) = Mat4::from_cols_array(&m).to_scale_rotation_translation();
+                // The sign of a mirroring matrix goes to the scale's x.
+                if !(s.is_finite() && r.is_finite() && t.is_finite() && s.abs().min_element() > 0.0)
+                {
+                    return Err(doc.err(
+                        format!("nodes[{i}].matrix"),
+                        "is singular: it cannot be decomposed into the translation, rotation and scale that its animation replaces",
+                    ));
+                }
+                (s, r, t)
+            }
+            None => (
+                Vec3::from(node.scale.unwrap_or([1.0; 3])),
+                Quat::from_array(node.rotation.map_or([0.0, 0.0, 0.0, 1.0], |r| r.0)),
+                Vec3::from(node.translation.unwrap_or([0.0; 3])),
+            ),
+        };
+        Ok((translation, rotation, scale))
+    }
+
+    /// Reads the animations that are played. glTF animations are clips;
+    /// Blender's exporter writes one per action, so a scene whose objects
+    /// each have an action comes as several clips that Blender plays
+    /// together, while the clips of one object or armature (walk, run) are
+    /// alternatives that a viewer plays one at a time. So every clip with
+    /// translation, rotation or scale channels is played, except one that
+    /// animates a node that a clip played before it animates: that one is
+    /// named in a note. Played clips are checked; morph target weights and
+    /// unknown paths are warned about and left out.
+    fn read_animation(&mut self, doc: &Doc) -> Result<(), SceneError> {
+        use json::animation::Property;
+        let root = doc.root;
+        let anims = &root.animations;
+        if anims.is_empty() {
+            return Ok(());
+        }
+        let title = |k: usize| match &anims[k].name {
+            Some(n) => format!("{n:?} (animations[{k}])"),
+            None => format!("animations[{k}]"),
+        };
+        let nodes = root.nodes.len();
+        let mut animated = vec![false; nodes];
+        let (mut played, mut skipped) = (Vec::new(), Vec::new());
+        for (a, anim) in anims.iter().enumerate() {
+            let targets: Vec<usize> = anim
+                .channels
+                .iter()
+                .filter(|c| {
+                    matches!(
+                        c.target.path,
+                        Checked::Valid(
+                            Property::Translation | Property::Rotation | Property::Scale
+                        )
+                    )
+                })
+                .map(|c| c.target.node.value())
+                .collect();
+            if targets.iter().any(|&n| animated.get(n) == Some(&true)) {
+                skipped.push(title(a));
+                continue;
+            }
+            for c in &anim.channels {
+                match c.target.path {
+                    Checked::Valid(Property::MorphTargetWeights) => self
+                        .out
+                        .warn("morph target animation (weights channels): ignored"),
+                    Checked::Invalid => self
+                        .out
+                        .warn("animation channels of an unknown path: ignored"),
+                    _ => {}
+                }
+            }
+            if !targets.is_empty() {
+                self.read_clip(doc, a, &mut animated)?;
+                played.push(title(a));
+            }
+        }
+        if played.is_empty() {
+            self.out.warn(format!(
+                "animations: {} with no translation, rotation or scale channels: nothing is played",
+                anims.len()
+            ));
+            return Ok(());
+        }
+        if played.len() > 1 {
+            self.out.notes.push(format!(
+                "animations played together (they animate different nodes): {}",
+                played.join(", ")
+            ));
+        }
+        if !skipped.is_empty() {
+            self.out.notes.push(format!(
+                "animations not played: {} (each animates a node that {} animates: alternative clips play one at a time)",
+                skipped.join(", "),
+                if played.len() > 1 {
+                    "an animation played before it"
+                } else {
+                    played[0].as_str()
+                }
+            ));
+        }
+        let joints = root
+            .skins
+            .iter()
+            .flat_map(|s| s.joints.iter().map(|j| j.value()));
+        if joints.into_iter().any(|j| animated.get(j) == Some(&true)) {
+            self.out.warn(
+                "animated skin joints: no effect (skins are not applied: skinned meshes are drawn as stored)",
+            );
+        }
+        self.animated = animated;
+        Ok(())
+    }
+
+    /// The translation, rotation and scale channels of `animations[a]`,
+    /// checked, appended to `self.channels`; their nodes marked `animated`.
+    fn read_clip(&mut self, doc: &Doc, a: usize, animated: &mut [bool]) -> Result<(), SceneError> {
+        use json::animation::{Interpolation as GltfInterpolation, Property};
+        let anim = &doc.root.animations[a];
+        let nodes = doc.root.nodes.len();
+        let mut first: HashMap<(usize, NodePath), usize> = HashMap::new();
+        for (c, ch) in anim.channels.iter().enumerate() {
+            let cp = format!("animations[{a}].channels[{c}]");
+            let path = match ch.target.path {
+                Checked::Valid(Property::Translation) => NodePath::Translation,
+                Checked::Valid(Property::Rotation) => NodePath::Rotation,
+                Checked::Valid(Property::Scale) => NodePath::Scale,
+                _ => continue,
+            };
+            let node = ch.target.node.value();
+            if node >= nodes {
+                return Err(doc.err(
+                    format!("{cp}.target.node"),
+                    format!("nodes[{node}] does not exist (the file has {nodes} nodes)"),
+                ));
+            }
+            if let Some(c0) = first.insert((node, path), c) {
+                return Err(doc.err(
+                    format!("{cp}.target"),
+                    format!(
+                        "nodes[{node}].{} is already animated by channels[{c0}] of the same animation",
+                        path.name()
+                    ),
+                ));
+            }
+            let s = ch.sampler.value();
+            let Some(sampler) = anim.samplers.get(s) else {
+                return Err(doc.err(
+                    format!("{cp}.sampler"),
+                    format!(
+                        "samplers[{s}] does not exist (animations[{a}] has {} samplers)",
+                        anim.samplers.len()
+                    ),
+                ));
+            };
+            let sp = format!("animations[{a}].samplers[{s}]");
+            let interpolation = match sampler.interpolation {
+                Checked::Valid(GltfInterpolation::Linear) => NodeInterpolation::Linear,
+                Checked::Valid(GltfInterpolation::Step) => NodeInterpolation::Step,
+                Checked::Valid(GltfInterpolation::CubicSpline) => NodeInterpolation::CubicSpline,
+                Checked::Invalid => {
+                    return Err(doc.err(
+                        format!("{sp}.interpolation"),
+                        "is not LINEAR, STEP or CUBICSPLINE",
+                    ));
+                }
+            };
+            let input = sampler.input.value();
+            let what = format!("input (accessors[{input}])");
+            let times = doc.read_floats(input, &sp, "input")?;
+            if times.is_empty() {
+                return Err(doc.err(&sp, format!("{what}: has no keys")));
+            }
+            if let Some(k) = times.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(doc.err(
+                    &sp,
+                    format!("{what}: [{k}] = {} is not a finite time >= 0", times[k]),
+                ));
+            }
+            if let Some(k) = times.windows(2).position(|w| w[0] >= w[1]) {
+                return Err(doc.err(
+                    &sp,
+                    format!(
+                        "{what}: [{}] = {} does not come after [{k}] = {} (key times must increase)",
+                        k + 1,
+                        times[k + 1],
+                        times[k]
+                    ),
+                ));
+            }
+            let output = sampler.output.value();
+            let what = format!("output (accessors[{output}])");
+            let per_key = interpolation.values_per_key();
+            let values: Vec<Value> = match path {
+                NodePath::Rotation => {
+                    let q = doc.read_rotations(output, &sp, "output")?;
+                    let mut values = Vec::with_capacity(q.len());
+                    for (k, v) in q.into_iter().enumerate() {
+                        let tangent = per_key == 3 && k % 3 != 1;
+                        let len = v.length();
+                        if !v.is_finite() || !(tangent || len > 0.0) {
+                            return Err(doc.err(
+                                &sp,
+                                format!(
+                                    "{what}: [{k}] = {v} is not a rotation (a finite quaternion of non-zero length)"
+                                ),
+                            ));
+                        }
+                        // Key values normalised; tangents as they are.
+                        values.push(Value::Rotation(Quat::from_vec4(if tangent {
+                            v
+                        } else {
+                            v / len
+                        })));
+                    }
+                    values
+                }
+                _ => {
+                    let v = doc.read_vec3(output, &sp, "output")?;
+                    if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                        return Err(doc.err(&sp, format!("{what}: [{k}] = {} is not finite", v[k])));
+                    }
+                    v.into_iter().map(Value::Vec).collect()
+                }
+            };
+            if values.len() != per_key * times.len() {
+                return Err(doc.err(
+                    &sp,
+                    format!(
+                        "{what}: {} values for the {} keys of input (accessors[{input}]) ({} needs {per_key} per key)",
+                        values.len(),
+                        times.len(),
+                        interpolation.name()
+                    ),
+                ));
+            }
+            animated[node] = true;
+            self.channels.push(NodeChannel {
+                node,
+                path,
+                interpolation,
+                times,
+                values,
+                name: cp,
+            });
+        }
+        Ok(())
+    }
+
+    /// The node graph of the played animations over the nodes reached, and
+    /// the animation that plays it (cameras learn their graph node).
+    fn build_animation(&mut self, doc: &Doc) {
+        let channels = std::mem::take(&mut self.channels);
+        if channels.is_empty() {
+            return;
+        }
+        let mut index = vec![usize::MAX; doc.root.nodes.len()];
+        let mut nodes = Vec::with_capacity(self.order.len());
+        for (k, (i, parent, rest)) in std::mem::take(&mut self.order).into_iter().enumerate() {
+            index[i] = k;
+            let name = match &doc.root.nodes[i].name {
+                Some(n) => format!("nodes[{i}] ({n:?})"),
+                None => format!("nodes[{i}]"),
+            };
+            nodes.push(Node {
+                // A parent is entered before its children.
+                parent: parent.map(|p| index[p]),
+                rest,
+                name,
+            });
+        }
+        let total = channels.len();
+        let channels: Vec<NodeChannel> = channels
+            .into_iter()
+            .filter(|c| index[c.node] != usize::MAX)
+            .map(|c| NodeChannel {
+                node: index[c.node],
+                ..c
+            })
+            .collect();
+        if channels.len() < total {
+            self.out.notes.push(format!(
+                "animation: {} of its {total} channels animate nodes outside the scene: no effect",
+                total - channels.len()
+            ));
+        }
+        if channels.is_empty() {
+            return;
+        }
+        for c in &mut self.out.cameras {
+            c.node = c.node.map(|i| index[i]);
+        }
+        let graph = NodeGraph {
+            nodes,
+            channels,
+            objects: self
+                .object_nodes
+                .iter()
+                .map(|&(o, i)| (o, index[i]))
+                .collect(),
+            lights: self
+                .light_nodes
+                .iter()
+                .map(|&(l, i)| (l, index[i]))
+                .collect(),
+            camera: None,
+        };
+        let duration = graph.duration();
+        self.out.notes.push(format!(
+            "animation: {duration} s, {} channels, at {DEFAULT_FPS} frames per second (glTF has no frame rate; --fps sets one)",
+            graph.channels.len()
+        ));
+        self.out.animation = Some(Animation {
+            fps: DEFAULT_FPS,
+            duration,
+            tracks: Vec::new(),
+            nodes: Some(graph),
+        });
     }
 
     /// The glTF material index of a primitive, checked.
@@ -1618,34 +2051,26 @@ impl Builder {
         let height = (DEFAULT_WIDTH as f32 / aspect)
             .round()
             .clamp(1.0, MAX_IMAGE_SIDE as f32) as u32;
-        let position = world.transform_point3(Vec3::ZERO);
-        let forward = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
-        let up = world.transform_vector3(Vec3::Y).normalize_or_zero();
-        let usable = position.is_finite()
-            && forward != Vec3::ZERO
-            && up != Vec3::ZERO
-            && forward.cross(up).length_squared() > 1e-6
-            && hfov_deg > 0.0
-            && hfov_deg < 180.0;
-        if !usable {
+        let Some((position, look_at, up)) =
+            camera_pose(world).filter(|_| hfov_deg > 0.0 && hfov_deg < 180.0)
+        else {
             self.out.warn(
                 "cameras that cannot be placed (a singular or non-finite node transform, or a field of view of 180 degrees): skipped",
             );
             return Ok(());
-        }
-        // A step of at least 1, and enough to stay distinct from the
-        // position in f32 far from the origin.
-        let step = position.abs().max_element().max(1.0) * 1e-3 + 1.0;
+        };
         self.out.cameras.push(NamedCamera {
             name,
             camera: Camera {
                 position,
-                look_at: position + forward * step,
+                look_at,
                 up,
                 hfov_deg,
                 width: DEFAULT_WIDTH,
                 height,
             },
+            // The glTF node until the node graph is built.
+            node: Some(node),
         });
         Ok(())
     }
@@ -1695,8 +2120,7 @@ impl Builder {
                 return Ok(());
             }
         };
-        let position = world.transform_point3(Vec3::ZERO);
-        let direction = world.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
+        let (position, direction) = light_pose(world);
         if !position.is_finite() || (ty != LightType::Point && direction == Vec3::ZERO) {
             self.out
                 .warn("lights whose node transform is singular or not finite: skipped");
@@ -1752,7 +2176,12 @@ impl Builder {
         Ok(())
     }
 
-    fn finish(self) -> Imported {
+    fn finish(mut self) -> Imported {
+        if self.out.animation.is_none() {
+            for c in &mut self.out.cameras {
+                c.node = None;
+            }
+        }
         self.out
     }
 }

@@ -8,6 +8,7 @@
 
 use std::path::{Component, Path, PathBuf};
 
+use lightmesh_core::animation::Animation;
 use lightmesh_core::camera::Camera;
 use lightmesh_core::geometry::Aabb;
 use lightmesh_core::glam::{Affine3A, Vec3};
@@ -74,6 +75,9 @@ pub struct ImportOptions {
 pub struct NamedCamera {
     pub name: String,
     pub camera: Camera,
+    /// Its node in the animation's node graph, where the file is animated:
+    /// the camera follows that node when it is the one chosen.
+    pub node: Option<usize>,
 }
 
 /// What an imported file holds.
@@ -91,7 +95,12 @@ pub struct Imported {
     pub warnings: Vec<String>,
     /// What was assumed (the light units, the camera), for the log.
     pub notes: Vec<String>,
+    /// The file's animation, over these objects, lights and cameras.
+    pub animation: Option<Animation>,
 }
+
+/// Frame rate of imported animations (glTF files do not keep one).
+pub const DEFAULT_FPS: f32 = 24.0;
 
 /// Default resolution of an imported scene: 960 pixels wide, the height
 /// from the camera's aspect ratio.
@@ -118,7 +127,8 @@ impl Imported {
     /// A whole scene: the camera named `camera` (an error naming the
     /// cameras there are if none has that name), else the file's first
     /// camera, else [`default_camera`] framing the objects; black
-    /// background, depth 5, default light mesh.
+    /// background, depth 5, default light mesh; the animation, if any, with
+    /// the chosen camera following its node.
     pub fn into_scene(
         mut self,
         file: &str,
@@ -127,11 +137,11 @@ impl Imported {
     ) -> Result<crate::Loaded, SceneError> {
         self.check(file)?;
         let bounds = self.bounds();
-        let chosen = match camera {
+        let (chosen, camera_node) = match camera {
             Some(want) => match self.cameras.iter().find(|c| c.name == want) {
                 Some(c) => {
                     self.notes.push(format!("camera {:?}", c.name));
-                    c.camera.clone()
+                    (c.camera.clone(), c.node)
                 }
                 None => {
                     let names: Vec<String> = self
@@ -163,12 +173,15 @@ impl Imported {
                             self.cameras.len()
                         ));
                     }
-                    c.camera.clone()
+                    (c.camera.clone(), c.node)
                 }
                 None => {
                     self.notes
                         .push("the file has no camera: a default one frames the scene".into());
-                    default_camera(bounds, DEFAULT_WIDTH, DEFAULT_WIDTH * 3 / 4)
+                    (
+                        default_camera(bounds, DEFAULT_WIDTH, DEFAULT_WIDTH * 3 / 4),
+                        None,
+                    )
                 }
             },
         };
@@ -186,18 +199,26 @@ impl Imported {
             lights: self.lights,
             ..empty_scene(name)
         };
-        scene.validate().map_err(|e| SceneError::Invalid {
+        let invalid = |e: lightmesh_core::scene::ValidationError| SceneError::Invalid {
             file: file.to_string(),
             location: None,
             path: e.path,
             message: e.message,
-        })?;
+        };
+        scene.validate().map_err(invalid)?;
+        let mut animation = self.animation;
+        if let Some(a) = &mut animation {
+            if let Some(g) = &mut a.nodes {
+                g.camera = camera_node;
+            }
+            a.validate(&scene).map_err(invalid)?;
+        }
         Ok(crate::Loaded {
             scene,
             warnings: self.warnings,
             notes: self.notes,
             cameras: self.cameras,
-            animation: None,
+            animation,
         })
     }
 }
@@ -206,14 +227,19 @@ impl Imported {
 #[derive(Clone, Debug, Default)]
 pub struct Placed {
     pub file: String,
+    /// Their nodes (if any) are nodes of `animation`'s graph.
     pub cameras: Vec<NamedCamera>,
     pub warnings: Vec<String>,
     pub notes: Vec<String>,
+    /// The import's animation over the scene's indices, its node graph
+    /// under a root node holding the import's transform.
+    pub animation: Option<Animation>,
 }
 
 impl Imported {
-    /// Checks the parts as [`Scene::validate`] would, with errors naming
-    /// `file` (the imported file) and the element there.
+    /// Checks the parts as [`Scene::validate`] would, and the animation as
+    /// [`Animation::validate`] would, with errors naming `file` (the
+    /// imported file) and the element there.
     pub fn check(&self, file: &str) -> Result<(), SceneError> {
         let scene = Scene {
             materials: self.materials.clone(),
@@ -221,19 +247,25 @@ impl Imported {
             lights: self.lights.clone(),
             ..empty_scene("")
         };
-        scene.validate().map_err(|e| SceneError::Invalid {
+        let invalid = |e: lightmesh_core::scene::ValidationError| SceneError::Invalid {
             file: file.to_string(),
             location: None,
             path: e.path,
             message: e.message,
-        })
+        };
+        scene.validate().map_err(invalid)?;
+        if let Some(a) = &self.animation {
+            a.validate(&scene).map_err(invalid)?;
+        }
+        Ok(())
     }
 }
 
 /// Places `part` (read from `file`) into `scene` under `transform`: its
 /// objects, its materials (except those `remap` replaces with one of the
 /// scene's), and its lights if `lights`. Cameras are transformed and
-/// returned for the caller to choose from.
+/// returned for the caller to choose from, and so is the animation, its
+/// node graph renumbered for the scene and placed under `transform`.
 pub fn place(
     part: Imported,
     file: &str,
@@ -249,6 +281,14 @@ pub fn place(
             scene.materials.len() as MaterialId - 1
         }));
     }
+    let first_object = scene.objects.len();
+    let first_light = lights.then_some(scene.lights.len());
+    let animation = part.animation.map(|mut a| {
+        a.nodes = a
+            .nodes
+            .map(|g| g.placed(transform, file, first_object, first_light));
+        a
+    });
     for mut o in part.objects {
         o.material = ids[o.material as usize];
         o.world_from_object = transform * o.world_from_object;
@@ -284,6 +324,8 @@ pub fn place(
             cam.position = transform.transform_point3(cam.position);
             cam.look_at = transform.transform_point3(cam.look_at);
             cam.up = dir(cam.up);
+            // `placed` put a root node above the graph's.
+            c.node = c.node.map(|n| n + 1);
             c
         })
         .collect();
@@ -296,6 +338,7 @@ pub fn place(
         cameras,
         warnings: part.warnings,
         notes,
+        animation,
     }
 }
 

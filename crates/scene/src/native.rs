@@ -21,7 +21,7 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
 
-use lightmesh_core::animation::{Animation, Interpolation, Target, Track, Value};
+use lightmesh_core::animation::{Animation, Interpolation, NodeGraph, Target, Track, Value};
 use lightmesh_core::camera::Camera;
 use lightmesh_core::geometry::Aabb;
 use lightmesh_core::glam::{Affine3A, DAffine3, DMat3, DVec3, Quat, Vec3};
@@ -227,7 +227,9 @@ pub struct LightGridDesc {
 }
 
 /// `[animation]`: keyframe tracks, played at `fps` (default 24) for
-/// `duration` seconds (default: the last key's time). Each
+/// `duration` seconds (default: the last key's time, the keys of animated
+/// `[[imports]]` included; their node animations play beneath the tracks).
+/// Each
 /// `[[animation.tracks]]` animates one `target` through `times` (seconds,
 /// increasing) and as many `values`, with `interpolation` `linear`
 /// (default), `smooth` (Catmull-Rom through the keys) or `step`.
@@ -1600,14 +1602,36 @@ impl SceneFile {
             animation: None,
         };
         let mut cameras = Vec::new();
+        // The imports' animations: their node graphs side by side, each
+        // under a root holding its import's transform.
+        let mut graph: Option<NodeGraph> = None;
+        let mut imported_duration = 0.0f32;
         // A file imported several times is read once, and its meshes are
         // shared (instances of the two-level structure).
         let mut cache = HashMap::new();
         for (i, import) in self.imports.iter().enumerate() {
             let at = |e: Invalid| e.into_error(file, text);
-            let part = self
+            let mut part = self
                 .import(i, import, base, &mut cache, &mut scene)
                 .map_err(at)??;
+            match part
+                .animation
+                .take()
+                .and_then(|a| Some((a.duration, a.nodes?)))
+            {
+                Some((duration, g)) => {
+                    imported_duration = imported_duration.max(duration);
+                    let offset = graph.get_or_insert_default().extend(g);
+                    for c in &mut part.cameras {
+                        c.node = c.node.map(|n| n + offset);
+                    }
+                }
+                None => {
+                    for c in &mut part.cameras {
+                        c.node = None;
+                    }
+                }
+            }
             let imported = part.file.clone();
             loaded
                 .warnings
@@ -1617,9 +1641,14 @@ impl SceneFile {
                 .extend(part.notes.iter().map(|w| format!("{imported}: {w}")));
             cameras.extend(part.cameras);
         }
+        // The node of the chosen camera, if it is an animated import's.
+        let mut camera_node = None;
         scene.camera = match (&opts.camera, &self.camera) {
             (Some(want), _) => match cameras.iter().find(|c| &c.name == want) {
-                Some(c) => c.camera.clone(),
+                Some(c) => {
+                    camera_node = c.node;
+                    c.camera.clone()
+                }
                 None => {
                     return Err(SceneError::Invalid {
                         file: file.to_string(),
@@ -1646,6 +1675,7 @@ impl SceneFile {
                     loaded
                         .notes
                         .push(format!("camera {:?} of the first import", c.name));
+                    camera_node = c.node;
                     c.camera.clone()
                 }
                 None => {
@@ -1662,8 +1692,19 @@ impl SceneFile {
             path: e.path,
             message: e.message,
         })?;
+        if let Some(g) = &mut graph {
+            g.camera = camera_node;
+        }
         if let Some(a) = &self.animation {
-            let animation = animation(a, &scene).map_err(|e| e.into_error(file, text))?;
+            let mut animation = animation(a, &scene).map_err(|e| e.into_error(file, text))?;
+            if let Some(g) = graph {
+                // Without a duration the animation lasts until the last
+                // key, the imports' included.
+                if a.get_ref().duration.is_none() {
+                    animation.duration = animation.duration.max(imported_duration);
+                }
+                animation.nodes = Some(g);
+            }
             animation.validate(&scene).map_err(|e| {
                 let track = e
                     .path
@@ -1677,6 +1718,23 @@ impl SceneFile {
                     .at(span)
                     .into_error(file, text)
             })?;
+            loaded.animation = Some(animation);
+        } else if let Some(g) = graph {
+            // Imported animations play without an [animation] table.
+            let animation = Animation {
+                fps: crate::import::DEFAULT_FPS,
+                duration: imported_duration,
+                tracks: Vec::new(),
+                nodes: Some(g),
+            };
+            animation
+                .validate(&scene)
+                .map_err(|e| SceneError::Invalid {
+                    file: file.to_string(),
+                    location: None,
+                    path: e.path,
+                    message: e.message,
+                })?;
             loaded.animation = Some(animation);
         }
         loaded.scene = scene;

@@ -855,7 +855,8 @@ fn assimp_cameras_skins_and_transforms() {
     let i = load(&dir.join("simple_skin/simple_skin.gltf"));
     assert_eq!(triangles(&i), 8);
     assert!(has_warning(&i, "skins: 1 ignored"), "{:?}", i.warnings);
-    assert!(has_warning(&i, "animations: 1 ignored"), "{:?}", i.warnings);
+    // Its animation turns a joint: played, but with no visible effect.
+    assert!(has_warning(&i, "animated skin joints"), "{:?}", i.warnings);
 
     let i = load(&dir.join("glTF-Sample-Models/AnimatedMorphCube-glTF/AnimatedMorphCube.gltf"));
     assert_eq!(triangles(&i), 12);
