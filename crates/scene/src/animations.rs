@@ -68,6 +68,7 @@ fn base(scene: &Scene) -> Animation {
                 ],
             ),
         ],
+        nodes: None,
     }
 }
 
@@ -169,6 +170,7 @@ fn street(scene: &Scene) -> Animation {
         fps: 24.0,
         duration,
         tracks,
+        nodes: None,
     }
 }
 
