@@ -138,32 +138,11 @@ impl Imported {
         self.check(file)?;
         let bounds = self.bounds();
         let (chosen, camera_node) = match camera {
-            Some(want) => match self.cameras.iter().find(|c| c.name == want) {
-                Some(c) => {
-                    self.notes.push(format!("camera {:?}", c.name));
-                    (c.camera.clone(), c.node)
-                }
-                None => {
-                    let names: Vec<String> = self
-                        .cameras
-                        .iter()
-                        .map(|c| format!("{:?}", c.name))
-                        .collect();
-                    return Err(SceneError::Invalid {
-                        file: file.to_string(),
-                        location: None,
-                        path: "--camera".into(),
-                        message: format!(
-                            "no camera named {want:?} ({})",
-                            if names.is_empty() {
-                                "the file has no cameras".to_string()
-                            } else {
-                                format!("cameras: {}", names.join(", "))
-                            }
-                        ),
-                    });
-                }
-            },
+            Some(want) => {
+                let c = find_camera(&self.cameras, want, file, "camera")?;
+                self.notes.push(format!("camera {:?}", c.name));
+                (c.camera.clone(), c.node)
+            }
             None => match self.cameras.first() {
                 Some(c) => {
                     if self.cameras.len() > 1 {
@@ -340,6 +319,32 @@ pub fn place(
         notes,
         animation,
     }
+}
+
+/// The camera named `want` among `cameras`, or an error for `--camera`
+/// listing the names there are (`what`: "camera", "imported camera").
+pub(crate) fn find_camera<'c>(
+    cameras: &'c [NamedCamera],
+    want: &str,
+    file: &str,
+    what: &str,
+) -> Result<&'c NamedCamera, SceneError> {
+    cameras.iter().find(|c| c.name == want).ok_or_else(|| {
+        let names: Vec<String> = cameras.iter().map(|c| format!("{:?}", c.name)).collect();
+        SceneError::Invalid {
+            file: file.to_string(),
+            location: None,
+            path: "--camera".into(),
+            message: format!(
+                "no {what} named {want:?} ({})",
+                if names.is_empty() {
+                    "the file has no cameras".to_string()
+                } else {
+                    format!("cameras: {}", names.join(", "))
+                }
+            ),
+        }
+    })
 }
 
 /// A scene with nothing in it and lightmesh's defaults.

@@ -1644,31 +1644,11 @@ impl SceneFile {
         // The node of the chosen camera, if it is an animated import's.
         let mut camera_node = None;
         scene.camera = match (&opts.camera, &self.camera) {
-            (Some(want), _) => match cameras.iter().find(|c| &c.name == want) {
-                Some(c) => {
-                    camera_node = c.node;
-                    c.camera.clone()
-                }
-                None => {
-                    return Err(SceneError::Invalid {
-                        file: file.to_string(),
-                        location: None,
-                        path: "--camera".into(),
-                        message: format!(
-                            "no imported camera named {want:?} (cameras: {})",
-                            if cameras.is_empty() {
-                                "none".to_string()
-                            } else {
-                                cameras
-                                    .iter()
-                                    .map(|c| format!("{:?}", c.name))
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            }
-                        ),
-                    });
-                }
-            },
+            (Some(want), _) => {
+                let c = crate::import::find_camera(&cameras, want, file, "imported camera")?;
+                camera_node = c.node;
+                c.camera.clone()
+            }
             (None, Some(_)) => scene.camera,
             (None, None) => match cameras.first() {
                 Some(c) => {
