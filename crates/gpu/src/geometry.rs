@@ -144,8 +144,14 @@ pub fn object_record(scene: &Scene, i: usize) -> layout::Object {
         Shape::Sphere(s) => (1, [s.center.x, s.center.y, s.center.z, s.radius]),
     };
     layout::Object {
-        world_from_object: rows(p.world_from_object.matrix3, p.world_from_object.translation.into()),
-        object_from_world: rows(p.object_from_world.matrix3, p.object_from_world.translation.into()),
+        world_from_object: rows(
+            p.world_from_object.matrix3,
+            p.world_from_object.translation.into(),
+        ),
+        object_from_world: rows(
+            p.object_from_world.matrix3,
+            p.object_from_world.translation.into(),
+        ),
         normal_from_object: rows(p.normal_world_from_object, Vec3::ZERO),
         sphere,
         info: [kind, o.material, p.identity as u32, 0],
@@ -159,7 +165,10 @@ pub fn material_records(scene: &Scene, geometry: &SceneGeometry) -> Vec<layout::
         .iter()
         .enumerate()
         .map(|(i, m)| {
-            let tex = match (geometry.texture_of.get(i).copied().flatten(), &m.albedo_texture) {
+            let tex = match (
+                geometry.texture_of.get(i).copied().flatten(),
+                &m.albedo_texture,
+            ) {
                 (Some((first, w, h)), Some(t)) => [
                     first,
                     w,
@@ -211,7 +220,10 @@ impl SceneGeometry {
         }
         let proxy = proxy_slot.map(|_| Arc::new(sphere_proxy()));
         for (mesh, objects) in &meshes {
-            let m = mesh.as_ref().or(proxy.as_ref()).expect("a mesh or the proxy");
+            let m = mesh
+                .as_ref()
+                .or(proxy.as_ref())
+                .expect("a mesh or the proxy");
             let base = (g.positions.len() / 3) as u32;
             let first_triangle = (g.indices.len() / 3) as u32;
             for (k, p) in m.positions.iter().enumerate() {

@@ -123,9 +123,11 @@ const _: () = {
     assert!(size_of::<Batch>() == 16);
 };
 
-/// Every layout struct's name, size and members (name, offset, size), for the
-/// test that compares them with the WGSL.
-pub fn layouts() -> Vec<(&'static str, usize, Vec<(&'static str, usize, usize)>)> {
+/// A layout struct's name, size and members (name, offset, size).
+pub type StructLayout = (&'static str, usize, Vec<(&'static str, usize, usize)>);
+
+/// Every layout struct, for the test that compares them with the WGSL.
+pub fn layouts() -> Vec<StructLayout> {
     macro_rules! layout {
         ($t:ident { $($m:ident),* $(,)? }) => {
             (
@@ -160,7 +162,11 @@ pub fn layouts() -> Vec<(&'static str, usize, Vec<(&'static str, usize, usize)>)
             sphere,
             info
         }),
-        layout!(Material { albedo, params, tex }),
+        layout!(Material {
+            albedo,
+            params,
+            tex
+        }),
         layout!(Light {
             origin,
             color,

@@ -185,7 +185,11 @@ pub struct GpuRenderer {
     query_set: Option<(u32, wgpu::QuerySet)>,
 }
 
-fn storage(binding: u32, read_only: bool, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+fn storage(
+    binding: u32,
+    read_only: bool,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility,
@@ -198,7 +202,11 @@ fn storage(binding: u32, read_only: bool, visibility: wgpu::ShaderStages) -> wgp
     }
 }
 
-fn uniform(binding: u32, dynamic: bool, visibility: wgpu::ShaderStages) -> wgpu::BindGroupLayoutEntry {
+fn uniform(
+    binding: u32,
+    dynamic: bool,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility,
@@ -324,39 +332,40 @@ impl Pipelines {
             ],
             immediate_size: 0,
         });
-        let render = |label, fragment: &str, targets: &[Option<wgpu::ColorTargetState>], compare| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&raster_layout),
-                vertex: wgpu::VertexState {
-                    module: &raster,
-                    entry_point: Some("vs"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState {
-                    // Surfaces are two-sided, as on the CPU.
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: wgpu::TextureFormat::Depth32Float,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(compare),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &raster,
-                    entry_point: Some(fragment),
-                    compilation_options: Default::default(),
-                    targets,
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
+        let render =
+            |label, fragment: &str, targets: &[Option<wgpu::ColorTargetState>], compare| {
+                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some(label),
+                    layout: Some(&raster_layout),
+                    vertex: wgpu::VertexState {
+                        module: &raster,
+                        entry_point: Some("vs"),
+                        compilation_options: Default::default(),
+                        buffers: &[],
+                    },
+                    primitive: wgpu::PrimitiveState {
+                        // Surfaces are two-sided, as on the CPU.
+                        cull_mode: None,
+                        ..Default::default()
+                    },
+                    depth_stencil: Some(wgpu::DepthStencilState {
+                        format: wgpu::TextureFormat::Depth32Float,
+                        depth_write_enabled: Some(true),
+                        depth_compare: Some(compare),
+                        stencil: Default::default(),
+                        bias: Default::default(),
+                    }),
+                    multisample: Default::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &raster,
+                        entry_point: Some(fragment),
+                        compilation_options: Default::default(),
+                        targets,
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                })
+            };
         let vis_target = [Some(wgpu::ColorTargetState {
             format: wgpu::TextureFormat::Rg32Uint,
             blend: None,
@@ -431,10 +440,22 @@ impl GeometryBuffers {
             }
         }
         Ok(Self {
-            positions: upload(device, "positions", bytemuck::cast_slice(&geometry.positions)),
-            attributes: upload(device, "attributes", bytemuck::cast_slice(&geometry.attributes)),
+            positions: upload(
+                device,
+                "positions",
+                bytemuck::cast_slice(&geometry.positions),
+            ),
+            attributes: upload(
+                device,
+                "attributes",
+                bytemuck::cast_slice(&geometry.attributes),
+            ),
             indices: upload(device, "indices", bytemuck::cast_slice(&geometry.indices)),
-            instances: upload(device, "instances", bytemuck::cast_slice(&geometry.instances)),
+            instances: upload(
+                device,
+                "instances",
+                bytemuck::cast_slice(&geometry.instances),
+            ),
             texels: upload(device, "texels", bytemuck::cast_slice(&geometry.texels)),
             geometry,
         })
@@ -475,7 +496,12 @@ fn v4(v: Vec3, w: f32) -> [f32; 4] {
 
 /// The light records and the six views per light (a directional light's
 /// orthographic map at `6 i`), then the camera's view.
-fn light_views(scene: &Scene, res: u32, width: u32, height: u32) -> (Vec<layout::Light>, Vec<layout::View>) {
+fn light_views(
+    scene: &Scene,
+    res: u32,
+    width: u32,
+    height: u32,
+) -> (Vec<layout::Light>, Vec<layout::View>) {
     let bounds = scene.bounds();
     let corners: Vec<Vec3> = if bounds.is_empty() {
         vec![Vec3::ZERO]
@@ -483,9 +509,21 @@ fn light_views(scene: &Scene, res: u32, width: u32, height: u32) -> (Vec<layout:
         (0..8)
             .map(|k| {
                 Vec3::new(
-                    if k & 1 == 0 { bounds.min.x } else { bounds.max.x },
-                    if k & 2 == 0 { bounds.min.y } else { bounds.max.y },
-                    if k & 4 == 0 { bounds.min.z } else { bounds.max.z },
+                    if k & 1 == 0 {
+                        bounds.min.x
+                    } else {
+                        bounds.max.x
+                    },
+                    if k & 2 == 0 {
+                        bounds.min.y
+                    } else {
+                        bounds.max.y
+                    },
+                    if k & 4 == 0 {
+                        bounds.min.z
+                    } else {
+                        bounds.max.z
+                    },
                 )
             })
             .collect()
@@ -693,7 +731,12 @@ impl GpuRenderer {
     /// alone, per the settings), filling the light mesh from scratch. The
     /// geometry is uploaded again if the scene's meshes changed; lights,
     /// materials, transforms and the camera are read every frame.
-    pub fn render(&mut self, scene: &Scene, width: u32, height: u32) -> Result<(Film, GpuTimings), GpuError> {
+    pub fn render(
+        &mut self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+    ) -> Result<(Film, GpuTimings), GpuError> {
         let start = Instant::now();
         validate_resolution(width, height)?;
         scene.validate()?;
@@ -710,14 +753,23 @@ impl GpuRenderer {
         result
     }
 
-    fn plan(&self, scene: &Scene, width: u32, height: u32, table_entries: u64) -> Result<Plan, GpuError> {
+    fn plan(
+        &self,
+        scene: &Scene,
+        width: u32,
+        height: u32,
+        table_entries: u64,
+    ) -> Result<Plan, GpuError> {
         let lights = scene.lights.len() as u32;
         let words = lights.div_ceil(32).max(1);
         let res = self.settings.cube_resolution as u64;
         let layer_bytes = 6 * res * res * 4;
         let by_memory = (self.settings.batch_bytes / layer_bytes).max(1);
         let by_layers = (self.limits.max_texture_array_layers / 6).max(1) as u64;
-        let most = by_memory.min(by_layers).min(32).min(lights.max(1).next_power_of_two() as u64);
+        let most = by_memory
+            .min(by_layers)
+            .min(32)
+            .min(lights.max(1).next_power_of_two() as u64);
         let batch = 1u32 << (63 - most.leading_zeros());
         let max_binding = self
             .limits
@@ -743,12 +795,14 @@ impl GpuRenderer {
         let brick_bytes = 64 * words as u64 * 4;
         let most_bricks = (max_binding.min(self.settings.max_pool_bytes) / brick_bytes).max(1);
         let capacity = if self.capacity == 0 {
-            (pixels / 4).clamp(1024, most_bricks)
+            (pixels / 4).max(1024).min(most_bricks)
         } else {
             self.capacity as u64
         }
         .min(most_bricks) as u32;
-        let fallback_capacity = pixels.min(max_binding / (words as u64 * 4)).min(max_binding / 16) as u32;
+        let fallback_capacity = pixels
+            .min(max_binding / (words as u64 * 4))
+            .min(max_binding / 16) as u32;
         let align = self.limits.min_uniform_buffer_offset_alignment as u64;
         Ok(Plan {
             width,
@@ -794,7 +848,8 @@ impl GpuRenderer {
                     sample_count: 1,
                     dimension: wgpu::TextureDimension::D2,
                     format,
-                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
                     view_formats: &[],
                 })
                 .create_view(&Default::default())
@@ -874,7 +929,10 @@ impl GpuRenderer {
             let plan = self.plan(scene, width, height, table_entries)?;
             let (film, mut timings, asked) = self.draw(scene, &plan, &levels, &lights, &views)?;
             self.last = Some(plan);
-            self.last_levels = levels.iter().map(|l| [l.dims[0], l.dims[1], l.dims[2]]).collect();
+            self.last_levels = levels
+                .iter()
+                .map(|l| [l.dims[0], l.dims[1], l.dims[2]])
+                .collect();
             if asked <= plan.capacity {
                 timings.stats.attempts = attempts;
                 timings.total = start.elapsed().as_secs_f64();
@@ -889,7 +947,9 @@ impl GpuRenderer {
                     64 * plan.words * 4
                 )));
             }
-            self.capacity = (asked as u64 + asked as u64 / 4).max(2 * plan.capacity as u64).min(most) as u32;
+            self.capacity = (asked as u64 + asked as u64 / 4)
+                .max(2 * plan.capacity as u64)
+                .min(most) as u32;
         }
     }
 
@@ -936,8 +996,10 @@ impl GpuRenderer {
             .collect();
         let materials = geometry::material_records(scene, &self.geometry.geometry);
         b.frame.write(device, queue, bytemuck::bytes_of(&frame));
-        b.objects.write(device, queue, bytemuck::cast_slice(&objects));
-        b.materials.write(device, queue, bytemuck::cast_slice(&materials));
+        b.objects
+            .write(device, queue, bytemuck::cast_slice(&objects));
+        b.materials
+            .write(device, queue, bytemuck::cast_slice(&materials));
         b.lights.write(device, queue, bytemuck::cast_slice(lights));
         b.levels.write(device, queue, bytemuck::cast_slice(levels));
         b.views.write(device, queue, bytemuck::cast_slice(views));
@@ -951,7 +1013,12 @@ impl GpuRenderer {
         for k in 0..plan.batches {
             let first = k * plan.batch;
             let rec = layout::Batch {
-                lights: [first, plan.batch.min(plan.lights - first), first / 32, first % 32],
+                lights: [
+                    first,
+                    plan.batch.min(plan.lights - first),
+                    first / 32,
+                    first % 32,
+                ],
             };
             let at = (k as u64 * plan.batch_stride) as usize;
             batches[at..at + size_of::<layout::Batch>()].copy_from_slice(bytemuck::bytes_of(&rec));
@@ -959,14 +1026,17 @@ impl GpuRenderer {
         b.batches.write(device, queue, &batches);
         let pixels = plan.width as u64 * plan.height as u64;
         b.table.get(device, plan.table_entries * 4);
-        b.pool.get(device, plan.capacity as u64 * 64 * plan.words as u64 * 4);
+        b.pool
+            .get(device, plan.capacity as u64 * 64 * plan.words as u64 * 4);
         b.brick_info.get(device, plan.capacity as u64 * 16);
         b.counters.get(device, COUNTER_BYTES);
         b.args.get(device, 32);
         b.fb_slot.get(device, pixels * 4);
         b.fb_points.get(device, plan.fallback_capacity as u64 * 16);
-        b.fb_masks
-            .get(device, plan.fallback_capacity as u64 * plan.words as u64 * 4);
+        b.fb_masks.get(
+            device,
+            plan.fallback_capacity as u64 * plan.words as u64 * 4,
+        );
         let film_bytes = pixels * 12;
         b.film.get(device, film_bytes);
 
@@ -977,7 +1047,13 @@ impl GpuRenderer {
         let raster_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("raster scene"),
             layout: &p.raster_bgl,
-            entries: &entries(&[b.frame.buffer(), &g.positions, &g.indices, b.objects.buffer(), &g.instances]),
+            entries: &entries(&[
+                b.frame.buffer(),
+                &g.positions,
+                &g.indices,
+                b.objects.buffer(),
+                &g.instances,
+            ]),
         });
         let view_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("view"),
@@ -1062,7 +1138,11 @@ impl GpuRenderer {
                 }),
             ));
         }
-        let qs = self.query_set.as_ref().filter(|_| self.timestamps).map(|(_, q)| q);
+        let qs = self
+            .query_set
+            .as_ref()
+            .filter(|_| self.timestamps)
+            .map(|(_, q)| q);
         let pass_ts = |begin: Option<u32>, end: Option<u32>| {
             qs.map(|query_set| wgpu::ComputePassTimestampWrites {
                 query_set,
@@ -1071,11 +1151,12 @@ impl GpuRenderer {
             })
         };
         let render_ts = |begin: Option<u32>, end: Option<u32>| {
-            qs.filter(|_| begin.is_some() || end.is_some()).map(|query_set| wgpu::RenderPassTimestampWrites {
-                query_set,
-                beginning_of_pass_write_index: begin,
-                end_of_pass_write_index: end,
-            })
+            qs.filter(|_| begin.is_some() || end.is_some())
+                .map(|query_set| wgpu::RenderPassTimestampWrites {
+                    query_set,
+                    beginning_of_pass_write_index: begin,
+                    end_of_pass_write_index: end,
+                })
         };
         // Phase of each pair of queries, and the CPU clock's sums.
         #[derive(Clone, Copy, PartialEq)]
@@ -1094,7 +1175,8 @@ impl GpuRenderer {
             if timestamps {
                 return Ok(());
             }
-            let done = std::mem::replace(encoder, device.create_command_encoder(&Default::default()));
+            let done =
+                std::mem::replace(encoder, device.create_command_encoder(&Default::default()));
             let t = Instant::now();
             queue.submit([done.finish()]);
             device
@@ -1173,7 +1255,11 @@ impl GpuRenderer {
             let mut faces = Vec::new();
             for j in 0..count {
                 let li = first + j;
-                let n = if scene.lights[li as usize].is_directional() { 1 } else { 6 };
+                let n = if scene.lights[li as usize].is_directional() {
+                    1
+                } else {
+                    6
+                };
                 faces.extend((0..n).map(|f| (j, li, f)));
             }
             for (fi, &(j, li, f)) in faces.iter().enumerate() {
@@ -1270,11 +1356,13 @@ impl GpuRenderer {
         for (px, c) in film.pixels.iter_mut().zip(floats.chunks_exact(3)) {
             *px = Vec3::new(c[0], c[1], c[2]);
         }
-        let counters: [u32; 4] =
-            bytemuck::pod_read_unaligned(&data[film_bytes as usize..(film_bytes + COUNTER_BYTES) as usize]);
+        let counters: [u32; 4] = bytemuck::pod_read_unaligned(
+            &data[film_bytes as usize..(film_bytes + COUNTER_BYTES) as usize],
+        );
         let mut sums = [0f64; 4];
         if query_bytes > 0 {
-            let ticks: &[u64] = bytemuck::cast_slice(&data[(film_bytes + COUNTER_BYTES) as usize..]);
+            let ticks: &[u64] =
+                bytemuck::cast_slice(&data[(film_bytes + COUNTER_BYTES) as usize..]);
             let period = queue.get_timestamp_period() as f64 * 1e-9;
             for (k, ph) in phases.iter().enumerate() {
                 let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]);
@@ -1317,16 +1405,31 @@ impl GpuRenderer {
             return Ok(Vec::new());
         };
         let b = &self.buffers;
-        let counters = map_copy(&self.device, &self.queue, b.counters.buffer(), COUNTER_BYTES)?;
+        let counters = map_copy(
+            &self.device,
+            &self.queue,
+            b.counters.buffer(),
+            COUNTER_BYTES,
+        )?;
         let counters: [u32; 4] = bytemuck::pod_read_unaligned(&counters[..16]);
         let bricks = counters[0].min(plan.capacity) as u64;
         if bricks == 0 {
             return Ok(Vec::new());
         }
         let words = plan.words as usize;
-        let info = map_copy(&self.device, &self.queue, b.brick_info.buffer(), bricks * 16)?;
+        let info = map_copy(
+            &self.device,
+            &self.queue,
+            b.brick_info.buffer(),
+            bricks * 16,
+        )?;
         let info: Vec<[u32; 4]> = bytemuck::pod_collect_to_vec(&info);
-        let pool = map_copy(&self.device, &self.queue, b.pool.buffer(), bricks * 64 * words as u64 * 4)?;
+        let pool = map_copy(
+            &self.device,
+            &self.queue,
+            b.pool.buffer(),
+            bricks * 64 * words as u64 * 4,
+        )?;
         let pool: Vec<u32> = bytemuck::pod_collect_to_vec(&pool);
         let mut out = Vec::with_capacity(bricks as usize * 64);
         for (slot, rec) in info.iter().enumerate() {
@@ -1344,7 +1447,11 @@ impl GpuRenderer {
                 let mask = (0..words)
                     .map(|w| pool[(slot * words + w) * 64 + cell as usize])
                     .collect();
-                out.push(PointMask { level, cell: c, mask });
+                out.push(PointMask {
+                    level,
+                    cell: c,
+                    mask,
+                });
             }
         }
         Ok(out)
@@ -1370,7 +1477,12 @@ fn map_read(device: &wgpu::Device, buffer: &wgpu::Buffer, size: u64) -> Result<V
 }
 
 /// Copies `size` bytes of `src` into a fresh readback buffer and reads them.
-fn map_copy(device: &wgpu::Device, queue: &wgpu::Queue, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+fn map_copy(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    src: &wgpu::Buffer,
+    size: u64,
+) -> Result<Vec<u8>, GpuError> {
     let size = size.next_multiple_of(4);
     let dst = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("copy back"),

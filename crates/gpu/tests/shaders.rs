@@ -15,15 +15,29 @@ fn parse(name: &str, src: &str) -> (naga::Module, naga::valid::ModuleInfo) {
 #[test]
 fn every_shader_parses_and_validates() {
     for (name, src, entries) in [
-        ("raster", lightmesh_gpu::RASTER_WGSL, &["vs", "fs_gbuffer", "fs_shadow"][..]),
+        (
+            "raster",
+            lightmesh_gpu::RASTER_WGSL,
+            &["vs", "fs_gbuffer", "fs_shadow"][..],
+        ),
         (
             "lmm1",
             lightmesh_gpu::LMM1_WGSL,
-            &["touch", "dispatch_args", "fill_bricks", "fill_fallback", "shade"][..],
+            &[
+                "touch",
+                "dispatch_args",
+                "fill_bricks",
+                "fill_fallback",
+                "shade",
+            ][..],
         ),
     ] {
         let (module, _) = parse(name, src);
-        let found: Vec<&str> = module.entry_points.iter().map(|e| e.name.as_str()).collect();
+        let found: Vec<&str> = module
+            .entry_points
+            .iter()
+            .map(|e| e.name.as_str())
+            .collect();
         for e in entries {
             assert!(found.contains(e), "{name}: no entry point {e} in {found:?}");
         }
@@ -41,7 +55,11 @@ fn layout_structs_match_their_wgsl_twins() {
             .find(|(_, t)| t.name.as_deref() == Some(name))
             .unwrap_or_else(|| panic!("no WGSL struct {name}"))
             .1;
-        let naga::TypeInner::Struct { members: wgsl, span } = &ty.inner else {
+        let naga::TypeInner::Struct {
+            members: wgsl,
+            span,
+        } = &ty.inner
+        else {
             panic!("{name} is not a struct in WGSL");
         };
         assert_eq!(*span as usize, size, "size of {name}");

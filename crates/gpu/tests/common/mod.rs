@@ -1,0 +1,60 @@
+//! What the GPU tests share: an adapter or a visible skip, the reference
+//! scenes without mirrors, and the CPU oracle.
+
+#![allow(dead_code)]
+
+use std::sync::atomic::AtomicUsize;
+
+use lightmesh_core::prelude::*;
+use lightmesh_gpu::{GpuError, GpuRenderer, GpuSettings};
+
+/// A renderer for `scene`, or `None` (with a message) where no adapter
+/// exists; with `LIGHTMESH_REQUIRE_GPU=1` a missing adapter fails the test.
+pub fn renderer(scene: &Scene, settings: GpuSettings) -> Option<GpuRenderer> {
+    match GpuRenderer::new(scene, settings) {
+        Ok(r) => Some(r),
+        Err(GpuError::NoAdapter(why)) => {
+            if std::env::var("LIGHTMESH_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+                panic!("LIGHTMESH_REQUIRE_GPU=1 but no GPU adapter: {why}");
+            }
+            eprintln!(
+                "skipped: no GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe, \
+                 or set LIGHTMESH_REQUIRE_GPU=1 to make this a failure"
+            );
+            None
+        }
+        Err(e) => panic!("GpuRenderer::new: {e}"),
+    }
+}
+
+/// Built-in scene `name` with every mirror turned off (kr = 0).
+pub fn without_mirrors(name: &str) -> Scene {
+    let mut s = lightmesh_scene::builtin(name).unwrap_or_else(|| panic!("no built-in {name}"));
+    for m in &mut s.materials {
+        m.kr = 0.0;
+    }
+    s
+}
+
+/// The CPU's LMM1 image of `scene` at `width x height` over a fresh mesh.
+pub fn cpu_lmm1(scene: &Scene, width: u32, height: u32) -> Film {
+    let accel = SceneAccel::build(scene);
+    let mesh = LightMesh::for_scene(scene).unwrap();
+    let settings = RenderSettings {
+        width,
+        height,
+        spp: 1,
+        method: Method::Lmm1,
+    };
+    render_with(scene, &accel, &settings, Some(&mesh), &AtomicUsize::new(0))
+        .unwrap()
+        .0
+}
+
+/// Small settings for lavapipe.
+pub fn small() -> GpuSettings {
+    GpuSettings {
+        cube_resolution: 256,
+        ..Default::default()
+    }
+}
