@@ -4,6 +4,7 @@
 //! cargo run --release -p lightmesh-bench --features embree -- trace --threads 2
 //! cargo run --release -p lightmesh-bench -- segments
 //! cargo run --release -p lightmesh-bench -- methods --scenes many,street
+//! cargo run --release -p lightmesh-bench -- gpu
 //! ```
 //!
 //! `trace` sends the same rays through lightmesh's BVH and (with the `embree`
@@ -11,10 +12,13 @@
 //! measures criterion (*) of the paper: the cost of an occlusion test against
 //! the segment's length. `methods` renders each scene with RRTA, LMM and LMM1
 //! in turn on the same BVH and prints times, ratios, the light mesh's
-//! statistics and where LMM's time goes.
+//! statistics and where LMM's time goes. `gpu` renders LMM1 on the GPU
+//! (`lightmesh-gpu`, the mesh refilled every frame) and prints each phase's
+//! time and frames per second.
 
 #[cfg(feature = "embree")]
 mod embree;
+mod gpu;
 mod workload;
 
 use std::time::Instant;
@@ -94,6 +98,24 @@ enum Cmd {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+    /// LMM1 on the GPU: per-phase times and frames per second, the mesh refilled every frame.
+    Gpu {
+        /// Built-in scenes, comma-separated.
+        #[arg(long, default_value = "base,many,street")]
+        scenes: String,
+        /// Light counts: `street` gets that many street lamps, other scenes a ring of lights.
+        #[arg(long, default_value = "1,8,32,128")]
+        lights: String,
+        /// Image sizes, comma-separated WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720,1920x1080")]
+        sizes: String,
+        /// Cube-map face resolution.
+        #[arg(long, default_value_t = 1024)]
+        cube: u32,
+        /// Timed frames per configuration (after one warm-up frame).
+        #[arg(long, default_value_t = 5)]
+        frames: u32,
+    },
 }
 
 fn main() {
@@ -125,6 +147,13 @@ fn main() {
             method,
             threads,
         } => animate(&scene, width, height, frames, method, threads),
+        Cmd::Gpu {
+            scenes,
+            lights,
+            sizes,
+            cube,
+            frames,
+        } => gpu::run(&scenes, &lights, &sizes, cube, frames),
     }
 }
 

@@ -21,10 +21,8 @@
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) world: vec3<f32>,
-    // The triangle's world normal (not normalised, either orientation).
-    @location(1) @interpolate(flat) normal: vec3<f32>,
-    @location(2) @interpolate(flat) object: u32,
-    @location(3) @interpolate(flat) triangle: u32,
+    @location(1) @interpolate(flat) object: u32,
+    @location(2) @interpolate(flat) triangle: u32,
 }
 
 fn vertex_world(o: Object, v: u32) -> vec3<f32> {
@@ -41,16 +39,7 @@ fn vs(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> VsOut
     let object = instances[ii];
     let o = objects[object];
     let tri = vi / 3u;
-    let corner = vi % 3u;
-    let a = vertex_world(o, indices[3u * tri]);
-    let b = vertex_world(o, indices[3u * tri + 1u]);
-    let c = vertex_world(o, indices[3u * tri + 2u]);
-    var p = a;
-    if corner == 1u {
-        p = b;
-    } else if corner == 2u {
-        p = c;
-    }
+    let p = vertex_world(o, indices[vi]);
     let q = p - view.origin.xyz;
     var out: VsOut;
     if view.info.y == 1.0 {
@@ -61,7 +50,6 @@ fn vs(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> VsOut
         out.clip = vec4<f32>(dot(q, view.right.xyz) * view.right.w, dot(q, view.up.xyz) * view.up.w, view.origin.w, dot(q, view.fwd.xyz));
     }
     out.world = p;
-    out.normal = cross(b - a, c - a);
     out.object = object;
     out.triangle = tri;
     return out;
@@ -105,10 +93,12 @@ fn fs_gbuffer(in: VsOut) -> GOut {
 
 @fragment
 fn fs_shadow(in: VsOut) -> @builtin(frag_depth) f32 {
+    // The triangle's normal from the derivatives of its plane's points
+    // (either orientation), before any non-uniform branch.
+    var n = cross(dpdx(in.world), dpdy(in.world));
     let o = objects[in.object];
     let ortho = view.info.y == 1.0;
     var p = in.world;
-    var n = in.normal;
     if o.info.x == 1u {
         var eye = view.origin.xyz;
         var d = view.fwd.xyz;

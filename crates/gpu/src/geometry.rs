@@ -278,3 +278,139 @@ mod tests {
         }
     }
 }
+
+/// One indirect draw: `wgpu::util::DrawIndirectArgs`'s layout.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct DrawArgs {
+    pub vertex_count: u32,
+    pub instance_count: u32,
+    pub first_vertex: u32,
+    pub first_instance: u32,
+}
+
+/// The draws of every view of a frame: per view a range of `draws`, whose
+/// instances index `instances` (object ids).
+#[derive(Clone, Debug, Default)]
+pub struct DrawLists {
+    pub instances: Vec<u32>,
+    pub draws: Vec<DrawArgs>,
+    /// Per view (six per light, then the camera): first draw and count.
+    pub views: Vec<(u32, u32)>,
+}
+
+/// Whether the box `[lo, hi]` (relative to a light) can meet cube face `f`:
+/// the face sees `s d_a >= |d_b|` and `s d_a >= |d_c|`; the box misses it
+/// when one of those four planes has the whole box behind it.
+pub fn box_meets_face(lo: Vec3, hi: Vec3, f: u32) -> bool {
+    let a = (f / 2) as usize;
+    let along = if f & 1 == 0 { hi[a] } else { -lo[a] };
+    let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+    along - lo[b] >= 0.0 && along + hi[b] >= 0.0 && along - lo[c] >= 0.0 && along + hi[c] >= 0.0
+}
+
+impl DrawLists {
+    /// The draws of the six faces of each light (a face keeps the objects
+    /// whose world box can meet its frustum; a directional light's one map
+    /// keeps all) and of the camera (all objects).
+    pub fn build(scene: &Scene, geometry: &SceneGeometry) -> Self {
+        let bounds: Vec<(Vec3, Vec3)> = scene
+            .objects
+            .iter()
+            .map(|o| {
+                let b = match &o.shape {
+                    Shape::Mesh(m) => m.bounds(),
+                    Shape::Sphere(s) => s.bounds(),
+                }
+                .transformed(&o.world_from_object);
+                (b.min, b.max)
+            })
+            .collect();
+        let mut out = DrawLists::default();
+        let view = |out: &mut DrawLists, keep: &dyn Fn(usize) -> bool| {
+            let first = out.draws.len() as u32;
+            for g in &geometry.groups {
+                let start = out.instances.len() as u32;
+                let objects = &geometry.instances
+                    [g.first_instance as usize..(g.first_instance + g.instances) as usize];
+                out.instances
+                    .extend(objects.iter().copied().filter(|&i| keep(i as usize)));
+                let n = out.instances.len() as u32 - start;
+                if n > 0 {
+                    out.draws.push(DrawArgs {
+                        vertex_count: 3 * g.triangles,
+                        instance_count: n,
+                        first_vertex: 3 * g.first_triangle,
+                        first_instance: start,
+                    });
+                }
+            }
+            out.views.push((first, out.draws.len() as u32 - first));
+        };
+        for l in &scene.lights {
+            for f in 0..6 {
+                if l.is_directional() {
+                    if f == 0 {
+                        view(&mut out, &|_| true);
+                    } else {
+                        out.views.push((0, 0));
+                    }
+                    continue;
+                }
+                let p = l.position;
+                view(&mut out, &|i| {
+                    let (lo, hi) = bounds[i];
+                    !(lo.is_finite() && hi.is_finite()) || box_meets_face(lo - p, hi - p, f)
+                });
+            }
+        }
+        view(&mut out, &|_| true);
+        out
+    }
+}
+
+#[cfg(test)]
+mod cull_tests {
+    use super::*;
+    use crate::mirror::cube_texel;
+
+    #[test]
+    fn a_box_meets_exactly_the_faces_its_points_fall_in() {
+        let mut rng = 1u64;
+        let mut next = || {
+            rng = rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((rng >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        };
+        for _ in 0..2000 {
+            let c = Vec3::new(next(), next(), next()) * 3.0;
+            let h = Vec3::new(next().abs(), next().abs(), next().abs()) * 0.5;
+            let (lo, hi) = (c - h, c + h);
+            // Faces of points sampled in the box: each must be kept.
+            for k in 0..64 {
+                let t = Vec3::new((k & 3) as f32, ((k >> 2) & 3) as f32, (k >> 4) as f32) / 3.0;
+                let p = lo + (hi - lo) * t;
+                if p == Vec3::ZERO {
+                    continue;
+                }
+                let (_, _, f) = cube_texel(p, 64);
+                assert!(
+                    box_meets_face(lo, hi, f),
+                    "box {lo}..{hi}, point {p} on face {f}"
+                );
+            }
+        }
+        // A box entirely on +x misses -x.
+        assert!(!box_meets_face(
+            Vec3::new(1.0, -0.5, -0.5),
+            Vec3::new(2.0, 0.5, 0.5),
+            1
+        ));
+        assert!(box_meets_face(
+            Vec3::new(1.0, -0.5, -0.5),
+            Vec3::new(2.0, 0.5, 0.5),
+            0
+        ));
+    }
+}

@@ -10,7 +10,7 @@ use lightmesh_core::lightmesh::LightMesh;
 use lightmesh_core::scene::{LightKind, Scene, validate_resolution};
 use wgpu::util::DeviceExt;
 
-use crate::geometry::{self, SceneGeometry, Signature};
+use crate::geometry::{self, DrawLists, SceneGeometry, Signature};
 use crate::layout;
 use crate::mirror::face_basis;
 use crate::{FrameStats, GpuError, GpuSettings, GpuTimings, LMM1_WGSL, RASTER_WGSL, TimingSource};
@@ -103,7 +103,6 @@ struct GeometryBuffers {
     positions: wgpu::Buffer,
     attributes: wgpu::Buffer,
     indices: wgpu::Buffer,
-    instances: wgpu::Buffer,
     texels: wgpu::Buffer,
 }
 
@@ -142,6 +141,8 @@ struct Buffers {
     fb_points: Grow,
     fb_masks: Grow,
     film: Grow,
+    instances: Grow,
+    draws: Grow,
     readback: Grow,
     query_resolve: Grow,
 }
@@ -172,6 +173,9 @@ pub struct GpuRenderer {
     info: wgpu::AdapterInfo,
     limits: wgpu::Limits,
     timestamps: bool,
+    /// Indirect draws may start at any instance (`INDIRECT_FIRST_INSTANCE`):
+    /// each view is one `multi_draw_indirect`.
+    multi_draw: bool,
     pipelines: Pipelines,
     geometry: GeometryBuffers,
     targets: Option<Targets>,
@@ -451,11 +455,6 @@ impl GeometryBuffers {
                 bytemuck::cast_slice(&geometry.attributes),
             ),
             indices: upload(device, "indices", bytemuck::cast_slice(&geometry.indices)),
-            instances: upload(
-                device,
-                "instances",
-                bytemuck::cast_slice(&geometry.instances),
-            ),
             texels: upload(device, "texels", bytemuck::cast_slice(&geometry.texels)),
             geometry,
         })
@@ -484,6 +483,8 @@ impl Buffers {
             fb_points: Grow::new("fallback points", U::STORAGE),
             fb_masks: Grow::new("fallback masks", U::STORAGE),
             film: Grow::new("film", U::STORAGE | U::COPY_SRC),
+            instances: Grow::new("instances", U::STORAGE | U::COPY_DST),
+            draws: Grow::new("draws", U::INDIRECT | U::COPY_DST),
             readback: Grow::new("readback", U::MAP_READ | U::COPY_DST),
             query_resolve: Grow::new("timestamps", U::QUERY_RESOLVE | U::COPY_SRC),
         }
@@ -677,13 +678,23 @@ impl GpuRenderer {
         }
         let timestamps =
             settings.timestamps && adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let multi_draw = adapter
+            .features()
+            .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE)
+            && adapter
+                .get_downlevel_capabilities()
+                .flags
+                .contains(wgpu::DownlevelFlags::INDIRECT_EXECUTION);
+        let mut features = wgpu::Features::empty();
+        if timestamps {
+            features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        if multi_draw {
+            features |= wgpu::Features::INDIRECT_FIRST_INSTANCE;
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lightmesh-gpu"),
-            required_features: if timestamps {
-                wgpu::Features::TIMESTAMP_QUERY
-            } else {
-                wgpu::Features::empty()
-            },
+            required_features: features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -701,6 +712,7 @@ impl GpuRenderer {
             info,
             limits,
             timestamps,
+            multi_draw,
             pipelines,
             geometry: geometry?,
             targets: None,
@@ -1039,6 +1051,11 @@ impl GpuRenderer {
         );
         let film_bytes = pixels * 12;
         b.film.get(device, film_bytes);
+        let lists = DrawLists::build(scene, &self.geometry.geometry);
+        b.instances
+            .write(device, queue, bytemuck::cast_slice(&lists.instances));
+        b.draws
+            .write(device, queue, bytemuck::cast_slice(&lists.draws));
 
         let g = &self.geometry;
         let p = &self.pipelines;
@@ -1052,7 +1069,7 @@ impl GpuRenderer {
                 &g.positions,
                 &g.indices,
                 b.objects.buffer(),
-                &g.instances,
+                b.instances.buffer(),
             ]),
         });
         let view_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -1188,10 +1205,23 @@ impl GpuRenderer {
         encoder.clear_buffer(b.table.buffer(), 0, None);
         encoder.clear_buffer(b.counters.buffer(), 0, None);
         cut(&mut encoder, Phase::Fill)?;
-        let draw_all = |pass: &mut wgpu::RenderPass<'_>| {
-            for d in &g.geometry.groups {
-                let v = 3 * d.first_triangle..3 * (d.first_triangle + d.triangles);
-                pass.draw(v, d.first_instance..d.first_instance + d.instances);
+        // The draws of view `v`: one indirect call where the device draws
+        // instances from any first instance, else one call per draw.
+        let multi = self.multi_draw;
+        let draw_view = |pass: &mut wgpu::RenderPass<'_>, v: usize| {
+            let (first, count) = lists.views[v];
+            if count == 0 {
+                return;
+            }
+            if multi {
+                pass.multi_draw_indirect(b.draws.buffer(), first as u64 * 16, count);
+            } else {
+                for d in &lists.draws[first as usize..(first + count) as usize] {
+                    pass.draw(
+                        d.first_vertex..d.first_vertex + d.vertex_count,
+                        d.first_instance..d.first_instance + d.instance_count,
+                    );
+                }
             }
         };
         // 1. The visibility buffer.
@@ -1225,7 +1255,7 @@ impl GpuRenderer {
             pass.set_bind_group(0, &raster_bg, &[]);
             let camera = (views.len() as u64 - 1) * plan.view_stride;
             pass.set_bind_group(1, &view_bg, &[camera as u32]);
-            draw_all(&mut pass);
+            draw_view(&mut pass, views.len() - 1);
         }
         cut(&mut encoder, Phase::GBuffer)?;
         // 2. Steps 1-2 and brick allocation.
@@ -1284,7 +1314,7 @@ impl GpuRenderer {
                 pass.set_bind_group(0, &raster_bg, &[]);
                 let at = (6 * li + f) as u64 * plan.view_stride;
                 pass.set_bind_group(1, &view_bg, &[at as u32]);
-                draw_all(&mut pass);
+                draw_view(&mut pass, (6 * li + f) as usize);
             }
             cut(&mut encoder, Phase::Maps)?;
             let q = phases.len() as u32 * 2;
