@@ -622,6 +622,13 @@ fn shade(@builtin(global_invocation_id) gid: vec3<u32>) {
                         }
                     }
                 }
+                if m == 0u {
+                    // No light point and no fallback slot (the list was
+                    // full; counted by the touch pass): unshadowed.
+                    for (var i = 0u; i < nl; i++) {
+                        sum += light_q(mat, albedo, s, i);
+                    }
+                }
                 if missing {
                     atomicAdd(&counters.overflow, 1u);
                 }

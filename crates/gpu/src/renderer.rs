@@ -181,8 +181,10 @@ pub struct GpuRenderer {
     targets: Option<Targets>,
     depth_maps: Option<DepthMaps>,
     buffers: Buffers,
-    /// Bricks the pool holds; grows when a frame asks for more.
+    /// Bricks the pool holds, and fallback points the fallback list holds;
+    /// both grow when a frame asks for more.
     capacity: u32,
+    fallback_capacity: u32,
     /// The last frame's plan and lattice dims (for reading its masks back).
     last: Option<Plan>,
     last_levels: Vec<[u32; 3]>,
@@ -719,6 +721,7 @@ impl GpuRenderer {
             depth_maps: None,
             buffers: Buffers::new(),
             capacity: 0,
+            fallback_capacity: 0,
             last: None,
             last_levels: Vec::new(),
             query_set: None,
@@ -806,15 +809,19 @@ impl GpuRenderer {
         check(&format!("the image ({width}x{height})"), pixels * 12)?;
         let brick_bytes = 64 * words as u64 * 4;
         let most_bricks = (max_binding.min(self.settings.max_pool_bytes) / brick_bytes).max(1);
+        // First guesses, grown by `frame` when a frame asks for more.
         let capacity = if self.capacity == 0 {
-            (pixels / 4).max(1024).min(most_bricks)
+            (pixels / 32).max(1024)
         } else {
             self.capacity as u64
         }
         .min(most_bricks) as u32;
-        let fallback_capacity = pixels
-            .min(max_binding / (words as u64 * 4))
-            .min(max_binding / 16) as u32;
+        let fallback_capacity = if self.fallback_capacity == 0 {
+            (pixels / 64).max(1024)
+        } else {
+            self.fallback_capacity as u64
+        }
+        .min(self.most_fallback(pixels, words)) as u32;
         let align = self.limits.min_uniform_buffer_offset_alignment as u64;
         Ok(Plan {
             width,
@@ -829,6 +836,18 @@ impl GpuRenderer {
             view_stride: (size_of::<layout::View>() as u64).next_multiple_of(align),
             batch_stride: (size_of::<layout::Batch>() as u64).next_multiple_of(align),
         })
+    }
+
+    /// Most fallback points: one per pixel, within the binding limit.
+    fn most_fallback(&self, pixels: u64, words: u32) -> u64 {
+        let max_binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        pixels
+            .min(max_binding / (words as u64 * 4))
+            .min(max_binding / 16)
+            .max(1)
     }
 
     fn most_bricks(&self, words: u32) -> u64 {
@@ -939,13 +958,21 @@ impl GpuRenderer {
         loop {
             attempts += 1;
             let plan = self.plan(scene, width, height, table_entries)?;
-            let (film, mut timings, asked) = self.draw(scene, &plan, &levels, &lights, &views)?;
+            let (film, mut timings, asked, asked_fallback) =
+                self.draw(scene, &plan, &levels, &lights, &views)?;
             self.last = Some(plan);
             self.last_levels = levels
                 .iter()
                 .map(|l| [l.dims[0], l.dims[1], l.dims[2]])
                 .collect();
-            if asked <= plan.capacity {
+            let most_fallback = self.most_fallback(width as u64 * height as u64, plan.words);
+            let fallback_short = asked_fallback > plan.fallback_capacity
+                && (plan.fallback_capacity as u64) < most_fallback;
+            if fallback_short {
+                self.fallback_capacity =
+                    (asked_fallback as u64 + asked_fallback as u64 / 4).min(most_fallback) as u32;
+            }
+            if asked <= plan.capacity && !(fallback_short && attempts < MAX_ATTEMPTS) {
                 timings.stats.attempts = attempts;
                 timings.total = start.elapsed().as_secs_f64();
                 return Ok((film, timings));
@@ -959,14 +986,16 @@ impl GpuRenderer {
                     64 * plan.words * 4
                 )));
             }
-            self.capacity = (asked as u64 + asked as u64 / 4)
-                .max(2 * plan.capacity as u64)
-                .min(most) as u32;
+            if asked > plan.capacity {
+                self.capacity = (asked as u64 + asked as u64 / 4)
+                    .max(2 * plan.capacity as u64)
+                    .min(most) as u32;
+            }
         }
     }
 
     /// Records and runs one frame; returns the film, the timings and the
-    /// bricks the frame asked for.
+    /// bricks and fallback points the frame asked for.
     fn draw(
         &mut self,
         scene: &Scene,
@@ -974,8 +1003,9 @@ impl GpuRenderer {
         levels: &[layout::Level],
         lights: &[layout::Light],
         views: &[layout::View],
-    ) -> Result<(Film, GpuTimings, u32), GpuError> {
+    ) -> Result<(Film, GpuTimings, u32, u32), GpuError> {
         self.capacity = plan.capacity;
+        self.fallback_capacity = plan.fallback_capacity;
         self.ensure_targets(plan.width, plan.height);
         let res = self.settings.cube_resolution;
         self.ensure_depth_maps(res, plan.batch);
@@ -1424,7 +1454,7 @@ impl GpuRenderer {
                 triangles: g.geometry.triangles,
             },
         };
-        Ok((film, timings, counters[0]))
+        Ok((film, timings, counters[0], counters[1]))
     }
 
     /// The masks of every light point the last frame filled (every cell of
