@@ -381,3 +381,40 @@ fn shadow_maps_alone_match_rrta() {
     assert!(d.bad <= 0.03, "{:.2}% of pixels off", 100.0 * d.bad);
     assert!(d.mae <= 0.02 * d.mean);
 }
+
+/// Shading points outside the mesh (a box over part of `base`) get formula
+/// (1), on the CPU with shadow rays, on the GPU with the depth maps at P.
+#[test]
+fn points_outside_the_mesh_fall_back_to_formula_1() {
+    let mut scene = without_mirrors("base");
+    scene.light_mesh.bounds = Some(lightmesh_core::geometry::Aabb::new(
+        Vec3::new(-3.0, 0.0, -3.0),
+        Vec3::new(0.0, 2.5, 3.0),
+    ));
+    let settings = GpuSettings {
+        cube_resolution: 512,
+        ..small()
+    };
+    let Some(mut gpu) = renderer(&scene, settings) else {
+        return;
+    };
+    let (film, t) = gpu.render(&scene, W, H).unwrap();
+    assert!(
+        t.stats.fallback_points as usize > film.pixels.len() / 2,
+        "{:?}",
+        t.stats
+    );
+    assert!(t.stats.bricks > 0, "{:?}", t.stats);
+    let d = diff(&cpu_lmm1(&scene, W, H), &film);
+    eprintln!(
+        "outside the mesh: MAE {:.5} of mean {:.4}, {:.2}% off, FLIP {:.4}; {:?}",
+        d.mae,
+        d.mean,
+        100.0 * d.bad,
+        d.flip,
+        t.stats
+    );
+    // Sharp shadows where formula (1) applies: edge pixels go either way.
+    assert!(d.bad <= 0.03, "{:.2}% of pixels off", 100.0 * d.bad);
+    assert!(d.mae <= 0.02 * d.mean);
+}
