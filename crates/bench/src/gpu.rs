@@ -98,12 +98,13 @@ pub fn run(scenes: &str, lights: &str, sizes: &str, cube: u32, frames: u32) {
                     gpu.timing_source()
                 );
                 println!(
-                    "{:<7} {:>9} {:>6} {:>4} {:>8} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}",
+                    "{:<7} {:>9} {:>6} {:>4} {:>8} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>9} {:>7}",
                     "scene",
                     "size",
                     "lights",
                     "btch",
                     "bricks",
+                    "map tris",
                     "gbuf ms",
                     "maps ms",
                     "fill ms",
@@ -131,12 +132,13 @@ pub fn run(scenes: &str, lights: &str, sizes: &str, cube: u32, frames: u32) {
                 let m = mean(&ts);
                 let last = ts.last().map(|t| t.stats).unwrap_or_default();
                 println!(
-                    "{:<7} {:>9} {:>6} {:>4} {:>8} {:>9.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>7.2}",
+                    "{:<7} {:>9} {:>6} {:>4} {:>8} {:>9} {:>9.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>8.2} {:>9.2} {:>7.2}",
                     name,
                     format!("{w}x{h}"),
                     n,
                     last.batches,
                     last.bricks,
+                    format!("{:.1}M", last.map_triangles as f64 / 1e6),
                     m[0] * 1e3,
                     m[1] * 1e3,
                     m[2] * 1e3,

@@ -310,6 +310,15 @@ pub fn box_meets_face(lo: Vec3, hi: Vec3, f: u32) -> bool {
 }
 
 impl DrawLists {
+    /// Triangles drawn by the views before the last (the lights' maps).
+    pub fn map_triangles(&self) -> u64 {
+        let maps = &self.views[..self.views.len().saturating_sub(1)];
+        maps.iter()
+            .flat_map(|&(first, n)| &self.draws[first as usize..(first + n) as usize])
+            .map(|d| (d.vertex_count / 3) as u64 * d.instance_count as u64)
+            .sum()
+    }
+
     /// The draws of the six faces of each light (a face keeps the objects
     /// whose world box can meet its frustum; a directional light's one map
     /// keeps all) and of the camera (all objects).

@@ -157,8 +157,12 @@ pub struct FrameStats {
     pub lights_per_batch: u32,
     /// Times the frame was drawn (more than 1 when the pool grew).
     pub attempts: u32,
-    /// Triangles rasterised per view (instances counted each time).
+    /// Triangles of the scene (instances counted each time): what the
+    /// camera's view draws.
     pub triangles: u64,
+    /// Triangles drawn into all depth maps after culling objects outside
+    /// each face's frustum.
+    pub map_triangles: u64,
 }
 
 /// What the GPU renderer draws differently from the CPU for `scene`, one

@@ -1452,6 +1452,7 @@ impl GpuRenderer {
                 lights_per_batch: plan.batch,
                 attempts: 0,
                 triangles: g.geometry.triangles,
+                map_triangles: lists.map_triangles(),
             },
         };
         Ok((film, timings, counters[0], counters[1]))
