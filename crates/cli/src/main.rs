@@ -70,6 +70,13 @@ struct RenderArgs {
     output: PathBuf,
     #[command(flatten)]
     shade: ShadeArgs,
+    /// Where to render: cpu (every method), or gpu (LMM1 on a Vulkan device through wgpu:
+    /// depth cube maps fill the light mesh; mirror reflections are not rendered there).
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
+    device: String,
+    /// --device gpu: side of each depth cube-map face, in texels.
+    #[arg(long, default_value_t = lightmesh_gpu::GpuSettings::default().cube_resolution)]
+    cube_resolution: u32,
     /// Worker threads (default: all cores). The image is the same for any count.
     #[arg(long)]
     threads: Option<usize>,
@@ -309,6 +316,106 @@ impl MeshArgs {
     }
 }
 
+/// `render --device gpu`: LMM1 through `lightmesh-gpu`.
+fn render_gpu(
+    args: &RenderArgs,
+    scene: &Scene,
+    settings: &RenderSettings,
+    t_start: Instant,
+) -> Result<(), CliError> {
+    if settings.method != Method::Lmm1 {
+        return Err(input(format!(
+            "--device gpu renders --method lmm1 only (asked for {}); use --device cpu for the others",
+            settings.method
+        )));
+    }
+    if settings.spp != 1 {
+        return Err(input(format!(
+            "--device gpu traces one ray per pixel centre (asked for --spp {})",
+            settings.spp
+        )));
+    }
+    if args.cube_resolution == 0 || args.cube_resolution > 16_384 {
+        return Err(input(format!(
+            "--cube-resolution: {} is not in 1..=16384",
+            args.cube_resolution
+        )));
+    }
+    for n in lightmesh_gpu::notes(scene) {
+        eprintln!("note: {n}");
+    }
+    let gpu_settings = lightmesh_gpu::GpuSettings {
+        cube_resolution: args.cube_resolution,
+        ..Default::default()
+    };
+    let mut renderer =
+        lightmesh_gpu::GpuRenderer::new(scene, gpu_settings).map_err(|e| match e {
+            lightmesh_gpu::GpuError::Scene(v) => input(format!("{}: {v}", args.scene)),
+            lightmesh_gpu::GpuError::Unsupported(_) | lightmesh_gpu::GpuError::TooLarge(_) => {
+                input(format!("{}: {e}", args.scene))
+            }
+            other => CliError::Other(anyhow::anyhow!("{other}")),
+        })?;
+    let (film, t) = renderer
+        .render(scene, settings.width, settings.height)
+        .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
+    output::write_image(&film, &args.output)?;
+    let info = renderer.adapter();
+    if !args.quiet {
+        eprintln!(
+            "{}: {}x{} px, lmm1 on {} ({:?}), {} lights",
+            scene.name,
+            settings.width,
+            settings.height,
+            info.name,
+            info.device_type,
+            scene.lights.len()
+        );
+        eprintln!(
+            "gpu ({}): g-buffer {:.4} s, cube maps {:.4} s, fill {:.4} s, shade {:.4} s, readback {:.4} s; frame {:.4} s; {} light points in {} bricks, {} fallback points",
+            t.source,
+            t.gbuffer,
+            t.cube_maps,
+            t.fill,
+            t.shade,
+            t.readback,
+            t.total,
+            t.stats.light_points,
+            t.stats.bricks,
+            t.stats.fallback_points
+        );
+        eprintln!(
+            "total {:.3} s; wrote {}",
+            t_start.elapsed().as_secs_f64(),
+            args.output.display()
+        );
+    }
+    if let Some(path) = &args.stats {
+        let json = serde_json::json!({
+            "scene": scene.name,
+            "device": "gpu",
+            "adapter": info.name,
+            "method": "lmm1",
+            "width": settings.width,
+            "height": settings.height,
+            "lights": scene.lights.len(),
+            "timing_source": t.source.to_string(),
+            "seconds": {
+                "gbuffer": t.gbuffer, "cube_maps": t.cube_maps, "fill": t.fill,
+                "shade": t.shade, "readback": t.readback, "frame": t.total,
+            },
+            "light_points": t.stats.light_points,
+            "bricks": t.stats.bricks,
+            "fallback_points": t.stats.fallback_points,
+        });
+        output::write_text(
+            path,
+            &(serde_json::to_string_pretty(&json).map_err(|e| CliError::Other(e.into()))? + "\n"),
+        )?;
+    }
+    Ok(())
+}
+
 /// Largest `--threads` accepted.
 const MAX_THREADS: usize = 1024;
 
@@ -509,6 +616,9 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let settings = args.shade.apply(&mut scene, &args.scene)?;
     let (width, height) = (settings.width, settings.height);
     let t_load = t_start.elapsed();
+    if args.device == "gpu" {
+        return render_gpu(&args, &scene, &settings, t_start);
+    }
 
     // Build the acceleration structure, and resolve the light mesh (its
     // masks are filled lazily while rendering).

@@ -213,3 +213,62 @@ fn a_blender_gltf_renders_through_its_camera_and_units_are_told() {
         text(&o.stderr)
     );
 }
+
+/// `render --device gpu` needs a Vulkan adapter: without one the test says
+/// it was skipped, unless `LIGHTMESH_REQUIRE_GPU=1` (CI, with lavapipe).
+#[test]
+fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
+    let dir = TempDir::new("gpu-cli");
+    let o = dir.run(&[
+        "render",
+        "base",
+        "--device",
+        "gpu",
+        "--method",
+        "lmm1",
+        "--width",
+        "48",
+        "--cube-resolution",
+        "256",
+        "-o",
+        "g.png",
+        "--stats",
+        "g.json",
+    ]);
+    if !o.status.success() {
+        let err = text(&o.stderr);
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains("mesa-vulkan-drivers"), "{err}");
+        assert!(
+            std::env::var_os("LIGHTMESH_REQUIRE_GPU").is_none(),
+            "LIGHTMESH_REQUIRE_GPU is set but: {err}"
+        );
+        eprintln!("skipped: no GPU adapter ({err})");
+        return;
+    }
+    let err = text(&o.stderr);
+    assert!(err.contains("mirror reflections are not rendered"), "{err}");
+    let img = image::open(dir.path("g.png")).unwrap().into_rgb8();
+    assert_eq!(img.dimensions(), (48, 36));
+    assert!(img.pixels().any(|p| p[0] > 30));
+    let j = dir.json("g.json");
+    assert_eq!(j["device"], "gpu");
+    assert!(j["light_points"].as_u64().unwrap() > 0);
+    // Other methods and supersampling are refused with exit 2.
+    for (args, want) in [
+        (
+            ["--method", "lmm", "--spp", "1"],
+            "renders --method lmm1 only",
+        ),
+        (
+            ["--method", "lmm1", "--spp", "4"],
+            "one ray per pixel centre",
+        ),
+    ] {
+        let mut all = vec!["render", "base", "--device", "gpu", "-o", "x.png"];
+        all.extend(args);
+        let o = dir.run(&all);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+        assert!(text(&o.stderr).contains(want), "{}", text(&o.stderr));
+    }
+}
