@@ -326,12 +326,14 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         let write_seconds = t.elapsed().as_secs_f64();
         if !args.quiet {
             bar.println(format!(
-                "frame {f:>4} ({:6.3} s): render {:.3} s, top level {:.4} s, mesh update {:.4} s; masks reused {}, invalidated {} ({:.1}%), traced {}; wrote {}",
+                "frame {f:>4} ({:6.3} s): render {:.3} s, top level {:.4} s, mesh update {:.4} s; masks reused {} ({} with {} bits retraced), dropped {} ({:.1}%), traced {}; wrote {}",
                 fs.time,
                 fs.render_seconds,
                 fs.accel_seconds,
                 fs.mesh_update_seconds,
                 fs.masks_reused,
+                fs.masks_retraced,
+                fs.bits_retraced,
                 fs.masks_invalidated,
                 100.0 * fs.invalidated_share,
                 fs.masks_computed,

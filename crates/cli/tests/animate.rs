@@ -154,9 +154,13 @@ fn frames_in_a_sequence_equal_frames_rendered_alone_bit_for_bit() {
             assert!(f["masks_reused"].as_u64().unwrap() > 0, "{f}");
             assert!(f["lights_moved"].as_u64().unwrap() <= 1, "{f}");
         }
+        // The moving ball changed bits: retraced on the masks kept, or
+        // their masks dropped.
         let invalidated: u64 = fr
             .iter()
-            .map(|f| f["masks_invalidated"].as_u64().unwrap())
+            .map(|f| {
+                f["bits_retraced"].as_u64().unwrap() + f["masks_invalidated"].as_u64().unwrap()
+            })
             .sum();
         assert!(invalidated > 0, "the moving ball invalidated nothing?");
     }
@@ -188,6 +192,7 @@ fn camera_only_frames_reuse_every_mask() {
     // Frame 1 on: nothing invalidated (no object moved), light 0 moved.
     for f in &fr[1..] {
         assert_eq!(f["masks_invalidated"], 0, "{f}");
+        assert_eq!(f["bits_retraced"], 0, "{f}");
         assert_eq!(f["objects_moved"], 0, "{f}");
     }
     let o = dir.run(&[
@@ -210,6 +215,7 @@ fn camera_only_frames_reuse_every_mask() {
     for f in &j["frames"].as_array().unwrap()[1..] {
         // Nothing moved that shadows: every mask reused, no segment retraced.
         assert_eq!(f["masks_invalidated"], 0, "{f}");
+        assert_eq!(f["bits_retraced"], 0, "{f}");
         assert_eq!(f["segments_moved_lights"], 0, "{f}");
         assert!(f["masks_reused"].as_u64().unwrap() > 0, "{f}");
     }

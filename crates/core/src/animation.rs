@@ -3,7 +3,7 @@
 //!
 //! The paper's "Dynamic scenes": camera, material and light colour or
 //! intensity changes leave every light mesh mask valid; moving lights and
-//! objects invalidate only what they can affect
+//! objects invalidate only the bits they can affect
 //! ([`crate::lightmesh::LightMesh::next_frame`]). An [`Animation`] never adds
 //! or removes objects or lights, so the per-object acceleration structures
 //! are built once and only the top level follows the motion.
@@ -16,7 +16,7 @@ use glam::{Affine3A, Quat, Vec3};
 use crate::accel::SceneAccel;
 use crate::film::Film;
 use crate::geometry::Aabb;
-use crate::integrator::{RenderSettings, render_with};
+use crate::integrator::{LmmTimes, RenderSettings, render_with};
 use crate::lightmesh::{FrameChange, LightMesh, LightMeshSettings};
 use crate::scene::{Light, LightKind, Scene, Shape, ValidationError};
 
@@ -393,20 +393,34 @@ pub struct FrameStats {
     pub render_seconds: f64,
     pub objects_moved: usize,
     pub lights_moved: u32,
-    /// Light points whose masks were carried over from the previous frame.
+    /// Light points whose masks were carried over from the previous frame
+    /// (some with bits retraced).
     pub masks_reused: u64,
     /// Of the previous frame's masks, those dropped because a moved object
-    /// could cross one of their segments.
+    /// could cross more than [`crate::lightmesh::RETRACE_MAX_SHARE`] of
+    /// their segments.
     pub masks_invalidated: u64,
     /// `masks_invalidated` over the previous frame's masks.
     pub invalidated_share: f64,
+    /// Of the reused masks, those with bits retraced because a moved object
+    /// could cross their segments.
+    pub masks_retraced: u64,
+    /// `masks_retraced` over the previous frame's masks.
+    pub retraced_share: f64,
+    /// The bits retraced on those masks (one shadow segment each).
+    pub bits_retraced: u64,
+    /// `bits_retraced` over the previous frame's bits (its masks times the
+    /// lights).
+    pub bits_retraced_share: f64,
     /// Masks traced while rendering this frame (new light points, and
-    /// invalidated ones needed again).
+    /// dropped ones needed again).
     pub masks_computed: u64,
     /// Shadow segments retracing moved lights' bits on reused points.
     pub segments_moved_lights: u64,
     /// Rays of every kind traced by the render.
     pub rays: u64,
+    /// CPU seconds of the render by phase of LMM (zero for other methods).
+    pub lmm_cpu: LmmTimes,
 }
 
 /// Whether `a` and `b` shadow alike: the same position, or for a
@@ -552,8 +566,13 @@ impl<'a> Sequence<'a> {
                         st.masks_invalidated = reuse.invalidated;
                         st.lights_moved = reuse.lights_moved;
                         st.segments_moved_lights = reuse.segments;
+                        st.masks_retraced = reuse.masks_retraced;
+                        st.bits_retraced = reuse.bits_retraced;
                         if before > 0 {
+                            let bits = before as f64 * scene.lights.len().max(1) as f64;
                             st.invalidated_share = reuse.invalidated as f64 / before as f64;
+                            st.retraced_share = reuse.masks_retraced as f64 / before as f64;
+                            st.bits_retraced_share = reuse.bits_retraced as f64 / bits;
                         }
                         next
                     }
@@ -567,6 +586,7 @@ impl<'a> Sequence<'a> {
             render_with(&scene, accel, &self.settings, self.mesh.as_ref(), rows)?;
         st.render_seconds = t.elapsed().as_secs_f64();
         st.rays = counts.total();
+        st.lmm_cpu = lmm.time;
         st.masks_computed = lmm.mesh.computed.saturating_sub(st.masks_reused);
         self.prev = Some(scene);
         Ok((film, st))

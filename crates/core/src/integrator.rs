@@ -491,7 +491,7 @@ pub struct LmmStats {
 /// CPU seconds (summed over threads) by phase of LMM. `masks` (tracing light
 /// points' shadow segments) is timed exactly; the others are timed on every
 /// 16th shading point and scaled.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct LmmTimes {
     /// Steps 1-2: the light points in the sphere on the seen side.
     pub gather: f64,

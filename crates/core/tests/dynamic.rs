@@ -22,7 +22,7 @@ use std::sync::atomic::AtomicUsize;
 
 use common::*;
 use lightmesh_core::glam::{DVec3, Quat};
-use lightmesh_core::lightmesh::{FrameChange, FrameReuse, SWEPT_MARGIN};
+use lightmesh_core::lightmesh::{FrameChange, FrameReuse, RETRACE_MAX_SHARE, SWEPT_MARGIN};
 use lightmesh_core::prelude::*;
 
 /// Index of the object that moves in these tests: a rotated, stretched
@@ -188,8 +188,13 @@ fn grown(b: Aabb, d: f32) -> Aabb {
 /// Test-side oracle: whether `o + t d`, `0 <= t <= t_end`, meets `b` (in
 /// `f64`, a plain slab test).
 fn meets(b: Aabb, o: Vec3, d: Vec3, t_end: f64) -> bool {
+    meets_grown(b, 0.0, o, d, t_end)
+}
+
+/// [`meets`] against `b` grown by `g` on every side (in `f64`).
+fn meets_grown(b: Aabb, g: f64, o: Vec3, d: Vec3, t_end: f64) -> bool {
     let (o, d) = (o.as_dvec3(), d.as_dvec3());
-    let (lo, hi): (DVec3, DVec3) = (b.min.as_dvec3(), b.max.as_dvec3());
+    let (lo, hi): (DVec3, DVec3) = (b.min.as_dvec3() - g, b.max.as_dvec3() + g);
     let (mut t0, mut t1) = (0.0f64, t_end);
     for a in 0..3 {
         if d[a] == 0.0 {
@@ -225,40 +230,63 @@ fn masks_of(mesh: &LightMesh) -> HashMap<(usize, [u32; 3]), Vec<u64>> {
         .collect()
 }
 
+/// The bits of `swept_bits`, by (level, cell).
+fn swept_of(mesh: &LightMesh, change: &FrameChange) -> HashMap<(usize, [u32; 3]), Vec<u64>> {
+    mesh.swept_bits(change)
+        .unwrap()
+        .into_iter()
+        .map(|p| ((p.level, p.cell), p.bits))
+        .collect()
+}
+
 /// Test 1 at `offset`: fill, move the mover and a light, carry the mesh
-/// over, and check every previously computed point by brute force.
-fn carried_masks_are_exact(offset: Vec3) {
+/// over, and check every previously computed point by brute force. With
+/// `big`, the light stays and a second swept box covers part of the floor
+/// (a box may be larger than what moved), so that some points have every
+/// segment crossed and are dropped.
+fn carried_masks_are_exact(offset: Vec3, big: bool) {
     let scene_a = stage(offset);
     let mut accel = SceneAccel::build(&scene_a);
     let mesh = mesh_for(&scene_a, offset);
-    let (scene_b, swept) = moved(&scene_a, offset, 0.5, Vec3::new(0.7, 0.0, 0.3));
+    let dl = if big {
+        Vec3::ZERO
+    } else {
+        Vec3::new(0.7, 0.0, 0.3)
+    };
+    let (scene_b, swept) = moved(&scene_a, offset, 0.5, dl);
     let filled = fill(&mesh, &accel, grown(swept, 1.5), 3000, 5);
     let before = masks_of(&mesh);
     assert_eq!(before.len(), filled);
+    let mut boxes = vec![swept];
+    if big {
+        boxes.push(Aabb::new(
+            offset + Vec3::new(-6.0, -0.5, 2.0),
+            offset + Vec3::new(6.0, 0.3, 6.0),
+        ));
+    }
+    let change = FrameChange {
+        lights: &scene_b.lights,
+        swept: &boxes,
+    };
+    let swept_bits = swept_of(&mesh, &change);
+    assert_eq!(swept_bits.len(), before.len());
 
     // The next frame's geometry through the two-level path: a new transform
     // and a rebuilt top level, nothing else.
     accel.set_transforms(&[(MOVER, scene_b.objects[MOVER].world_from_object)]);
-    let (next, reuse) = mesh
-        .next_frame(
-            &FrameChange {
-                lights: &scene_b.lights,
-                swept: &[swept],
-            },
-            &accel,
-        )
-        .unwrap();
+    let (next, reuse) = mesh.next_frame(&change, &accel).unwrap();
     let counters = next.counters();
     let after = masks_of(&next);
     let level = mesh.outer_level().unwrap();
-    let moved_bit = 1u64 << MOVING_LIGHT;
+    let moved_bit = if big { 0 } else { 1u64 << MOVING_LIGHT };
+    let limit = (RETRACE_MAX_SHARE * scene_b.lights.len() as f32) as u32;
 
     let (mut changed_by_object, mut changed_by_light, mut retraced_changes) = (0, 0, 0);
-    let mut changed_by_object_dropped = 0;
+    let (mut bits, mut with_bits, mut object_changes_retraced) = (0u64, 0u64, 0u64);
     // The points filled at random over the scene, away from the mover, and
-    // how many of them were kept.
-    let (mut far, mut far_kept) = (0u32, 0u32);
-    let mut dropped_far = Vec::new();
+    // how many of them were kept without a bit retraced for it.
+    let (mut far, mut far_untouched) = (0u32, 0u32);
+    let mut retraced_far = Vec::new();
     for (&(l, c), old) in &before {
         assert_eq!(
             l,
@@ -268,34 +296,57 @@ fn carried_masks_are_exact(offset: Vec3) {
         let x = level.point(c);
         let fresh = next.evaluate(x, &accel);
         let diff = old[0] ^ fresh[0];
+        let crossed = swept_bits[&(l, c)][0];
+        assert_eq!(
+            crossed & moved_bit,
+            0,
+            "a moved light's bit among the swept"
+        );
+        // Conservative: every bit the object changed is among those tested
+        // as crossing.
+        assert_eq!(
+            diff & !moved_bit & !crossed,
+            0,
+            "point {c:?} at {x}: bits {:b} changed by the object, not found by the swept test ({crossed:b})",
+            diff & !moved_bit
+        );
         changed_by_object += (diff & !moved_bit != 0) as u32;
         changed_by_light += (diff & moved_bit != 0) as u32;
         let is_far = !grown(swept, 1.5).contains(x);
         far += is_far as u32;
-        far_kept += (is_far && after.contains_key(&(l, c))) as u32;
+        far_untouched += (is_far && crossed == 0) as u32;
+        // Crossed only where a segment to a still light comes within the
+        // margin of a swept box ("and nothing else").
+        for i in 0..scene_b.lights.len() {
+            if crossed & (1 << i) != 0 {
+                let lights = &scene_b.lights[i..=i];
+                let margin = 2.0 * SWEPT_MARGIN * (1.0 + offset.abs().max_element() + 10.0);
+                if !boxes
+                    .iter()
+                    .any(|&b| some_segment_meets(grown(b, margin), x, lights, None))
+                {
+                    retraced_far.push((c, x, i));
+                }
+            }
+        }
         match after.get(&(l, c)) {
             Some(kept) => {
                 assert_eq!(
                     kept, &fresh,
                     "kept point {c:?} at {x} has mask {kept:?}, traced afresh {fresh:?} (was {old:?})"
                 );
-                assert!(
-                    !some_segment_meets(swept, x, &scene_b.lights, Some(MOVING_LIGHT)),
-                    "point {c:?} at {x} kept, but a segment to a still light meets the swept box"
-                );
+                assert!(crossed.count_ones() <= limit, "point {c:?} kept");
                 retraced_changes += (diff & moved_bit != 0) as u32;
+                bits += crossed.count_ones() as u64;
+                with_bits += (crossed != 0) as u64;
+                object_changes_retraced += (diff & !moved_bit != 0) as u64;
             }
             None => {
-                changed_by_object_dropped += (diff & !moved_bit != 0) as u32;
-                // Dropped only where a segment to a still light comes within
-                // the margin of the swept box ("and nothing else").
-                let near = grown(
-                    swept,
-                    2.0 * SWEPT_MARGIN * (1.0 + offset.abs().max_element() + 10.0),
+                assert!(
+                    crossed.count_ones() > limit,
+                    "point {c:?} at {x} dropped with {} crossed bits",
+                    crossed.count_ones()
                 );
-                if !some_segment_meets(near, x, &scene_b.lights, Some(MOVING_LIGHT)) {
-                    dropped_far.push((c, x));
-                }
             }
         }
     }
@@ -303,46 +354,66 @@ fn carried_masks_are_exact(offset: Vec3) {
         assert!(before.contains_key(k), "{k:?} is new in the carried mesh");
     }
     let n = before.len() as u64;
-    let kept_share = reuse.kept as f64 / n as f64;
     let summary = format!(
-        "offset {offset}: {n} points, kept {} ({:.1} %), invalidated {}, segments {}; \
-         masks changed by the object {changed_by_object}, by the light {changed_by_light} \
-         ({retraced_changes} of them retraced on kept points); of the {far} points away from \
-         the mover, {far_kept} kept ({:.1} %)",
+        "offset {offset}, big box {big}: {n} points, kept {} ({} with {} bits retraced for the \
+         object), dropped {}, segments for the light {}; masks changed by the object \
+         {changed_by_object} ({object_changes_retraced} retraced on kept points), by the light \
+         {changed_by_light} ({retraced_changes} retraced on kept points); of the {far} points \
+         away from the mover, {far_untouched} untouched ({:.1} %)",
         reuse.kept,
-        100.0 * kept_share,
+        reuse.masks_retraced,
+        reuse.bits_retraced,
         reuse.invalidated,
         reuse.segments,
-        100.0 * far_kept as f64 / far as f64,
+        100.0 * far_untouched as f64 / far as f64,
     );
     println!("{summary}");
     assert!(
-        dropped_far.is_empty(),
-        "{summary}: dropped with no segment near the swept box: {dropped_far:?}"
+        retraced_far.is_empty(),
+        "{summary}: bits retraced with no segment near a swept box: {retraced_far:?}"
     );
     assert_eq!(reuse.kept + reuse.invalidated, n, "{summary}");
     assert_eq!(after.len() as u64, reuse.kept, "{summary}");
-    assert_eq!(reuse.lights_moved, 1, "{summary}");
-    assert_eq!(reuse.segments, reuse.kept, "{summary}");
+    assert_eq!(reuse.lights_moved, !big as u32, "{summary}");
+    assert_eq!(reuse.segments, reuse.kept * !big as u64, "{summary}");
+    assert_eq!(
+        (reuse.bits_retraced, reuse.masks_retraced),
+        (bits, with_bits),
+        "{summary}"
+    );
     assert_eq!(
         counters.computed, reuse.kept,
         "{summary}: N_LM of the carried mesh"
     );
-    assert_eq!(counters.segments, reuse.segments, "{summary}");
-    // The test is not vacuous: the object and the light both changed masks,
-    // and the retrace corrected some kept ones.
-    assert!(changed_by_object > 0, "{summary}");
-    assert_eq!(changed_by_object_dropped, changed_by_object, "{summary}");
-    assert!(retraced_changes > 0, "{summary}");
-    assert!(reuse.invalidated > 0, "{summary}");
-    // A small mover leaves most of the mesh standing, even with most of the
-    // points filled right around it, and nearly all of it elsewhere.
-    assert!(kept_share > 0.6, "{summary}");
-    assert!(
-        far > 1000 && far_kept as f64 > 0.95 * far as f64,
+    assert_eq!(
+        counters.segments,
+        reuse.segments + reuse.bits_retraced,
         "{summary}"
     );
-
+    // The test is not vacuous: the object and the light both changed masks,
+    // and the retraces corrected some kept ones.
+    assert!(changed_by_object > 0, "{summary}");
+    assert!(object_changes_retraced > 0, "{summary}");
+    assert!(big || retraced_changes > 0, "{summary}");
+    assert!(reuse.bits_retraced > 0, "{summary}");
+    // Retracing the crossed bits costs far fewer segments than tracing the
+    // masks they sit in: fewer than half their bits, on average.
+    assert!(
+        2 * reuse.bits_retraced < reuse.masks_retraced * scene_b.lights.len() as u64,
+        "{summary}"
+    );
+    // A small mover leaves nearly all of the mesh elsewhere untouched.
+    assert!(
+        far > 1000 && far_untouched as f64 > 0.95 * far as f64,
+        "{summary}"
+    );
+    if !big {
+        // Three still lights, at most three bits of four crossed: none
+        // dropped.
+        assert_eq!(reuse.invalidated, 0, "{summary}");
+        return;
+    }
+    assert!(reuse.invalidated > 0, "{summary}");
     // A later lookup fills a dropped point lazily, with the fresh mask.
     let dropped = before.keys().find(|k| !after.contains_key(k)).unwrap();
     let next_level = next.outer_level().unwrap();
@@ -354,12 +425,14 @@ fn carried_masks_are_exact(offset: Vec3) {
 
 #[test]
 fn carried_masks_equal_fresh_ones_near_the_origin() {
-    carried_masks_are_exact(Vec3::ZERO);
+    carried_masks_are_exact(Vec3::ZERO, false);
+    carried_masks_are_exact(Vec3::ZERO, true);
 }
 
 #[test]
 fn carried_masks_equal_fresh_ones_far_from_the_origin() {
-    carried_masks_are_exact(Vec3::new(3000.0, 40.0, -2000.0));
+    carried_masks_are_exact(Vec3::new(3000.0, 40.0, -2000.0), false);
+    carried_masks_are_exact(Vec3::new(3000.0, 40.0, -2000.0), true);
 }
 
 /// Test 2: lights that keep their places (new colours and intensities; the
@@ -395,9 +468,7 @@ fn camera_and_colour_changes_keep_every_mask() {
         reuse,
         FrameReuse {
             kept: filled as u64,
-            invalidated: 0,
-            lights_moved: 0,
-            segments: 0,
+            ..Default::default()
         }
     );
     assert_eq!(masks_of(&next), masks_of(&mesh));
@@ -439,9 +510,9 @@ fn a_moving_light_retraces_only_its_own_bit() {
         reuse,
         FrameReuse {
             kept: filled,
-            invalidated: 0,
             lights_moved: 1,
             segments: filled,
+            ..Default::default()
         }
     );
     let after = masks_of(&next);
@@ -540,9 +611,12 @@ fn a_carried_mesh_renders_the_frame_a_fresh_one_renders() {
     )
     .unwrap();
     let summary = format!(
-        "frame A filled {filled} points; carried: kept {} invalidated {} segments {}; \
-         frame B traced {} new masks with the carried mesh, {} with a fresh one",
+        "frame A filled {filled} points; carried: kept {} ({} with {} bits retraced), dropped {}, \
+         segments for the light {}; frame B traced {} new masks with the carried mesh, {} with \
+         a fresh one",
         reuse.kept,
+        reuse.masks_retraced,
+        reuse.bits_retraced,
         reuse.invalidated,
         reuse.segments,
         stats.mesh.computed - reuse.kept,
@@ -561,7 +635,7 @@ fn a_carried_mesh_renders_the_frame_a_fresh_one_renders() {
         differing.len(),
         &differing[..differing.len().min(10)]
     );
-    assert!(reuse.kept > 0 && reuse.invalidated > 0, "{summary}");
+    assert!(reuse.kept > 0 && reuse.bits_retraced > 0, "{summary}");
     assert!(
         stats.mesh.computed - reuse.kept < fresh_stats.mesh.computed,
         "{summary}: carrying the mesh over saved nothing"
@@ -757,4 +831,208 @@ fn hits_on_placed_objects_lie_within_the_swept_margin() {
         worst < allowed,
         "a hit {worst:.1} ulps outside its box, beyond the margin of {allowed}"
     );
+}
+
+/// An accelerator with nothing in it: masks filled without geometry.
+struct Nothing;
+
+impl Accelerator for Nothing {
+    fn intersect(&self, _: &Ray, _: f32) -> Option<Hit> {
+        None
+    }
+    fn occluded(&self, _: &Ray, _: f32) -> bool {
+        false
+    }
+    fn placement(&self, _: u32) -> lightmesh_core::accel::Placement {
+        unreachable!("no objects")
+    }
+}
+
+/// Test 6: the swept test against brute force. Over random meshes (near the
+/// origin and up to tens of kilometres from it, steps from 1/30 to 1/120 of
+/// their size), lights (point lights inside the mesh and far outside it, one
+/// on a light point, one that is not finite, directional lights along an
+/// axis and not, one that moved) and boxes (small, flat, thin, huge, far
+/// away, and boxes with a corner or a face on a segment), every bit whose
+/// segment meets a box (a plain `f64` slab test, no margin) is among
+/// `swept_bits`, and every bit there has its segment within the margin of
+/// a box (within 1.5 times [`SWEPT_MARGIN`] of the magnitude).
+#[test]
+fn the_swept_test_finds_every_crossing_segment() {
+    let mut rng = Rng::new(77);
+    let (mut crossing, mut reported, mut touching) = (0u64, 0u64, 0u64);
+    let mut points_total = 0;
+    for case in 0..16 {
+        let offset = match case % 4 {
+            0 => Vec3::ZERO,
+            1 => Vec3::new(3000.0, 40.0, -2000.0),
+            2 => rng.vec_range(-3.0e4, 3.0e4),
+            _ => rng.vec_range(-100.0, 100.0),
+        };
+        let size = rng.range(5.0, 40.0);
+        let bounds = Aabb::new(
+            offset - Vec3::splat(size / 2.0),
+            offset + Vec3::splat(size / 2.0),
+        );
+        let step = size / rng.range(30.0, 120.0);
+        let settings = LightMeshSettings {
+            step: Some(step),
+            k: Some(2.0),
+            bounds: Some(bounds),
+            ..Default::default()
+        };
+        let directional = |d: Vec3| Light {
+            kind: LightKind::Directional {
+                direction: d.normalize(),
+            },
+            ..light(Vec3::ZERO, 1.0)
+        };
+        let mut lights: Vec<Light> = (0..8).map(|_| light(rng.in_box(bounds), 1.0)).collect();
+        lights.push(light(offset + rng.unit_vector() * size * 20.0, 1.0));
+        lights.push(light(offset + rng.unit_vector() * size * 3.0, 1.0));
+        lights.push(directional(-Vec3::Y));
+        lights.push(directional(Vec3::new(0.0, -1.0, 0.5)));
+        lights.push(directional(rng.unit_vector()));
+        let mesh0 = LightMesh::new(&settings, bounds, &lights).unwrap();
+        let level = mesh0.outer_level().unwrap();
+        let origin = level.point([0, 0, 0]);
+        let dims = level.dims();
+        let cell_at = |p: Vec3| {
+            let u = ((p - origin) / step).round();
+            [0, 1, 2].map(|a| (u[a].max(0.0) as u32).min(dims[a] - 1))
+        };
+        // A light on a light point (its segment there has length zero), and
+        // in some cases a light that is not finite.
+        let on_point = cell_at(rng.in_box(bounds));
+        lights.push(light(level.point(on_point), 1.0));
+        if case % 3 == 0 {
+            lights.push(light(Vec3::new(f32::INFINITY, 0.0, 0.0), 1.0));
+        }
+        let mesh = LightMesh::new(&settings, bounds, &lights).unwrap();
+        let level = mesh.outer_level().unwrap();
+
+        // Boxes: small ones, flat ones, a thin rod, a huge one, one far away.
+        let mut boxes = Vec::new();
+        for k in 0..6 {
+            let c = rng.in_box(bounds);
+            let mut e = Vec3::new(rng.f32(), rng.f32(), rng.f32()) * size * 0.08;
+            if k % 3 == 1 {
+                e[k % 3] = 0.0;
+            }
+            boxes.push(Aabb::new(c - e, c + e));
+        }
+        let c = rng.in_box(bounds);
+        boxes.push(Aabb::new(
+            c - Vec3::new(size, 0.01, 0.01),
+            c + Vec3::new(size, 0.01, 0.01),
+        ));
+        if case % 2 == 0 {
+            let c = rng.in_box(bounds);
+            boxes.push(Aabb::new(
+                c - Vec3::splat(size * 0.3),
+                c + Vec3::splat(size * 0.3),
+            ));
+        }
+        boxes.push(Aabb::new(
+            offset + Vec3::splat(size * 50.0),
+            offset + Vec3::splat(size * 51.0),
+        ));
+
+        // Light points: everywhere, and clustered around the boxes.
+        let mut cells = vec![on_point];
+        for _ in 0..1500 {
+            cells.push(cell_at(rng.in_box(bounds)));
+        }
+        for b in &boxes[..6] {
+            for _ in 0..250 {
+                cells.push(cell_at(rng.in_box(grown(*b, size * 0.1))));
+            }
+        }
+        for &c in &cells {
+            mesh.mask_id(level, c, &Nothing);
+        }
+        // Boxes touching segments: a corner, or a face, on a point of a
+        // segment from a light point to a light.
+        for k in 0..6 {
+            let x = level.point(cells[rng.below(cells.len())]);
+            let l = &lights[rng.below(8)];
+            let y = x + (l.position - x) * rng.range(0.1, 0.9);
+            let e = Vec3::splat(size * 0.02);
+            boxes.push(if k % 2 == 0 {
+                Aabb::new(y, y + e)
+            } else {
+                Aabb::new(Vec3::new(y.x, y.y - e.y, y.z - e.z), y + e)
+            });
+        }
+
+        // Light 0 moved: its bit is retraced anyway, never reported.
+        let mut next_lights = lights.clone();
+        next_lights[0].position += Vec3::splat(step);
+        let change = FrameChange {
+            lights: &next_lights,
+            swept: &boxes,
+        };
+        let bits = mesh.swept_bits(&change).unwrap();
+        assert_eq!(bits.len() as u64, mesh.counters().computed);
+        points_total += bits.len();
+        for p in &bits {
+            let (x, got) = (level.point(p.cell), &p.bits);
+            for (i, l) in next_lights.iter().enumerate() {
+                let set = got[i / 64] & (1 << (i % 64)) != 0;
+                reported += set as u64;
+                if i == 0 {
+                    assert!(!set, "the moved light's bit is reported at {x}");
+                    continue;
+                }
+                if !l.position.is_finite() {
+                    assert!(set, "a light that is not finite is not reported at {x}");
+                    continue;
+                }
+                let (d, t_end, lm) = match l.kind {
+                    LightKind::Directional { direction } => (-direction, f64::INFINITY, 0.0),
+                    _ => (l.position - x, 1.0, l.position.abs().max_element()),
+                };
+                let zero = matches!(l.kind, LightKind::Point) && (l.position - x).length() == 0.0;
+                let touched: Vec<bool> = boxes
+                    .iter()
+                    .map(|&b| !zero && meets(b, x, d, t_end))
+                    .collect();
+                let hits = touched.iter().filter(|&&t| t).count() as u64;
+                crossing += hits.min(1);
+                touching += touched[boxes.len() - 6..].iter().any(|&t| t) as u64;
+                if hits > 0 {
+                    assert!(
+                        set,
+                        "case {case}: the segment from {x} to light {i} ({:?} at {}) meets a \
+                         swept box, but its bit is not reported",
+                        l.kind, l.position
+                    );
+                }
+                if set {
+                    let near = boxes.iter().any(|&b| {
+                        let m = b
+                            .min
+                            .abs()
+                            .max(b.max.abs())
+                            .max_element()
+                            .max(x.abs().max_element())
+                            .max(lm);
+                        let g = 1.5 * SWEPT_MARGIN as f64 * (1.0 + m as f64);
+                        meets_grown(b, g, x, d, t_end)
+                    });
+                    assert!(
+                        near,
+                        "case {case}: the bit of light {i} at {x} is reported, but its segment \
+                         comes near no box"
+                    );
+                }
+            }
+        }
+    }
+    println!(
+        "{points_total} light points: {crossing} segments meet a box ({touching} of them a box \
+         placed on a segment), {reported} bits reported"
+    );
+    assert!(points_total > 20_000, "{points_total}");
+    assert!(crossing > 5_000 && touching > 50, "{crossing} {touching}");
 }
