@@ -484,6 +484,19 @@ fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize)
     }
 }
 
+/// CPU seconds this process has used so far, all threads together (user
+/// and system time from `/proc/self/stat`, in its 1/100 s ticks); `None`
+/// where there is no such file. On a machine shared with other work, a
+/// frame's CPU seconds vary far less than its wall-clock seconds.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name (in parentheses, maybe with
+    // spaces): the state is field 3, utime and stime fields 14 and 15.
+    let rest: Vec<&str> = stat[stat.rfind(')')? + 1..].split_whitespace().collect();
+    let ticks = |field: usize| rest.get(field - 3)?.parse::<f64>().ok();
+    Some((ticks(14)? + ticks(15)?) / 100.0)
+}
+
 /// Renders `frames` frames of `name`'s animation, with only the camera
 /// moving and with everything moving, each with the light mesh carried over
 /// and from scratch, interleaved frame by frame in one run.
@@ -512,21 +525,44 @@ fn animate(name: &str, width: u32, height: u32, frames: u32, method: Method, thr
     println!(
         "{name} animated, {width}x{height}, {method}, {threads} threads, frames 0..{}; \
          reused = one mesh carried across frames, scratch = a fresh mesh each frame \
-         (same structure, same frames, interleaved).\n",
+         (same structure, same frames, interleaved); s = wall-clock seconds of the mesh update \
+         and the render, CPU s = the same in CPU seconds over all threads.\n",
         frames - 1
     );
     println!(
-        "| animation | frame | reused s | scratch s | scratch / reused | masks reused | invalidated | invalidated share | traced | mesh update s | top level s |"
+        "| animation | frame | reused s | scratch s | scratch / reused | reused CPU s | scratch CPU s | CPU scratch / reused | masks reused | masks retraced (share) | bits retraced (share) | dropped (share) | traced | mesh update s | top level s | same pixels |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut split = Vec::new();
     for (label, animation) in [("camera only", &camera_only), ("everything", &full)] {
         let mut reused = Sequence::new(&base, animation, settings.clone(), false).expect("valid");
         let mut scratch = Sequence::new(&base, animation, settings.clone(), true).expect("valid");
         let (mut first, mut sum_r, mut sum_s) = (0.0, 0.0, 0.0);
+        let (mut cpu_r, mut cpu_s) = (0.0, 0.0);
+        let mut phases = [[0.0f64; 5]; 2];
         for f in 0..frames {
             let rows = std::sync::atomic::AtomicUsize::new(0);
-            let (_, r) = pool.install(|| reused.render(f, &rows)).expect("renders");
-            let (_, s) = pool.install(|| scratch.render(f, &rows)).expect("renders");
+            let c0 = cpu_seconds();
+            let (film_r, r) = pool.install(|| reused.render(f, &rows)).expect("renders");
+            let c1 = cpu_seconds();
+            let (film_s, s) = pool.install(|| scratch.render(f, &rows)).expect("renders");
+            let c2 = cpu_seconds();
+            // Reuse must not change a pixel: the two films, bit for bit.
+            let bits = |film: &lightmesh_core::film::Film| {
+                film.pixels
+                    .iter()
+                    .map(|p| p.to_array().map(f32::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            let same = if bits(&film_r) == bits(&film_s) {
+                "yes"
+            } else {
+                "**NO**"
+            };
+            let (cr, cs) = match (c0, c1, c2) {
+                (Some(a), Some(b), Some(c)) => (b - a, c - b),
+                _ => (f64::NAN, f64::NAN),
+            };
             let (tr, ts) = (
                 r.render_seconds + r.mesh_update_seconds,
                 s.render_seconds + s.mesh_update_seconds,
@@ -536,11 +572,28 @@ fn animate(name: &str, width: u32, height: u32, frames: u32, method: Method, thr
             } else {
                 sum_r += tr;
                 sum_s += ts;
+                cpu_r += cr;
+                cpu_s += cs;
+                for (sum, st) in phases.iter_mut().zip([&r, &s]) {
+                    let t = st.lmm_cpu;
+                    let update = st.mesh_update_seconds * threads as f64;
+                    for (x, v) in
+                        sum.iter_mut()
+                            .zip([t.masks, t.gather, t.visibility, t.shading, update])
+                    {
+                        *x += v;
+                    }
+                }
             }
             println!(
-                "| {label} | {f} | {tr:.3} | {ts:.3} | {:.2}x | {} | {} | {:.2}% | {} | {:.4} | {:.4} |",
+                "| {label} | {f} | {tr:.3} | {ts:.3} | {:.2}x | {cr:.2} | {cs:.2} | {:.2}x | {} | {} ({:.2}%) | {} ({:.3}%) | {} ({:.2}%) | {} | {:.4} | {:.4} | {same} |",
                 ts / tr,
+                cs / cr,
                 r.masks_reused,
+                r.masks_retraced,
+                100.0 * r.retraced_share,
+                r.bits_retraced,
+                100.0 * r.bits_retraced_share,
                 r.masks_invalidated,
                 100.0 * r.invalidated_share,
                 r.masks_computed,
@@ -550,12 +603,36 @@ fn animate(name: &str, width: u32, height: u32, frames: u32, method: Method, thr
         }
         let n = (frames - 1) as f64;
         println!(
-            "| **{label}** | 1..{} mean | {:.3} | {:.3} | **{:.2}x** vs scratch, **{:.2}x** vs frame 0 ({first:.3} s) | | | | | | |",
+            "| **{label}** | 1..{} mean | {:.3} | {:.3} | **{:.2}x** vs scratch, **{:.2}x** vs frame 0 ({first:.3} s) | {:.2} | {:.2} | **{:.2}x** | | | | | | | | |",
             frames - 1,
             sum_r / n,
             sum_s / n,
             sum_s / sum_r,
-            first / (sum_r / n)
+            first / (sum_r / n),
+            cpu_r / n,
+            cpu_s / n,
+            cpu_s / cpu_r,
         );
+        split.push((label, phases.map(|p| p.map(|x| x / n))));
+    }
+    println!(
+        "\nWhere a frame's thread-seconds go, frames 1..{} mean (LMM's phases, summed over threads: \
+         masks timed exactly, the rest on every 16th shading point; mesh update = its wall-clock \
+         seconds times the threads). Each is the wall-clock time of the phase inside its thread, so \
+         on a machine shared with other work they count time spent waiting for a core: compare \
+         shares, not sums.\n",
+        frames - 1
+    );
+    println!(
+        "| animation | mesh | masks | gather (steps 1-2) | step 3 | lookups + formula (2) | mesh update |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for (label, phases) in split {
+        for (mesh, p) in ["reused", "scratch"].iter().zip(phases) {
+            println!(
+                "| {label} | {mesh} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+                p[0], p[1], p[2], p[3], p[4]
+            );
+        }
     }
 }
