@@ -98,12 +98,19 @@ pub fn write_image(film: &Film, path: &Path) -> Result<()> {
     match format {
         Format::Png => write_png_to(&tmp.0, path, film.width, film.height, film.to_srgb8())?,
         Format::Exr => {
+            use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
             let w = film.width as usize;
-            exr::prelude::write_rgb_file(&tmp.0, w, film.height as usize, |x, y| {
-                let p = film.pixels[y * w + x];
-                (p.x, p.y, p.z)
-            })
-            .with_context(|| format!("cannot write {}", path.display()))?;
+            let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+                let c = film.pixels[p.y() * w + p.x()];
+                (c.x, c.y, c.z)
+            });
+            // Compressed in order on this thread: the same film gives the
+            // same bytes (parallel compression writes blocks as they finish).
+            Image::from_channels((w, film.height as usize), channels)
+                .write()
+                .non_parallel()
+                .to_file(&tmp.0)
+                .with_context(|| format!("cannot write {}", path.display()))?;
             fs::File::open(&tmp.0)?.sync_all()?;
         }
     }
