@@ -167,24 +167,10 @@ fn assorted() -> Scene {
     ];
     let yellow = s.material_id("yellow").unwrap();
     let red = s.material_id("red").unwrap();
-    let cube = lightmesh_core::shape::TriangleMesh::new(
-        (0..8)
-            .map(|k| Vec3::new((k & 1) as f32, ((k >> 1) & 1) as f32, (k >> 2) as f32) - 0.5)
-            .collect(),
-        vec![
-            [0, 1, 3],
-            [0, 3, 2],
-            [4, 6, 7],
-            [4, 7, 5],
-            [0, 4, 5],
-            [0, 5, 1],
-            [2, 3, 7],
-            [2, 7, 6],
-            [0, 2, 6],
-            [0, 6, 4],
-            [1, 5, 7],
-            [1, 7, 3],
-        ],
+    // The unit cube centred at the origin, corners in the reference order.
+    let cube = lightmesh_scene::mesh::box_mesh(
+        lightmesh_core::glam::DVec3::ZERO,
+        lightmesh_core::glam::DVec3::splat(0.5),
     );
     s.objects.push(Object {
         name: "placed box".into(),
