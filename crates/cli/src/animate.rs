@@ -233,11 +233,11 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     if let Some(spec) = &args.tracks {
         keep_tracks(&mut animation, spec).map_err(input)?;
     }
-    animation
-        .validate(&base)
-        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
     let settings = args.shade.apply(&mut base, &args.scene)?;
     let (width, height, method) = (settings.width, settings.height, settings.method);
+    // Validates the animation against the scene (before its frames are counted).
+    let mut sequence = Sequence::new(&base, &animation, settings, args.from_scratch)
+        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
 
     let n = animation.frames();
     let (a, b) = match &args.frames {
@@ -249,9 +249,6 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         None => (0, 1),
     };
     let selected: Vec<u32> = (a..=b).filter(|f| f % shards == shard).collect();
-
-    let mut sequence = Sequence::new(&base, &animation, settings, args.from_scratch)
-        .map_err(|e| input(format!("{}: {e}", args.scene)))?;
 
     let bar = if args.quiet {
         ProgressBar::hidden()
