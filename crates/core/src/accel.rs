@@ -85,6 +85,16 @@ pub trait Accelerator: Sync {
     /// Whether anything lies on the segment `0 < t < t_max`; cheaper than
     /// `intersect` because it stops at the first hit.
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool;
+    /// [`Accelerator::occluded`], trying first what blocked an earlier
+    /// segment: `hint` is where the previous call with it left it (start
+    /// from [`ShadowHint::default`]). Segments to one light from nearby points are often
+    /// blocked by the same object, so a hint per light and per worker skips
+    /// most of the search for them (the "shadow cache" of Haines and
+    /// Greenberg, 1986). The answer does not depend on the hint.
+    fn occluded_hinted(&self, ray: &Ray, t_max: f32, hint: &mut ShadowHint) -> bool {
+        let _ = hint;
+        self.occluded(ray, t_max)
+    }
     /// Where object `object` is placed *in this structure*. Shading takes
     /// placements from here, so a structure whose objects were moved
     /// ([`SceneAccel::set_transform`]) shades them where they now are.
@@ -536,6 +546,30 @@ pub struct SceneAccel {
     /// is the subtree of the instance's BVH (a child of its root) or 0 for the
     /// whole shape. See [`Instance::top_entries`].
     top_order: Vec<(u32, u32)>,
+    /// For each of `top_order`'s items, the top-level node and child slot of
+    /// the leaf that holds it (for [`Accelerator::occluded_hinted`]).
+    top_slots: Vec<(u32, u8)>,
+}
+
+/// What blocked the last segments of one light, for
+/// [`Accelerator::occluded_hinted`]: two items of the structure, the most
+/// recent first (a building's walls and its trim take turns).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ShadowHint {
+    first: u32,
+    second: u32,
+}
+
+/// A hint that names nothing.
+const NO_HINT: u32 = u32::MAX;
+
+impl Default for ShadowHint {
+    fn default() -> Self {
+        Self {
+            first: NO_HINT,
+            second: NO_HINT,
+        }
+    }
 }
 
 /// Bottom-level structures for a scene's objects, with meshes shared between
@@ -593,6 +627,7 @@ impl SceneAccel {
             instances,
             top: Bvh::default(),
             top_order: Vec::new(),
+            top_slots: Vec::new(),
         };
         accel.rebuild_top();
         accel
@@ -611,6 +646,17 @@ impl SceneAccel {
         let (top, order) = Bvh::build(&bounds, LeafKind::Single, &mut RangeSink);
         self.top = top;
         self.top_order = order.iter().map(|&k| items[k as usize]).collect();
+        self.top_slots = vec![(0, 0); self.top_order.len()];
+        for (n, node) in self.top.nodes.iter().enumerate() {
+            for (slot, &child) in node.child.iter().enumerate() {
+                if child != crate::bvh::EMPTY_CHILD && child & crate::bvh::LEAF_BIT != 0 {
+                    let (first, count) = crate::bvh::leaf_range(child);
+                    for k in first..first + count {
+                        self.top_slots[k as usize] = (n as u32, slot as u8);
+                    }
+                }
+            }
+        }
     }
 
     /// Moves one object (instance `instance` is scene object `instance`) and
@@ -675,6 +721,15 @@ impl Accelerator for SceneAccel {
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.occluded_dispatch(ray, t_max)
+    }
+
+    fn occluded_hinted(&self, ray: &Ray, t_max: f32, hint: &mut ShadowHint) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.occluded_hinted_avx2(ray, t_max, hint) };
+        }
+        self.occluded_hinted_with::<RayBoxesSse>(ray, t_max, hint)
     }
 
     fn placement(&self, object: u32) -> Placement {
@@ -784,6 +839,73 @@ impl SceneAccel {
             #[inline(always)]
             |first| self.prefetch_instance(first),
         )
+    }
+}
+
+impl SceneAccel {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn occluded_hinted_avx2(&self, ray: &Ray, t_max: f32, hint: &mut ShadowHint) -> bool {
+        self.occluded_hinted_with::<crate::bvh::RayBoxesAvx>(ray, t_max, hint)
+    }
+
+    /// [`SceneAccel::occluded_with`], first testing the top-level item
+    /// `hint` as traversal would test it on reaching it: the box test of its
+    /// leaf in its node (passed, by monotone slab arithmetic, only if every
+    /// box above it is passed too), then the instance. So a hit there is a
+    /// hit that traversal finds as well, and the answer is the same.
+    /// Afterwards `hint` names the item that blocked the segment, if any did.
+    #[inline(always)]
+    fn occluded_hinted_with<B: BoxTest>(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        hint: &mut ShadowHint,
+    ) -> bool {
+        let pre = RayPre::<B>::new(ray);
+        if let [only] = self.instances.as_slice() {
+            return only.occluded_with::<B>(&pre, 0, t_max);
+        }
+        for h in [hint.first, hint.second] {
+            let h = h as usize;
+            if let (Some(&(i, start)), Some(&(node, slot))) =
+                (self.top_order.get(h), self.top_slots.get(h))
+            {
+                let (_, mask) = pre.boxes.test(&self.top.nodes[node as usize], t_max);
+                if mask >> slot & 1 != 0
+                    && self.instances[i as usize].occluded_with::<B>(&pre, start, t_max)
+                {
+                    if h as u32 == hint.second {
+                        std::mem::swap(&mut hint.first, &mut hint.second);
+                    }
+                    return true;
+                }
+            }
+        }
+        let mut found = NO_HINT;
+        let blocked = self.top.traverse_any::<B>(
+            &pre.boxes,
+            0,
+            t_max,
+            #[inline(always)]
+            |first, count| {
+                for k in first..first + count {
+                    let (i, start) = self.top_order[k as usize];
+                    if self.instances[i as usize].occluded_with::<B>(&pre, start, t_max) {
+                        found = k;
+                        return true;
+                    }
+                }
+                false
+            },
+            #[inline(always)]
+            |first| self.prefetch_instance(first),
+        );
+        if blocked {
+            hint.second = hint.first;
+            hint.first = found;
+        }
+        blocked
     }
 }
 

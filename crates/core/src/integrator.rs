@@ -11,7 +11,7 @@ use std::time::Instant;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::accel::{Accelerator, Hit, surface_at};
+use crate::accel::{Accelerator, Hit, ShadowHint, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
 use crate::lightmesh::{Candidate, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
@@ -552,6 +552,10 @@ pub struct Worker {
     /// Light points around recent shading points, one per recursion depth
     /// (neighbouring pixels' points, and their mirror images, are close).
     near: Vec<Neighbourhood>,
+    /// Per light, what last blocked a shadow segment of this worker
+    /// ([`Accelerator::occluded_hinted`]): neighbouring pixels' segments to a
+    /// light are often blocked by the same object.
+    hints: Vec<ShadowHint>,
     /// Recursion depth of the shading point being lit.
     depth: usize,
     /// Seed of the current camera sample (the reference method's samples
@@ -677,13 +681,20 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     /// `V(i, P) Q(i, P)` for one light whose `Q` is `q`: a shadow segment
     /// only where `q` is not zero.
     #[inline]
-    fn shadowed(&self, sp: &ShadingPoint, light: &Light, q: Vec3, counts: &mut RayCounts) -> Vec3 {
+    fn shadowed(
+        &self,
+        sp: &ShadingPoint,
+        light: &Light,
+        q: Vec3,
+        counts: &mut RayCounts,
+        hint: &mut ShadowHint,
+    ) -> Vec3 {
         if q == Vec3::ZERO {
             return q;
         }
         counts.shadow += 1;
         let (seg, t_max) = light_segment(sp, light);
-        if self.accel.occluded(&seg, t_max) {
+        if self.accel.occluded_hinted(&seg, t_max, hint) {
             Vec3::ZERO
         } else {
             q
@@ -695,9 +706,13 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     fn direct_in(&self, sp: &ShadingPoint, w: &mut Worker) -> Vec3 {
         let m = &self.scene.materials[sp.material as usize];
         light_terms(m, sp, &self.lights, &mut w.q);
+        let lights = &self.scene.lights;
+        if w.hints.len() < lights.len() {
+            w.hints.resize(lights.len(), ShadowHint::default());
+        }
         let mut sum = Vec3::ZERO;
-        for (i, light) in self.scene.lights.iter().enumerate() {
-            sum += self.shadowed(sp, light, w.q.get(i), &mut w.counts);
+        for (i, (light, hint)) in lights.iter().zip(&mut w.hints).enumerate() {
+            sum += self.shadowed(sp, light, w.q.get(i), &mut w.counts, hint);
         }
         sum
     }
@@ -724,7 +739,14 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let to_c = light.position - sp.p;
             let d2 = to_c.length_squared();
             if d2 <= radius * radius || radius <= 0.0 || light.is_directional() {
-                sum += self.shadowed(sp, light, light_term(m, sp, light), &mut w.counts);
+                let mut hint = ShadowHint::default();
+                sum += self.shadowed(
+                    sp,
+                    light,
+                    light_term(m, sp, light),
+                    &mut w.counts,
+                    &mut hint,
+                );
                 continue;
             }
             let d = d2.sqrt();

@@ -44,6 +44,7 @@
 //! points), and drops only the points with most of their bits crossed,
 //! which are then traced again lazily when needed.
 
+use std::cell::RefCell;
 use std::ptr;
 use std::sync::atomic::{AtomicPtr, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
@@ -52,7 +53,7 @@ use std::time::Instant;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use crate::accel::Accelerator;
+use crate::accel::{Accelerator, ShadowHint};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Light, LightKind, Scene, Shape, ValidationError};
 
@@ -1035,15 +1036,39 @@ fn light_key(l: &Light) -> (Vec3, bool) {
 /// from the light point `x` to the light, or a ray without end towards a
 /// directional light. A light at `x` itself is visible.
 #[inline]
-fn light_visible<A: Accelerator>(light: (Vec3, bool), x: Vec3, accel: &A) -> bool {
+fn light_visible<A: Accelerator>(
+    light: (Vec3, bool),
+    x: Vec3,
+    accel: &A,
+    hint: &mut ShadowHint,
+) -> bool {
     let (l, directional) = light;
     if directional {
-        !accel.occluded(&Ray::new(x, l), f32::INFINITY)
+        !accel.occluded_hinted(&Ray::new(x, l), f32::INFINITY, hint)
     } else {
         let v = l - x;
         let len = v.length();
-        len == 0.0 || !accel.occluded(&Ray::new(x, v / len), len)
+        len == 0.0 || !accel.occluded_hinted(&Ray::new(x, v / len), len, hint)
     }
+}
+
+thread_local! {
+    /// Per light, what last blocked a mask segment traced on this thread
+    /// ([`Accelerator::occluded_hinted`]): a worker traces the light points
+    /// around its shading points one after another, and segments from
+    /// neighbouring points to a light are often blocked by the same object.
+    static MASK_HINTS: RefCell<Vec<ShadowHint>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` with this thread's mask hints for `lights` lights.
+fn with_hints<R>(lights: usize, f: impl FnOnce(&mut [ShadowHint]) -> R) -> R {
+    MASK_HINTS.with(|h| {
+        let mut h = h.borrow_mut();
+        if h.len() < lights {
+            h.resize(lights, ShadowHint::default());
+        }
+        f(&mut h[..lights])
+    })
 }
 
 /// Index within its brick of lattice point `c`.
@@ -1446,11 +1471,13 @@ impl LightMesh {
     /// point `x` to each light.
     pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
         let mut mask = vec![0u64; self.masks.words];
-        for (i, &light) in self.lights.iter().enumerate() {
-            if light_visible(light, x, accel) {
-                mask[i / 64] |= 1 << (i % 64);
+        with_hints(self.lights.len(), |hints| {
+            for (i, (&light, hint)) in self.lights.iter().zip(hints).enumerate() {
+                if light_visible(light, x, accel, hint) {
+                    mask[i / 64] |= 1 << (i % 64);
+                }
             }
-        }
+        });
         self.segments
             .fetch_add(self.lights.len() as u64, Ordering::Relaxed);
         mask
@@ -1785,18 +1812,21 @@ impl LightMesh {
                             *w = v;
                         }
                         // Retrace the moved lights' bits and the crossed ones.
-                        for (wi, (&m, &c)) in moved_bits.iter().zip(cross).enumerate() {
-                            let mut todo = m | c;
-                            while todo != 0 {
-                                let b = todo.trailing_zeros() as usize;
-                                todo &= todo - 1;
-                                if light_visible(keys[wi * 64 + b], p.x, accel) {
-                                    mask[wi] |= 1 << b;
-                                } else {
-                                    mask[wi] &= !(1 << b);
+                        with_hints(keys.len(), |hints| {
+                            for (wi, (&m, &c)) in moved_bits.iter().zip(cross).enumerate() {
+                                let mut todo = m | c;
+                                while todo != 0 {
+                                    let b = todo.trailing_zeros() as usize;
+                                    todo &= todo - 1;
+                                    let i = wi * 64 + b;
+                                    if light_visible(keys[i], p.x, accel, &mut hints[i]) {
+                                        mask[wi] |= 1 << b;
+                                    } else {
+                                        mask[wi] &= !(1 << b);
+                                    }
                                 }
                             }
-                        }
+                        });
                         // Store it as a lazy lookup would, interning each
                         // distinct mask of the brick once.
                         let brick = *brick.get_or_insert_with(|| level.tree.brick(p.c));

@@ -7,7 +7,7 @@ mod common;
 use std::sync::Arc;
 
 use common::*;
-use lightmesh_core::accel::{Blas, MeshBvh, Placement};
+use lightmesh_core::accel::{Blas, MeshBvh, Placement, ShadowHint};
 use lightmesh_core::integrator::Whitted;
 use lightmesh_core::prelude::*;
 use lightmesh_core::shape::{RayShear, intersect_triangle};
@@ -103,8 +103,19 @@ fn assert_same_hit(what: &str, scene: &Scene, ray: &Ray, got: Option<Hit>, want:
 fn check_accel<A: Accelerator>(what: &str, scene: &Scene, accel: &A, rays: &[Ray]) -> usize {
     let oracle = BruteForce { scene };
     let mut hits = 0;
+    // One hint carried over every query: whatever an earlier ray left in it,
+    // the hinted answer must be the plain one.
+    let mut hint = ShadowHint::default();
     for (k, ray) in rays.iter().enumerate() {
         let what = format!("{what}, ray {k}");
+        for t in [f32::INFINITY, 0.5 + (k as f32 * 0.381_966).fract() * 10.0] {
+            assert_eq!(
+                accel.occluded_hinted(ray, t, &mut hint),
+                accel.occluded(ray, t),
+                "{what}: occluded_hinted({t}) with hint {hint:?}; {}",
+                describe(ray)
+            );
+        }
         let want = oracle.intersect(ray, f32::INFINITY);
         assert_same_hit(&what, scene, ray, accel.intersect(ray, f32::INFINITY), want);
 
@@ -522,6 +533,61 @@ fn set_transform_keeps_the_structure_valid_and_matches_the_moved_scene() {
     assert!(accel.intersect(&ray, f32::INFINITY).is_none());
     assert!(!accel.occluded(&ray, f32::INFINITY));
     assert!(!BruteForce { scene: &scene }.occluded(&ray, f32::INFINITY));
+}
+
+/// Shadow segments to one light from points along a line, as neighbouring
+/// pixels or light points trace them: the hint left by a blocked segment
+/// names its blocker, is tried first by the next, and never changes an
+/// answer, also when it comes from another structure (a rebuilt scene).
+#[test]
+fn shadow_hints_follow_the_blocker_and_never_change_an_answer() {
+    let mut rng = Rng::new(41);
+    let scene = instanced_scene(&mut rng);
+    let accel = SceneAccel::build(&scene);
+    let other = SceneAccel::build(&instanced_scene(&mut Rng::new(42)));
+    let light = Vec3::new(0.5, 9.0, 0.3);
+    let (mut blocked, mut kept) = (0, 0);
+    for accel_for_hints in [&accel, &other] {
+        let mut hint = ShadowHint::default();
+        for k in 0..4000 {
+            let f = k as f32 / 4000.0;
+            let p = Vec3::new(
+                -6.0 + 12.0 * f,
+                -5.0 + (k % 7) as f32 * 0.01,
+                0.2 * (f * 40.0).sin(),
+            );
+            let v = light - p;
+            let ray = Ray::new(p, v.normalize());
+            // Warm the hint on one structure, answer on the other.
+            let mut warmed = hint;
+            accel_for_hints.occluded_hinted(&ray, v.length(), &mut warmed);
+            let before = hint;
+            let got = accel.occluded_hinted(&ray, v.length(), &mut hint);
+            assert_eq!(got, accel.occluded(&ray, v.length()), "segment {k}");
+            assert_eq!(
+                got,
+                BruteForce { scene: &scene }.occluded(&ray, v.length()),
+                "segment {k}"
+            );
+            if got {
+                blocked += 1;
+                kept += (hint == before) as u32;
+                assert_ne!(
+                    hint,
+                    ShadowHint::default(),
+                    "a blocked segment names its blocker"
+                );
+            }
+            let mut again = warmed;
+            assert_eq!(
+                accel.occluded_hinted(&ray, v.length(), &mut again),
+                got,
+                "segment {k}, foreign hint"
+            );
+        }
+    }
+    // Most blocked segments were blocked by what blocked the one before.
+    assert!(blocked > 1000 && kept * 2 > blocked, "{kept} of {blocked}");
 }
 
 // --- Degenerate inputs -------------------------------------------------------
