@@ -553,11 +553,21 @@ pub struct SceneAccel {
 
 /// What blocked the last segments of one light, for
 /// [`Accelerator::occluded_hinted`]: two items of the structure, the most
-/// recent first (a building's walls and its trim take turns).
+/// recent first (a building's walls and its trim take turns), tried only
+/// while the light's segments are being blocked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ShadowHint {
     first: u32,
     second: u32,
+    /// Whether the last segment was blocked.
+    armed: bool,
+}
+
+impl ShadowHint {
+    /// The top-level item that blocked the most recent blocked segment.
+    pub fn blocker(&self) -> Option<u32> {
+        (self.first != NO_HINT).then_some(self.first)
+    }
 }
 
 /// A hint that names nothing.
@@ -568,6 +578,7 @@ impl Default for ShadowHint {
         Self {
             first: NO_HINT,
             second: NO_HINT,
+            armed: false,
         }
     }
 }
@@ -866,19 +877,23 @@ impl SceneAccel {
         if let [only] = self.instances.as_slice() {
             return only.occluded_with::<B>(&pre, 0, t_max);
         }
-        for h in [hint.first, hint.second] {
-            let h = h as usize;
-            if let (Some(&(i, start)), Some(&(node, slot))) =
-                (self.top_order.get(h), self.top_slots.get(h))
-            {
-                let (_, mask) = pre.boxes.test(&self.top.nodes[node as usize], t_max);
-                if mask >> slot & 1 != 0
-                    && self.instances[i as usize].occluded_with::<B>(&pre, start, t_max)
+        // Only after a blocked segment: a hint tried on segments that the
+        // light reaches would only add a test to each of them.
+        if hint.armed {
+            for h in [hint.first, hint.second] {
+                let h = h as usize;
+                if let (Some(&(i, start)), Some(&(node, slot))) =
+                    (self.top_order.get(h), self.top_slots.get(h))
                 {
-                    if h as u32 == hint.second {
-                        std::mem::swap(&mut hint.first, &mut hint.second);
+                    let (_, mask) = pre.boxes.test(&self.top.nodes[node as usize], t_max);
+                    if mask >> slot & 1 != 0
+                        && self.instances[i as usize].occluded_with::<B>(&pre, start, t_max)
+                    {
+                        if h as u32 == hint.second {
+                            std::mem::swap(&mut hint.first, &mut hint.second);
+                        }
+                        return true;
                     }
-                    return true;
                 }
             }
         }
@@ -905,6 +920,7 @@ impl SceneAccel {
             hint.second = hint.first;
             hint.first = found;
         }
+        hint.armed = blocked;
         blocked
     }
 }

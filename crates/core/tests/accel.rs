@@ -571,10 +571,9 @@ fn shadow_hints_follow_the_blocker_and_never_change_an_answer() {
             );
             if got {
                 blocked += 1;
-                kept += (hint == before) as u32;
-                assert_ne!(
-                    hint,
-                    ShadowHint::default(),
+                kept += (hint.blocker() == before.blocker()) as u32;
+                assert!(
+                    hint.blocker().is_some(),
                     "a blocked segment names its blocker"
                 );
             }
