@@ -831,14 +831,6 @@ impl SceneAccel {
         if let [only] = self.instances.as_slice() {
             return only.occluded_with::<B>(&pre, 0, t_max);
         }
-        self.occluded_top(&pre, t_max).is_some()
-    }
-
-    /// The top-level item (index into `top_order`) that blocks the segment,
-    /// found by any-hit traversal of both levels.
-    #[inline(always)]
-    fn occluded_top<B: BoxTest>(&self, pre: &RayPre<B>, t_max: f32) -> Option<u32> {
-        let mut found = None;
         self.top.traverse_any::<B>(
             &pre.boxes,
             0,
@@ -849,8 +841,7 @@ impl SceneAccel {
                 // the AVX target feature, and its intrinsics would not inline.
                 for k in first..first + count {
                     let (i, start) = self.top_order[k as usize];
-                    if self.instances[i as usize].occluded_with::<B>(pre, start, t_max) {
-                        found = Some(k);
+                    if self.instances[i as usize].occluded_with::<B>(&pre, start, t_max) {
                         return true;
                     }
                 }
@@ -858,8 +849,7 @@ impl SceneAccel {
             },
             #[inline(always)]
             |first| self.prefetch_instance(first),
-        );
-        found
+        )
     }
 }
 
@@ -907,12 +897,33 @@ impl SceneAccel {
                 }
             }
         }
-        let found = self.occluded_top(&pre, t_max);
-        if let Some(k) = found {
+        // `occluded_with`'s traversal, also noting the blocking item. Written
+        // out again on purpose: one helper serving both (returning the item)
+        // made this path run 12% more instructions on `street` (cachegrind),
+        // the traversal compiling less tightly.
+        let mut found = NO_HINT;
+        let blocked = self.top.traverse_any::<B>(
+            &pre.boxes,
+            0,
+            t_max,
+            #[inline(always)]
+            |first, count| {
+                for k in first..first + count {
+                    let (i, start) = self.top_order[k as usize];
+                    if self.instances[i as usize].occluded_with::<B>(&pre, start, t_max) {
+                        found = k;
+                        return true;
+                    }
+                }
+                false
+            },
+            #[inline(always)]
+            |first| self.prefetch_instance(first),
+        );
+        if blocked {
             hint.second = hint.first;
-            hint.first = k;
+            hint.first = found;
         }
-        let blocked = found.is_some();
         hint.armed = blocked;
         blocked
     }
