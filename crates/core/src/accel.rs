@@ -90,7 +90,8 @@ pub trait Accelerator: Sync {
     /// from [`ShadowHint::default`]). Segments to one light from nearby points are often
     /// blocked by the same object, so a hint per light and per worker skips
     /// most of the search for them (the "shadow cache" of Haines and
-    /// Greenberg, 1986). The answer does not depend on the hint.
+    /// Greenberg, 1986). The answer does not depend on the hint (see
+    /// [`SceneAccel`]'s implementation for why).
     fn occluded_hinted(&self, ray: &Ray, t_max: f32, hint: &mut ShadowHint) -> bool {
         let _ = hint;
         self.occluded(ray, t_max)
@@ -563,7 +564,33 @@ pub struct ShadowHint {
     armed: bool,
 }
 
+/// Whether [`Accelerator::occluded_hinted`] may try a hint for `ray`: then
+/// a box that passes the box test lies only inside boxes that pass it too,
+/// so a hinted item is one that traversal reaches. That needs a finite
+/// origin and every reciprocal of the direction finite and non-zero: with a
+/// component of 0 (or subnormal) the reciprocal is infinite, a plane through
+/// the origin gives `0 * inf = NaN`, and the box test drops that plane and
+/// the one before it in its chain, so a box can pass where the box holding
+/// it fails. (Found by a review's fuzzing: 9 hinted answers in 1.5e8 that
+/// traversal did not give, all with a zero direction component.)
+#[inline(always)]
+fn hints_apply(ray: &Ray) -> bool {
+    let ok = |v: f32| (f32::MIN_POSITIVE..=f32::MAX).contains(&v.abs());
+    ok(ray.d.x) && ok(ray.d.y) && ok(ray.d.z) && ray.o.is_finite()
+}
+
 impl ShadowHint {
+    /// A hint naming top-level item `item`, ready to be tried: for tests
+    /// that aim a hint at every item in turn.
+    #[doc(hidden)]
+    pub fn naming(item: u32) -> Self {
+        Self {
+            first: item,
+            second: NO_HINT,
+            armed: true,
+        }
+    }
+
     /// The top-level item that blocked the most recent blocked segment.
     pub fn blocker(&self) -> Option<u32> {
         (self.first != NO_HINT).then_some(self.first)
@@ -734,13 +761,34 @@ impl Accelerator for SceneAccel {
         self.occluded_dispatch(ray, t_max)
     }
 
+    /// The hints, then the traversal, in two functions compiled apart: with
+    /// the hint test inlined before it, the traversal compiled less tightly
+    /// and `street`'s RRTA lost most of what the hints save (12-15 % in wall
+    /// time, with the same hits).
     fn occluded_hinted(&self, ray: &Ray, t_max: f32, hint: &mut ShadowHint) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if crate::simd::has_avx2() {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { self.occluded_hinted_avx2(ray, t_max, hint) };
+        if self.instances.len() == 1 {
+            return self.occluded_dispatch(ray, t_max);
         }
-        self.occluded_hinted_with::<RayBoxesSse>(ray, t_max, hint)
+        // Only after a blocked segment (a hint tried on segments that the
+        // light reaches would only add a test to each of them), and only for
+        // rays whose box tests keep containment.
+        if hint.armed && hints_apply(ray) {
+            let blocker = self.hinted_blocker_dispatch(ray, t_max, hint);
+            if blocker != NO_HINT {
+                if blocker == hint.second {
+                    std::mem::swap(&mut hint.first, &mut hint.second);
+                }
+                return true;
+            }
+        }
+        let found = self.blocker_dispatch(ray, t_max);
+        let blocked = found != NO_HINT;
+        if blocked && found != hint.first {
+            hint.second = hint.first;
+            hint.first = found;
+        }
+        hint.armed = blocked;
+        blocked
     }
 
     fn placement(&self, object: u32) -> Placement {
@@ -854,55 +902,60 @@ impl SceneAccel {
 }
 
 impl SceneAccel {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn occluded_hinted_avx2(&self, ray: &Ray, t_max: f32, hint: &mut ShadowHint) -> bool {
-        self.occluded_hinted_with::<crate::bvh::RayBoxesAvx>(ray, t_max, hint)
+    #[inline]
+    fn hinted_blocker_dispatch(&self, ray: &Ray, t_max: f32, hint: &ShadowHint) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { self.hinted_blocker_avx2(ray, t_max, hint) };
+        }
+        self.hinted_blocker_with::<RayBoxesSse>(ray, t_max, hint)
     }
 
-    /// [`SceneAccel::occluded_with`], first testing the top-level item
-    /// `hint` as traversal would test it on reaching it: the box test of its
-    /// leaf in its node (passed, by monotone slab arithmetic, only if every
-    /// box above it is passed too), then the instance. So a hit there is a
-    /// hit that traversal finds as well, and the answer is the same.
-    /// Afterwards `hint` names the item that blocked the segment, if any did.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn hinted_blocker_avx2(&self, ray: &Ray, t_max: f32, hint: &ShadowHint) -> u32 {
+        self.hinted_blocker_with::<crate::bvh::RayBoxesAvx>(ray, t_max, hint)
+    }
+
+    /// The item of `hint` that blocks the segment, or [`NO_HINT`]: each is
+    /// tested as traversal would test it on reaching it, the box test of its
+    /// leaf in its node, then the instance. For rays with finite, non-zero
+    /// reciprocals ([`hints_apply`], which the caller checks) the slab
+    /// arithmetic is monotone: a box passed by the test lies only inside
+    /// boxes passed by it, so traversal reaches that item too, and a hit
+    /// there is one that traversal finds. So [`Accelerator::occluded_hinted`]
+    /// answers as [`Accelerator::occluded`] does.
     #[inline(always)]
-    fn occluded_hinted_with<B: BoxTest>(
-        &self,
-        ray: &Ray,
-        t_max: f32,
-        hint: &mut ShadowHint,
-    ) -> bool {
+    fn hinted_blocker_with<B: BoxTest>(&self, ray: &Ray, t_max: f32, hint: &ShadowHint) -> u32 {
         let pre = RayPre::<B>::new(ray);
-        if let [only] = self.instances.as_slice() {
-            return only.occluded_with::<B>(&pre, 0, t_max);
-        }
-        // Only after a blocked segment: a hint tried on segments that the
-        // light reaches would only add a test to each of them.
-        if hint.armed {
-            for h in [hint.first, hint.second] {
-                let h = h as usize;
-                if let (Some(&(i, start)), Some(&(node, slot))) =
-                    (self.top_order.get(h), self.top_slots.get(h))
+        for h in [hint.first, hint.second] {
+            let k = h as usize;
+            if let (Some(&(i, start)), Some(&(node, slot))) =
+                (self.top_order.get(k), self.top_slots.get(k))
+            {
+                let (_, mask) = pre.boxes.test(&self.top.nodes[node as usize], t_max);
+                if mask >> slot & 1 != 0
+                    && self.instances[i as usize].occluded_with::<B>(&pre, start, t_max)
                 {
-                    let (_, mask) = pre.boxes.test(&self.top.nodes[node as usize], t_max);
-                    if mask >> slot & 1 != 0
-                        && self.instances[i as usize].occluded_with::<B>(&pre, start, t_max)
-                    {
-                        if h as u32 == hint.second {
-                            std::mem::swap(&mut hint.first, &mut hint.second);
-                        }
-                        return true;
-                    }
+                    return h;
                 }
             }
         }
-        // `occluded_with`'s traversal, also noting the blocking item. Written
-        // out again on purpose: one helper serving both (returning the item)
-        // made this path run 12% more instructions on `street` (cachegrind),
-        // the traversal compiling less tightly.
+        NO_HINT
+    }
+
+    avx_dispatch!(fn blocker_dispatch / blocker_avx2 -> u32 => blocker_with);
+
+    /// `occluded_with`'s traversal, also noting the top-level item that
+    /// blocked the segment ([`NO_HINT`] if none did). Written out again on
+    /// purpose: one helper serving both made the traversal compile less
+    /// tightly (12 % more instructions on `street`, cachegrind).
+    #[inline(always)]
+    fn blocker_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> u32 {
+        let pre = RayPre::<B>::new(ray);
         let mut found = NO_HINT;
-        let blocked = self.top.traverse_any::<B>(
+        self.top.traverse_any::<B>(
             &pre.boxes,
             0,
             t_max,
@@ -920,12 +973,7 @@ impl SceneAccel {
             #[inline(always)]
             |first| self.prefetch_instance(first),
         );
-        if blocked {
-            hint.second = hint.first;
-            hint.first = found;
-        }
-        hint.armed = blocked;
-        blocked
+        found
     }
 }
 

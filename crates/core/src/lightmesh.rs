@@ -44,7 +44,7 @@
 //! points), and drops only the points with most of their bits crossed,
 //! which are then traced again lazily when needed.
 
-use std::cell::RefCell;
+use std::cell::Cell;
 use std::ptr;
 use std::sync::atomic::{AtomicPtr, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
@@ -1057,18 +1057,20 @@ thread_local! {
     /// ([`Accelerator::occluded_hinted`]): a worker traces the light points
     /// around its shading points one after another, and segments from
     /// neighbouring points to a light are often blocked by the same object.
-    static MASK_HINTS: RefCell<Vec<ShadowHint>> = const { RefCell::new(Vec::new()) };
+    static MASK_HINTS: Cell<Vec<ShadowHint>> = const { Cell::new(Vec::new()) };
 }
 
-/// Runs `f` with this thread's mask hints for `lights` lights.
+/// Runs `f` with this thread's mask hints for `lights` lights. They are taken
+/// out while `f` runs, so a nested call (an accelerator that ran rayon tasks
+/// could bring one) starts from fresh hints instead of failing a borrow.
 fn with_hints<R>(lights: usize, f: impl FnOnce(&mut [ShadowHint]) -> R) -> R {
-    MASK_HINTS.with(|h| {
-        let mut h = h.borrow_mut();
-        if h.len() < lights {
-            h.resize(lights, ShadowHint::default());
-        }
-        f(&mut h[..lights])
-    })
+    let mut h = MASK_HINTS.take();
+    if h.len() < lights {
+        h.resize(lights, ShadowHint::default());
+    }
+    let out = f(&mut h[..lights]);
+    MASK_HINTS.set(h);
+    out
 }
 
 /// Index within its brick of lattice point `c`.

@@ -589,6 +589,94 @@ fn shadow_hints_follow_the_blocker_and_never_change_an_answer() {
     assert!(blocked > 1000 && kept * 2 > blocked, "{kept} of {blocked}");
 }
 
+/// A hint aimed at every top-level item in turn, on the rays where box
+/// tests are most fragile: a direction component of exactly 0 (a reciprocal
+/// of infinity, so `0 * inf = NaN` for an origin on a face) or tiny, origins
+/// on box faces, aimed just past box edges, near the origin and far from it.
+/// Whatever the hint names, the answer is the plain one. (A review's fuzzing
+/// of this kind found 9 wrong hinted answers in 1.5e8 queries with zero
+/// components, before hints were limited to rays with finite, non-zero
+/// reciprocals; this test is 150 times smaller and checks the property
+/// broadly rather than that rare case.)
+#[test]
+fn hints_aimed_at_every_item_never_change_an_answer_on_axis_parallel_rays() {
+    let mut rng = Rng::new(7);
+    let cube = Arc::new(subdivided_cube(4));
+    let (mut queries, mut blocked) = (0u64, 0u64);
+    for round in 0..12 {
+        let base = [0.0f32, 1000.0, 37.3][round % 3];
+        let objects: Vec<Object> = (0..48)
+            .map(|k| {
+                let s = Vec3::new(
+                    rng.range(0.1, 3.0),
+                    rng.range(0.1, 3.0),
+                    rng.range(0.1, 3.0),
+                );
+                let t = Vec3::new(
+                    base + (k % 4) as f32 * 3.1 + rng.range(-0.5, 0.5),
+                    ((k / 4) % 4) as f32 * 2.9,
+                    (k / 16) as f32 * 3.3,
+                );
+                let xf = Affine3A::from_scale_rotation_translation(s, Default::default(), t);
+                if k % 5 == 0 {
+                    sphere_object("sphere", Vec3::ZERO, 1.0, 0, xf)
+                } else {
+                    mesh_object("cube", &cube, 0, xf)
+                }
+            })
+            .collect();
+        let scene = geometry_scene(objects);
+        let accel = SceneAccel::build(&scene);
+        let boxes: Vec<Aabb> = accel
+            .instances
+            .iter()
+            .flat_map(|i| i.top_entries().into_iter().map(|(_, b)| b))
+            .collect();
+        for _ in 0..400 {
+            let b = boxes[rng.below(boxes.len())];
+            let a = rng.below(3);
+            let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+            let mut target = Vec3::ZERO;
+            target[a] = if rng.chance(0.5) { b.min[a] } else { b.max[a] };
+            let cu = if rng.chance(0.5) { b.min[u] } else { b.max[u] };
+            let cv = if rng.chance(0.5) { b.min[v] } else { b.max[v] };
+            let eps = 10f32.powf(rng.range(-7.0, -3.0)) * (1.0 + cu.abs().max(cv.abs()));
+            target[u] = cu + rng.range(-eps, eps);
+            target[v] = cv + rng.range(-eps, eps);
+            let angle = rng.range(0.0, std::f32::consts::TAU);
+            let mut d = Vec3::ZERO;
+            d[u] = angle.cos();
+            d[v] = angle.sin();
+            d[a] = [0.0f32, -0.0, 1e-30, -1e-30, 1e-7, 1e-36][rng.below(6)];
+            let distance = rng.range(0.3, 8.0);
+            // The origin on the box's face plane (exactly, when d[a] is 0).
+            let ray = Ray::new(target - d * distance, d);
+            for t_max in [
+                f32::INFINITY,
+                distance * rng.range(0.5, 2.0),
+                distance * (1.0 + rng.range(-1e-5, 1e-5)),
+            ] {
+                let want = accel.occluded(&ray, t_max);
+                blocked += want as u64;
+                for item in 0..boxes.len() as u32 {
+                    let mut hint = ShadowHint::naming(item);
+                    queries += 1;
+                    assert_eq!(
+                        accel.occluded_hinted(&ray, t_max, &mut hint),
+                        want,
+                        "round {round}, item {item}, t_max {t_max}; {}",
+                        describe(&ray)
+                    );
+                }
+            }
+        }
+    }
+    assert!(
+        blocked > 500 && queries > 1_000_000,
+        "{blocked} blocked, {queries} queries"
+    );
+}
+
 // --- Degenerate inputs -------------------------------------------------------
 
 #[test]
