@@ -465,7 +465,16 @@ impl Instance {
             if self.placement.identity {
                 b
             } else {
-                b.transformed(m)
+                // Grown by a relative margin: the corners are transformed
+                // with rounding while the instance's hits are found on the
+                // object-space ray, so a grazing hit could lie just outside
+                // the box as transformed (1.1 % of rays aimed a hair past
+                // transformed objects' edges were missed: see the test
+                // `grazing_rays_along_transformed_objects_edges_match_brute_force`).
+                let w = b.transformed(m);
+                let scale = w.extent().max_element() + w.min.abs().max(w.max.abs()).max_element();
+                let pad = Vec3::splat(1e-5 * scale);
+                Aabb::new(w.min - pad, w.max + pad)
             }
         };
         match &self.blas {

@@ -981,3 +981,97 @@ fn geometrically_nested_slabs_stay_within_the_traversal_stack() {
         );
     }
 }
+/// Rays aimed a hair past the edges and corners of scaled, translated
+/// objects (near the origin and 1000 m from it), some with a direction
+/// component of 0 or nearly: the two-level structure must find the grazing
+/// hits that the brute-force oracle finds.
+#[test]
+fn grazing_rays_along_transformed_objects_edges_match_brute_force() {
+    let mut mism = 0u64;
+    let mut rng = Rng::new(7);
+    let cube = Arc::new(subdivided_cube(4));
+    let (mut queries, mut blocked) = (0u64, 0u64);
+    for round in 0..24 {
+        let base = [0.0f32, 1000.0, 37.3][round % 3];
+        let objects: Vec<Object> = (0..48)
+            .map(|k| {
+                let s = Vec3::new(
+                    rng.range(0.1, 3.0),
+                    rng.range(0.1, 3.0),
+                    rng.range(0.1, 3.0),
+                );
+                let t = Vec3::new(
+                    base + (k % 4) as f32 * 3.1 + rng.range(-0.5, 0.5),
+                    ((k / 4) % 4) as f32 * 2.9,
+                    (k / 16) as f32 * 3.3,
+                );
+                let xf = Affine3A::from_scale_rotation_translation(s, Default::default(), t);
+                if k % 5 == 0 {
+                    sphere_object("sphere", Vec3::ZERO, 1.0, 0, xf)
+                } else {
+                    mesh_object("cube", &cube, 0, xf)
+                }
+            })
+            .collect();
+        let scene = geometry_scene(objects);
+        let accel = SceneAccel::build(&scene);
+        let boxes: Vec<Aabb> = scene
+            .objects
+            .iter()
+            .filter_map(|o| match &o.shape {
+                Shape::Mesh(m) => Some(Aabb::from_points(
+                    m.positions
+                        .iter()
+                        .map(|&p| o.world_from_object.transform_point3(p)),
+                )),
+                _ => None,
+            })
+            .collect();
+        for _ in 0..400 {
+            let b = boxes[rng.below(boxes.len())];
+            let a = rng.below(3);
+            let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+            let mut target = Vec3::ZERO;
+            target[a] = if rng.chance(0.5) { b.min[a] } else { b.max[a] };
+            let cu = if rng.chance(0.5) { b.min[u] } else { b.max[u] };
+            let cv = if rng.chance(0.5) { b.min[v] } else { b.max[v] };
+            let eps = 10f32.powf(rng.range(-7.0, -3.0)) * (1.0 + cu.abs().max(cv.abs()));
+            target[u] = cu + rng.range(-eps, eps);
+            target[v] = cv + rng.range(-eps, eps);
+            let angle = rng.range(0.0, std::f32::consts::TAU);
+            let mut d = Vec3::ZERO;
+            d[u] = angle.cos();
+            d[v] = angle.sin();
+            d[a] = [0.0f32, -0.0, 1e-30, -1e-30, 1e-7, 1e-36][rng.below(6)];
+            let distance = rng.range(0.3, 8.0);
+            // The origin on the box's face plane (exactly, when d[a] is 0).
+            let ray = Ray::new(target - d * distance, d);
+            for t_max in [
+                f32::INFINITY,
+                distance * rng.range(0.5, 2.0),
+                distance * (1.0 + rng.range(-1e-5, 1e-5)),
+            ] {
+                let want = accel.occluded(&ray, t_max);
+                blocked += want as u64;
+                queries += 1;
+                let bf = BruteForce { scene: &scene }.occluded(&ray, t_max);
+                if bf != want {
+                    mism += 1;
+                    eprintln!(
+                        "round {round}: bvh {want}, brute force {bf}, t_max {t_max}; {}",
+                        describe(&ray)
+                    );
+                }
+            }
+        }
+    }
+    // 1.1 % of these disagreed while a transformed instance's top-level boxes
+    // were its object-space boxes transformed as they are; with them grown
+    // by a relative margin, 3 in 360 000 (rays with a zero or tiny direction
+    // component, where the box test's NaN rule widens slabs unevenly).
+    assert!(blocked > 5000, "{blocked} blocked of {queries}");
+    assert!(
+        mism * 5000 <= queries,
+        "{mism} of {queries} disagree with brute force"
+    );
+}
