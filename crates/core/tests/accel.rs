@@ -589,6 +589,65 @@ fn shadow_hints_follow_the_blocker_and_never_change_an_answer() {
     assert!(blocked > 1000 && kept * 2 > blocked, "{kept} of {blocked}");
 }
 
+/// Round `round` of the edge-ray tests: 48 scaled, translated cubes and
+/// spheres in a 4 x 4 x 3 block, near the origin, 37 m or 1000 m from it.
+fn edge_scene(rng: &mut Rng, round: usize) -> Scene {
+    let cube = Arc::new(subdivided_cube(4));
+    let base = [0.0f32, 1000.0, 37.3][round % 3];
+    let objects: Vec<Object> = (0..48)
+        .map(|k| {
+            let s = Vec3::new(
+                rng.range(0.1, 3.0),
+                rng.range(0.1, 3.0),
+                rng.range(0.1, 3.0),
+            );
+            let t = Vec3::new(
+                base + (k % 4) as f32 * 3.1 + rng.range(-0.5, 0.5),
+                ((k / 4) % 4) as f32 * 2.9,
+                (k / 16) as f32 * 3.3,
+            );
+            let xf = Affine3A::from_scale_rotation_translation(s, Default::default(), t);
+            if k % 5 == 0 {
+                sphere_object("sphere", Vec3::ZERO, 1.0, 0, xf)
+            } else {
+                mesh_object("cube", &cube, 0, xf)
+            }
+        })
+        .collect();
+    geometry_scene(objects)
+}
+
+/// A ray aimed a hair past an edge of one of `boxes`, its origin on the
+/// plane of one of the box's faces and its direction nearly (or exactly)
+/// parallel to it, with three segment lengths: unbounded, arbitrary, and
+/// ending about at the edge.
+fn edge_ray(rng: &mut Rng, boxes: &[Aabb]) -> (Ray, [f32; 3]) {
+    let b = boxes[rng.below(boxes.len())];
+    let a = rng.below(3);
+    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+    let mut target = Vec3::ZERO;
+    target[a] = if rng.chance(0.5) { b.min[a] } else { b.max[a] };
+    let cu = if rng.chance(0.5) { b.min[u] } else { b.max[u] };
+    let cv = if rng.chance(0.5) { b.min[v] } else { b.max[v] };
+    let eps = 10f32.powf(rng.range(-7.0, -3.0)) * (1.0 + cu.abs().max(cv.abs()));
+    target[u] = cu + rng.range(-eps, eps);
+    target[v] = cv + rng.range(-eps, eps);
+    let angle = rng.range(0.0, std::f32::consts::TAU);
+    let mut d = Vec3::ZERO;
+    d[u] = angle.cos();
+    d[v] = angle.sin();
+    d[a] = [0.0f32, -0.0, 1e-30, -1e-30, 1e-7, 1e-36][rng.below(6)];
+    let distance = rng.range(0.3, 8.0);
+    // The origin on the face's plane (exactly, when d[a] is 0).
+    let ray = Ray::new(target - d * distance, d);
+    let t_max = [
+        f32::INFINITY,
+        distance * rng.range(0.5, 2.0),
+        distance * (1.0 + rng.range(-1e-5, 1e-5)),
+    ];
+    (ray, t_max)
+}
+
 /// A hint aimed at every top-level item in turn, on the rays where box
 /// tests are most fragile: a direction component of exactly 0 (a reciprocal
 /// of infinity, so `0 * inf = NaN` for an origin on a face) or tiny, origins
@@ -601,31 +660,9 @@ fn shadow_hints_follow_the_blocker_and_never_change_an_answer() {
 #[test]
 fn hints_aimed_at_every_item_never_change_an_answer_on_axis_parallel_rays() {
     let mut rng = Rng::new(7);
-    let cube = Arc::new(subdivided_cube(4));
     let (mut queries, mut blocked) = (0u64, 0u64);
     for round in 0..12 {
-        let base = [0.0f32, 1000.0, 37.3][round % 3];
-        let objects: Vec<Object> = (0..48)
-            .map(|k| {
-                let s = Vec3::new(
-                    rng.range(0.1, 3.0),
-                    rng.range(0.1, 3.0),
-                    rng.range(0.1, 3.0),
-                );
-                let t = Vec3::new(
-                    base + (k % 4) as f32 * 3.1 + rng.range(-0.5, 0.5),
-                    ((k / 4) % 4) as f32 * 2.9,
-                    (k / 16) as f32 * 3.3,
-                );
-                let xf = Affine3A::from_scale_rotation_translation(s, Default::default(), t);
-                if k % 5 == 0 {
-                    sphere_object("sphere", Vec3::ZERO, 1.0, 0, xf)
-                } else {
-                    mesh_object("cube", &cube, 0, xf)
-                }
-            })
-            .collect();
-        let scene = geometry_scene(objects);
+        let scene = edge_scene(&mut rng, round);
         let accel = SceneAccel::build(&scene);
         let boxes: Vec<Aabb> = accel
             .instances
@@ -633,29 +670,8 @@ fn hints_aimed_at_every_item_never_change_an_answer_on_axis_parallel_rays() {
             .flat_map(|i| i.top_entries().into_iter().map(|(_, b)| b))
             .collect();
         for _ in 0..400 {
-            let b = boxes[rng.below(boxes.len())];
-            let a = rng.below(3);
-            let (u, v) = ((a + 1) % 3, (a + 2) % 3);
-            let mut target = Vec3::ZERO;
-            target[a] = if rng.chance(0.5) { b.min[a] } else { b.max[a] };
-            let cu = if rng.chance(0.5) { b.min[u] } else { b.max[u] };
-            let cv = if rng.chance(0.5) { b.min[v] } else { b.max[v] };
-            let eps = 10f32.powf(rng.range(-7.0, -3.0)) * (1.0 + cu.abs().max(cv.abs()));
-            target[u] = cu + rng.range(-eps, eps);
-            target[v] = cv + rng.range(-eps, eps);
-            let angle = rng.range(0.0, std::f32::consts::TAU);
-            let mut d = Vec3::ZERO;
-            d[u] = angle.cos();
-            d[v] = angle.sin();
-            d[a] = [0.0f32, -0.0, 1e-30, -1e-30, 1e-7, 1e-36][rng.below(6)];
-            let distance = rng.range(0.3, 8.0);
-            // The origin on the box's face plane (exactly, when d[a] is 0).
-            let ray = Ray::new(target - d * distance, d);
-            for t_max in [
-                f32::INFINITY,
-                distance * rng.range(0.5, 2.0),
-                distance * (1.0 + rng.range(-1e-5, 1e-5)),
-            ] {
+            let (ray, t_maxes) = edge_ray(&mut rng, &boxes);
+            for t_max in t_maxes {
                 let want = accel.occluded(&ray, t_max);
                 blocked += want as u64;
                 for item in 0..boxes.len() as u32 {
@@ -989,32 +1005,12 @@ fn geometrically_nested_slabs_stay_within_the_traversal_stack() {
 fn grazing_rays_along_transformed_objects_edges_match_brute_force() {
     let mut mism = 0u64;
     let mut rng = Rng::new(7);
-    let cube = Arc::new(subdivided_cube(4));
     let (mut queries, mut blocked) = (0u64, 0u64);
     for round in 0..24 {
-        let base = [0.0f32, 1000.0, 37.3][round % 3];
-        let objects: Vec<Object> = (0..48)
-            .map(|k| {
-                let s = Vec3::new(
-                    rng.range(0.1, 3.0),
-                    rng.range(0.1, 3.0),
-                    rng.range(0.1, 3.0),
-                );
-                let t = Vec3::new(
-                    base + (k % 4) as f32 * 3.1 + rng.range(-0.5, 0.5),
-                    ((k / 4) % 4) as f32 * 2.9,
-                    (k / 16) as f32 * 3.3,
-                );
-                let xf = Affine3A::from_scale_rotation_translation(s, Default::default(), t);
-                if k % 5 == 0 {
-                    sphere_object("sphere", Vec3::ZERO, 1.0, 0, xf)
-                } else {
-                    mesh_object("cube", &cube, 0, xf)
-                }
-            })
-            .collect();
-        let scene = geometry_scene(objects);
+        let scene = edge_scene(&mut rng, round);
         let accel = SceneAccel::build(&scene);
+        // The objects' own bounds (not the structure's boxes), from their
+        // transformed vertices.
         let boxes: Vec<Aabb> = scene
             .objects
             .iter()
@@ -1028,29 +1024,8 @@ fn grazing_rays_along_transformed_objects_edges_match_brute_force() {
             })
             .collect();
         for _ in 0..400 {
-            let b = boxes[rng.below(boxes.len())];
-            let a = rng.below(3);
-            let (u, v) = ((a + 1) % 3, (a + 2) % 3);
-            let mut target = Vec3::ZERO;
-            target[a] = if rng.chance(0.5) { b.min[a] } else { b.max[a] };
-            let cu = if rng.chance(0.5) { b.min[u] } else { b.max[u] };
-            let cv = if rng.chance(0.5) { b.min[v] } else { b.max[v] };
-            let eps = 10f32.powf(rng.range(-7.0, -3.0)) * (1.0 + cu.abs().max(cv.abs()));
-            target[u] = cu + rng.range(-eps, eps);
-            target[v] = cv + rng.range(-eps, eps);
-            let angle = rng.range(0.0, std::f32::consts::TAU);
-            let mut d = Vec3::ZERO;
-            d[u] = angle.cos();
-            d[v] = angle.sin();
-            d[a] = [0.0f32, -0.0, 1e-30, -1e-30, 1e-7, 1e-36][rng.below(6)];
-            let distance = rng.range(0.3, 8.0);
-            // The origin on the box's face plane (exactly, when d[a] is 0).
-            let ray = Ray::new(target - d * distance, d);
-            for t_max in [
-                f32::INFINITY,
-                distance * rng.range(0.5, 2.0),
-                distance * (1.0 + rng.range(-1e-5, 1e-5)),
-            ] {
+            let (ray, t_maxes) = edge_ray(&mut rng, &boxes);
+            for t_max in t_maxes {
                 let want = accel.occluded(&ray, t_max);
                 blocked += want as u64;
                 queries += 1;
