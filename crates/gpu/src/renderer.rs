@@ -1197,6 +1197,7 @@ impl GpuRenderer {
                 end_of_pass_write_index: end,
             })
         };
+        let groups = [&scene_bg, &frame_bg, &batch_bg];
         let render_ts = |begin: Option<u32>, end: Option<u32>| {
             qs.filter(|_| begin.is_some() || end.is_some())
                 .map(|query_set| wgpu::RenderPassTimestampWrites {
@@ -1292,13 +1293,13 @@ impl GpuRenderer {
         {
             let q = phases.len() as u32 * 2;
             phases.push(Phase::Fill);
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("touch"),
-                timestamp_writes: pass_ts(Some(q), Some(q + 1)),
-            });
-            pass.set_bind_group(0, &scene_bg, &[]);
-            pass.set_bind_group(1, &frame_bg, &[]);
-            pass.set_bind_group(2, &batch_bg, &[0]);
+            let mut pass = compute_pass(
+                &mut encoder,
+                "touch",
+                pass_ts(Some(q), Some(q + 1)),
+                groups,
+                0,
+            );
             pass.set_pipeline(&p.touch);
             pass.dispatch_workgroups(plan.width.div_ceil(8), plan.height.div_ceil(8), 1);
             pass.set_pipeline(&p.args);
@@ -1350,13 +1351,14 @@ impl GpuRenderer {
             let q = phases.len() as u32 * 2;
             phases.push(Phase::Fill);
             {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("fill"),
-                    timestamp_writes: pass_ts(Some(q), Some(q + 1)),
-                });
-                pass.set_bind_group(0, &scene_bg, &[]);
-                pass.set_bind_group(1, &frame_bg, &[]);
-                pass.set_bind_group(2, &batch_bg, &[(k as u64 * plan.batch_stride) as u32]);
+                let offset = (k as u64 * plan.batch_stride) as u32;
+                let mut pass = compute_pass(
+                    &mut encoder,
+                    "fill",
+                    pass_ts(Some(q), Some(q + 1)),
+                    groups,
+                    offset,
+                );
                 pass.set_pipeline(&p.fill_bricks);
                 pass.dispatch_workgroups_indirect(b.args.buffer(), 0);
                 pass.set_pipeline(&p.fill_fallback);
@@ -1368,13 +1370,13 @@ impl GpuRenderer {
         {
             let q = phases.len() as u32 * 2;
             phases.push(Phase::Shade);
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("shade"),
-                timestamp_writes: pass_ts(Some(q), Some(q + 1)),
-            });
-            pass.set_bind_group(0, &scene_bg, &[]);
-            pass.set_bind_group(1, &frame_bg, &[]);
-            pass.set_bind_group(2, &batch_bg, &[0]);
+            let mut pass = compute_pass(
+                &mut encoder,
+                "shade",
+                pass_ts(Some(q), Some(q + 1)),
+                groups,
+                0,
+            );
             pass.set_pipeline(&p.shade);
             pass.dispatch_workgroups(plan.width.div_ceil(8), plan.height.div_ceil(8), 1);
         }
@@ -1557,4 +1559,24 @@ fn map_copy(
     let data = map_read(device, &dst, size)?;
     dst.unmap();
     Ok(data)
+}
+
+/// A compute pass with the scene, frame and batch bind groups (`groups`, in
+/// that order) bound, the batch's uniforms at `offset`: every compute pass of
+/// a frame binds these three.
+fn compute_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    groups: [&wgpu::BindGroup; 3],
+    offset: u32,
+) -> wgpu::ComputePass<'e> {
+    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes,
+    });
+    pass.set_bind_group(0, groups[0], &[]);
+    pass.set_bind_group(1, groups[1], &[]);
+    pass.set_bind_group(2, groups[2], &[offset]);
+    pass
 }

@@ -304,20 +304,7 @@ fn lit_surfaces_do_not_shadow_themselves() {
         let (film, t) = gpu.render(&scene, W, H).unwrap();
         assert_eq!(t.stats.fallback_points as usize, film.pixels.len());
         // The CPU's RRTA: nothing shadows the plane.
-        let accel = SceneAccel::build(&scene);
-        let settings = RenderSettings {
-            width: W,
-            height: H,
-            spp: 1,
-            method: Method::Rrta,
-        };
-        let (cpu, _) = render(
-            &scene,
-            &accel,
-            &settings,
-            &std::sync::atomic::AtomicUsize::new(0),
-        )
-        .unwrap();
+        let cpu = cpu_image(&scene, W, H, Method::Rrta);
         let dark = film
             .pixels
             .iter()
@@ -341,20 +328,7 @@ fn shadow_maps_alone_match_rrta() {
         return;
     };
     let (film, _) = gpu.render(&scene, W, H).unwrap();
-    let accel = SceneAccel::build(&scene);
-    let settings = RenderSettings {
-        width: W,
-        height: H,
-        spp: 1,
-        method: Method::Rrta,
-    };
-    let (cpu, _) = render(
-        &scene,
-        &accel,
-        &settings,
-        &std::sync::atomic::AtomicUsize::new(0),
-    )
-    .unwrap();
+    let cpu = cpu_image(&scene, W, H, Method::Rrta);
     let d = diff(&cpu, &film);
     eprintln!(
         "shadow maps vs RRTA: MAE {:.5} of mean {:.4}, {:.2}% off, FLIP {:.4}",

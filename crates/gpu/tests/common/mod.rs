@@ -36,19 +36,33 @@ pub fn without_mirrors(name: &str) -> Scene {
     s
 }
 
-/// The CPU's LMM1 image of `scene` at `width x height` over a fresh mesh.
-pub fn cpu_lmm1(scene: &Scene, width: u32, height: u32) -> Film {
+/// The CPU's image of `scene` at `width x height` with `method` (over a
+/// fresh mesh for the light mesh methods).
+pub fn cpu_image(scene: &Scene, width: u32, height: u32, method: Method) -> Film {
     let accel = SceneAccel::build(scene);
-    let mesh = LightMesh::for_scene(scene).unwrap();
+    let mesh = method
+        .uses_mesh()
+        .then(|| LightMesh::for_scene(scene).unwrap());
     let settings = RenderSettings {
         width,
         height,
         spp: 1,
-        method: Method::Lmm1,
+        method,
     };
-    render_with(scene, &accel, &settings, Some(&mesh), &AtomicUsize::new(0))
-        .unwrap()
-        .0
+    render_with(
+        scene,
+        &accel,
+        &settings,
+        mesh.as_ref(),
+        &AtomicUsize::new(0),
+    )
+    .unwrap()
+    .0
+}
+
+/// The CPU's LMM1 image of `scene` at `width x height` over a fresh mesh.
+pub fn cpu_lmm1(scene: &Scene, width: u32, height: u32) -> Film {
+    cpu_image(scene, width, height, Method::Lmm1)
 }
 
 /// Small settings for lavapipe.
