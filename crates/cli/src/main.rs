@@ -501,13 +501,16 @@ struct MeshStats {
     /// All shadow segments that end at a light: the masks' and the formula (1)
     /// fallback's (compare with RRTA's `rays.shadow`).
     segments_to_lights: u64,
-    distinct_masks: u64,
+    /// Masks stored: each distinct mask once per brick.
+    stored_masks: u64,
     storage_bytes: u64,
-    /// Of which the table of distinct masks.
-    mask_table_bytes: u64,
-    /// Storage blocks: bricks of 4x4x4 light points and tree nodes above them.
+    /// Of which the stored masks' words.
+    mask_bytes: u64,
+    /// Storage blocks: bricks of 4x4x4 light points, tree nodes above them,
+    /// and palette blocks of bricks holding more than four distinct masks.
     bricks: u64,
     tree_nodes: u64,
+    palette_blocks: u64,
     bytes_per_computed_point: f64,
     mean_candidates_step1: f64,
     mean_candidates_step2: f64,
@@ -755,11 +758,12 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> MeshStats {
         computed_points: s.mesh.computed,
         mask_segments: s.mesh.segments,
         segments_to_lights: counts.to_lights(),
-        distinct_masks: s.mesh.distinct_masks,
+        stored_masks: s.mesh.stored_masks,
         storage_bytes: s.mesh.bytes,
-        mask_table_bytes: s.mesh.table_bytes,
+        mask_bytes: s.mesh.mask_bytes,
         bricks: s.mesh.bricks,
         tree_nodes: s.mesh.nodes,
+        palette_blocks: s.mesh.blocks,
         bytes_per_computed_point: s.mesh.bytes as f64 / s.mesh.computed.max(1) as f64,
         mean_candidates_step1: s.mean_step1(),
         mean_candidates_step2: s.mean_step2(),
@@ -804,13 +808,13 @@ fn print_summary(s: &Stats) {
             None => "no geometry".into(),
         };
         println!(
-            "light mesh ({}): {outer}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} distinct masks, {} bytes ({:.2} per point)",
+            "light mesh ({}): {outer}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} masks stored, {} bytes ({:.2} per point)",
             s.method,
             regions,
             m.shading_points,
             m.computed_points,
             100.0 * m.computed_points as f64 / m.shading_points.max(1) as f64,
-            m.distinct_masks,
+            m.stored_masks,
             m.storage_bytes,
             m.bytes_per_computed_point
         );

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::accel::{Accelerator, Hit, ShadowHint, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
-use crate::lightmesh::{Candidate, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
+use crate::lightmesh::{Candidate, Finger, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
 use crate::scene::{Light, LightKind, Material, Scene, ValidationError, validate_resolution};
 
 /// How direct light is computed at a shading point.
@@ -561,9 +561,11 @@ pub struct Worker {
     /// Seed of the current camera sample (the reference method's samples
     /// depend on it and on the depth and light only, not on the thread).
     pub seed: u64,
-    /// Distinct mask ids of the candidates, with their multiplicities.
-    ids: Vec<(u32, u32)>,
-    /// Their masks' words, copied out of the mesh.
+    /// Where this worker's last mask lookup went in the mesh's tree.
+    finger: Finger,
+    /// How many candidates have each of the distinct masks in `masks`.
+    weights: Vec<u32>,
+    /// The candidates' distinct masks: `masks[j * words + word]`.
     masks: Vec<u64>,
     /// `Q(i, P)` of every light at the current shading point.
     q: LightTerms,
@@ -846,20 +848,33 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             self.direct_in(sp, w)
         } else {
             // Step 5: formula (2), regrouped, over the candidates' distinct
-            // masks (ids remembered by the neighbourhood).
-            w.ids.clear();
+            // masks (remembered by the neighbourhood once looked up).
+            w.weights.clear();
+            w.masks.clear();
+            let words = mesh.words();
             let nb = &mut w.near[d];
             for c in &w.candidates {
-                let known = &mut nb.ids[c.slot as usize];
-                if *known == NO_SLOT {
-                    let (id, ns) = mesh.lookup(level, c.cell, self.accel);
+                let s = c.slot as usize;
+                let held = &mut nb.masks[s * words..(s + 1) * words];
+                if nb.ids[s] == NO_SLOT {
+                    let (id, ns) = mesh.lookup(level, c.cell, self.accel, &mut w.finger);
                     mask_ns += ns;
-                    *known = id;
+                    nb.ids[s] = id;
+                    for (h, v) in held.iter_mut().zip(mesh.mask(id)) {
+                        *h = v;
+                    }
                 }
-                let id = *known;
-                match w.ids.iter_mut().find(|(i, _)| *i == id) {
-                    Some((_, n)) => *n += 1,
-                    None => w.ids.push((id, 1)),
+                let known = if words == 1 {
+                    w.masks.iter().position(|&x| x == held[0])
+                } else {
+                    w.masks.chunks_exact(words).position(|x| x == held)
+                };
+                match known {
+                    Some(j) => w.weights[j] += 1,
+                    None => {
+                        w.masks.extend_from_slice(held);
+                        w.weights.push(1);
+                    }
                 }
             }
             self.formula2(mesh, sp, m, w)
@@ -875,7 +890,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         sum
     }
 
-    /// Formula (2) regrouped over the distinct masks in `w.ids`. Per mask
+    /// Formula (2) regrouped over the distinct masks in `w.masks`. Per mask
     /// word, the lights every candidate sees (the AND of the masks) get
     /// `c_i = m` without counting; only the lights some but not all see (the
     /// penumbra's, usually few) are counted mask by mask. Lights are summed in
@@ -883,17 +898,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     fn formula2(&self, mesh: &LightMesh, sp: &ShadingPoint, m: u32, w: &mut Worker) -> Vec3 {
         let mat = &self.scene.materials[sp.material as usize];
         let words = mesh.words();
-        // The distinct masks, copied once: `w.masks[j * words + word]`.
-        w.masks.clear();
-        for &(id, _) in &w.ids {
-            w.masks.extend(mesh.mask(id));
-        }
         // Per word, the lights every candidate sees and those any sees.
         w.all_any.clear();
         let mut seen = 0;
         for word in 0..words {
             let (mut all, mut any) = (!0u64, 0u64);
-            for j in 0..w.ids.len() {
+            for j in 0..w.weights.len() {
                 let bits = w.masks[j * words + word];
                 all &= bits;
                 any |= bits;
@@ -916,7 +926,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let mut c = [0u32; 64];
             if partial != 0 {
                 // c_i for the penumbra's lights only.
-                for (j, &(_, n)) in w.ids.iter().enumerate() {
+                for (j, &n) in w.weights.iter().enumerate() {
                     let mut bits = w.masks[j * words + word] & partial;
                     while bits != 0 {
                         c[bits.trailing_zeros() as usize] += n;

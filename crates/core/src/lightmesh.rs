@@ -10,19 +10,22 @@
 //! - Light points live in **bricks** of 4 x 4 x 4 cells under a sparse radix
 //!   tree (64 children per node), allocated when first touched, so memory grows
 //!   with the points used and never with the whole grid.
-//! - A cell is one byte: `0` = not computed, `1` = being computed by some
-//!   thread, `2 + s` = computed, with palette slot `s` of its brick holding the
-//!   id of its mask in a table of distinct masks. The first thread to move a
-//!   cell from `0` to `1` traces the mask's `nL` shadow segments; others that
-//!   need the same cell meanwhile wait for it, so every mask is traced once.
-//! - Neighbouring light points mostly see the same lights, so masks are
-//!   **interned**: each distinct mask (`ceil(nL / 64)` words) is stored once,
-//!   and a brick's palette lists the few ids its cells use (tiers of slots are
-//!   allocated only for bricks that need more than seven). Interning takes a
-//!   sharded mutex, but only after tracing `nL` segments, never on a read.
-//!   (`docs/PERFORMANCE.md` has the measured bytes per light point and why
-//!   bricks are only partly filled: the used points form a thin shell, about
-//!   `kI` layers deep, over the visible surfaces.)
+//! - A cell is 4 bits: `0` = not computed, `1` = being computed by some
+//!   thread, `2 + s` = computed, with palette slot `s` of its brick holding its
+//!   mask (`15`: a slot past the thirteenth, named by a byte in the brick's
+//!   wide table). The first thread to move a cell from `0` to `1` traces the
+//!   mask's `nL` shadow segments; others that need the same cell meanwhile
+//!   wait for it, so every mask is traced once.
+//! - Neighbouring light points mostly see the same lights, so a brick's
+//!   palette holds each distinct mask of its cells once (`ceil(nL / 64)` words
+//!   each): four inline, more in blocks allocated only for bricks that need
+//!   them. Storing a mask takes no lock: a slot is claimed by an atomic
+//!   counter, and every link is created once by compare-and-swap.
+//! - Nodes, bricks and blocks live in one heap of 64-bit words per mesh and
+//!   link to each other by 32-bit offsets ([`storage`]'s docs give the
+//!   layout). `docs/PERFORMANCE.md` has the measured bytes per light point, and
+//!   why bricks are only partly filled: the used points form a thin shell,
+//!   about `kI` layers deep, over the visible surfaces.
 //!
 //! # Variable density
 //! The mesh has an outer level over the scene's bounds (or a given box) and
@@ -45,9 +48,7 @@
 //! which are then traced again lazily when needed.
 
 use std::cell::Cell;
-use std::ptr;
-use std::sync::atomic::{AtomicPtr, AtomicU8, AtomicU32, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Mutex, OnceLock};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use glam::{DVec3, Vec3};
@@ -190,458 +191,16 @@ impl LightMeshSettings {
     }
 }
 
+mod storage;
+
+pub use storage::Finger;
+use storage::{BUSY, EMPTY, FIRST_ID, Store, Tree};
+
 /// Bits per axis of a brick (4 x 4 x 4 cells) and of a tree node's fan-out
 /// (4 x 4 x 4 children).
 const BRICK_BITS: u32 = 2;
 const FAN_BITS: u32 = 2;
-const CELLS: usize = 1 << (3 * BRICK_BITS);
 const FAN: usize = 1 << (3 * FAN_BITS);
-
-const EMPTY: u8 = 0;
-const BUSY: u8 = 1;
-const FIRST_ID: u8 = 2;
-
-/// 4 x 4 x 4 light points. A cell is one byte: [`EMPTY`], [`BUSY`], or
-/// `FIRST_ID + s` where palette slot `s` holds the mask id (plus one, so that
-/// a slot not yet written reads 0). Neighbouring light points share few masks
-/// (about 5 distinct ids per brick on `street`), so a byte per cell and a
-/// short palette take 2.5 times less memory than a 4-byte id per cell.
-struct Brick {
-    cells: [AtomicU8; CELLS],
-    /// Palette slots handed out so far (at most one per cell: <= 64).
-    len: AtomicU8,
-    palette: [AtomicU32; INLINE_PALETTE],
-    /// Slots past the inline ones, in three tiers allocated on first use,
-    /// so that a palette of 10 does not pay for 64.
-    tier1: AtomicPtr<[AtomicU32; TIER1]>,
-    tier2: AtomicPtr<[AtomicU32; TIER2]>,
-    tier3: AtomicPtr<[AtomicU32; TIER3]>,
-}
-
-const INLINE_PALETTE: usize = 7;
-const TIER1: usize = 9;
-const TIER2: usize = 16;
-const TIER3: usize = CELLS - INLINE_PALETTE - TIER1 - TIER2;
-
-/// The tier behind `p`; absent, it is allocated (once, by compare-and-swap)
-/// when `create` gives the counter of allocated bytes, else `None`.
-fn tier<'a, const N: usize>(
-    p: &'a AtomicPtr<[AtomicU32; N]>,
-    create: Option<&AtomicUsize>,
-) -> Option<&'a [AtomicU32; N]> {
-    let mut q = p.load(Ordering::Acquire);
-    if q.is_null() {
-        let bytes = create?;
-        let fresh = Box::into_raw(Box::new(std::array::from_fn(|_| AtomicU32::new(0))));
-        match p.compare_exchange(ptr::null_mut(), fresh, Ordering::AcqRel, Ordering::Acquire) {
-            Ok(_) => {
-                bytes.fetch_add(size_of::<[AtomicU32; N]>(), Ordering::Relaxed);
-                q = fresh;
-            }
-            Err(winner) => {
-                // SAFETY: `fresh` came from `Box::into_raw` and was never shared.
-                drop(unsafe { Box::from_raw(fresh) });
-                q = winner;
-            }
-        }
-    }
-    // SAFETY: a non-null tier came from `Box::into_raw` and lives as long as
-    // its brick (freed in `Drop for Brick`).
-    Some(unsafe { &*q })
-}
-
-fn free_tier<const N: usize>(p: &mut AtomicPtr<[AtomicU32; N]>) {
-    let q = *p.get_mut();
-    if !q.is_null() {
-        // SAFETY: made by `Box::into_raw` in `tier`, freed once.
-        drop(unsafe { Box::from_raw(q) });
-    }
-}
-
-impl Brick {
-    /// Palette slot `s`, allocating its tier if `create` (which counts the
-    /// bytes); `None` for a slot whose tier does not exist yet.
-    fn slot(&self, s: usize, create: Option<&AtomicUsize>) -> Option<&AtomicU32> {
-        let mut s = s;
-        if s < INLINE_PALETTE {
-            return Some(&self.palette[s]);
-        }
-        s -= INLINE_PALETTE;
-        if s < TIER1 {
-            return tier(&self.tier1, create).map(|t| &t[s]);
-        }
-        s -= TIER1;
-        if s < TIER2 {
-            return tier(&self.tier2, create).map(|t| &t[s]);
-        }
-        tier(&self.tier3, create).map(|t| &t[s - TIER2])
-    }
-
-    /// The palette slot holding `id`, appending one if none does yet.
-    fn slot_of(&self, id: u32, bytes: &AtomicUsize) -> usize {
-        let n = self.len.load(Ordering::Acquire) as usize;
-        for s in 0..n {
-            let held = self.slot(s, None);
-            if held.is_some_and(|v| v.load(Ordering::Acquire) == id + 1) {
-                return s;
-            }
-        }
-        // Two threads may append the same id at once; a duplicate slot is
-        // harmless, and each cell appends at most once, so `s < 64`.
-        let s = self.len.fetch_add(1, Ordering::AcqRel) as usize;
-        self.slot(s, Some(bytes))
-            .expect("created")
-            .store(id + 1, Ordering::Release);
-        s
-    }
-
-    /// The mask id in cell value `v` (at least `FIRST_ID`).
-    #[inline]
-    fn id(&self, v: u8) -> u32 {
-        let s = (v - FIRST_ID) as usize;
-        let slot = self.slot(s, None).expect("published slots exist");
-        slot.load(Ordering::Acquire) - 1
-    }
-}
-
-impl Drop for Brick {
-    fn drop(&mut self) {
-        free_tier(&mut self.tier1);
-        free_tier(&mut self.tier2);
-        free_tier(&mut self.tier3);
-    }
-}
-
-struct Node {
-    children: [AtomicPtr<()>; FAN],
-}
-
-/// A sparse radix tree over one level's lattice: `depth` levels of [`Node`]s
-/// above [`Brick`]s. Children are created on first touch with a
-/// compare-and-swap (the loser frees its copy), so lookups never lock.
-struct Tree {
-    depth: u32,
-    root: Box<Node>,
-    nodes: AtomicUsize,
-    bricks: AtomicUsize,
-    /// Bytes of palette tiers (bricks whose palettes outgrew the inline slots).
-    overflows: AtomicUsize,
-}
-
-fn new_node() -> Box<Node> {
-    Box::new(Node {
-        children: std::array::from_fn(|_| AtomicPtr::new(ptr::null_mut())),
-    })
-}
-
-fn new_brick() -> Box<Brick> {
-    Box::new(Brick {
-        cells: std::array::from_fn(|_| AtomicU8::new(EMPTY)),
-        len: AtomicU8::new(0),
-        palette: std::array::from_fn(|_| AtomicU32::new(0)),
-        tier1: AtomicPtr::new(ptr::null_mut()),
-        tier2: AtomicPtr::new(ptr::null_mut()),
-        tier3: AtomicPtr::new(ptr::null_mut()),
-    })
-}
-
-impl Tree {
-    /// A tree whose coordinates go up to `max_dim - 1` on every axis.
-    fn new(max_dim: u64) -> Self {
-        let bits = 64 - (max_dim.max(2) - 1).leading_zeros();
-        let depth = bits.saturating_sub(BRICK_BITS).div_ceil(FAN_BITS).max(1);
-        Self {
-            depth,
-            root: new_node(),
-            nodes: AtomicUsize::new(1),
-            bricks: AtomicUsize::new(0),
-            overflows: AtomicUsize::new(0),
-        }
-    }
-
-    fn bytes(&self) -> usize {
-        self.nodes.load(Ordering::Relaxed) * size_of::<Node>()
-            + self.bricks.load(Ordering::Relaxed) * size_of::<Brick>()
-            + self.overflows.load(Ordering::Relaxed)
-    }
-
-    /// The brick holding lattice point `c`, created if absent.
-    fn brick(&self, c: [u32; 3]) -> &Brick {
-        let mut node: &Node = &self.root;
-        for level in (0..self.depth).rev() {
-            let shift = BRICK_BITS + FAN_BITS * level;
-            let m = (1 << FAN_BITS) - 1;
-            let slot = ((c[0] >> shift) & m)
-                | (((c[1] >> shift) & m) << FAN_BITS)
-                | (((c[2] >> shift) & m) << (2 * FAN_BITS));
-            let child = &node.children[slot as usize];
-            let mut p = child.load(Ordering::Acquire);
-            if p.is_null() {
-                let fresh: *mut () = if level == 0 {
-                    Box::into_raw(new_brick()).cast()
-                } else {
-                    Box::into_raw(new_node()).cast()
-                };
-                match child.compare_exchange(
-                    ptr::null_mut(),
-                    fresh,
-                    Ordering::AcqRel,
-                    Ordering::Acquire,
-                ) {
-                    Ok(_) => {
-                        p = fresh;
-                        if level == 0 {
-                            self.bricks.fetch_add(1, Ordering::Relaxed);
-                        } else {
-                            self.nodes.fetch_add(1, Ordering::Relaxed);
-                        }
-                    }
-                    Err(winner) => {
-                        // SAFETY: `fresh` came from `Box::into_raw` above and
-                        // was never shared: the exchange failed.
-                        unsafe {
-                            if level == 0 {
-                                drop(Box::from_raw(fresh.cast::<Brick>()));
-                            } else {
-                                drop(Box::from_raw(fresh.cast::<Node>()));
-                            }
-                        }
-                        p = winner;
-                    }
-                }
-            }
-            if level == 0 {
-                // SAFETY: children of level-0 nodes are bricks made by
-                // `Box::into_raw`; they live until the tree is dropped, and the
-                // tree outlives `&self`.
-                return unsafe { &*p.cast::<Brick>() };
-            }
-            // SAFETY: as above, for inner nodes.
-            node = unsafe { &*p.cast::<Node>() };
-        }
-        unreachable!("depth >= 1")
-    }
-}
-
-impl Tree {
-    /// Every cell whose mask was computed, with its mask id, in tree order.
-    fn computed(&self, out: &mut Vec<([u32; 3], u32)>) {
-        fn walk(node: &Node, level: u32, base: [u32; 3], out: &mut Vec<([u32; 3], u32)>) {
-            let side = 1u32 << FAN_BITS;
-            for (slot, child) in node.children.iter().enumerate() {
-                let p = child.load(Ordering::Acquire);
-                if p.is_null() {
-                    continue;
-                }
-                let s = slot as u32;
-                let shift = BRICK_BITS + FAN_BITS * level;
-                let c = [
-                    base[0] | ((s % side) << shift),
-                    base[1] | (((s / side) % side) << shift),
-                    base[2] | ((s / (side * side)) << shift),
-                ];
-                if level == 0 {
-                    // SAFETY: level-0 children are live bricks (see `brick`).
-                    let brick = unsafe { &*p.cast::<Brick>() };
-                    let bside = 1u32 << BRICK_BITS;
-                    for (i, cell) in brick.cells.iter().enumerate() {
-                        let v = cell.load(Ordering::Acquire);
-                        if v >= FIRST_ID {
-                            let i = i as u32;
-                            out.push((
-                                [
-                                    c[0] | (i % bside),
-                                    c[1] | ((i / bside) % bside),
-                                    c[2] | (i / (bside * bside)),
-                                ],
-                                brick.id(v),
-                            ));
-                        }
-                    }
-                } else {
-                    // SAFETY: inner children are live nodes (see `brick`).
-                    walk(unsafe { &*p.cast::<Node>() }, level - 1, c, out);
-                }
-            }
-        }
-        walk(&self.root, self.depth - 1, [0; 3], out);
-    }
-}
-
-impl Drop for Tree {
-    fn drop(&mut self) {
-        fn free(node: &mut Node, level: u32) {
-            for child in &mut node.children {
-                let p = *child.get_mut();
-                if p.is_null() {
-                    continue;
-                }
-                // SAFETY: every non-null child came from `Box::into_raw` of the
-                // type its level implies, and is freed exactly once, here.
-                unsafe {
-                    if level == 0 {
-                        drop(Box::from_raw(p.cast::<Brick>()));
-                    } else {
-                        let mut n = Box::from_raw(p.cast::<Node>());
-                        free(&mut n, level - 1);
-                    }
-                }
-            }
-        }
-        free(&mut self.root, self.depth - 1);
-    }
-}
-
-/// Distinct masks, each stored once, addressed by id. Reads are lock-free
-/// (segments published once, each about 19% of what came before, so at most
-/// that much of the table is slack); interning locks one of [`SHARDS`] small hash sets of
-/// ids, which compare masks in place rather than holding copies.
-struct MaskTable {
-    words: usize,
-    segments: [OnceLock<Box<[AtomicU64]>>; 128],
-    shards: [Mutex<IdSet>; SHARDS],
-    next: AtomicU32,
-}
-
-const SHARDS: usize = 16;
-/// Masks in each of the first four segments; segments `4q .. 4q + 3` hold
-/// `SEGMENT0 << q` each, so the table grows by about 19% at a time.
-const SEGMENT0: usize = 256;
-
-/// Segment and index within it of mask `id`. Segment `4q + r` starts at
-/// `SEGMENT0 ((4 + r) 2^q - 4)`.
-#[inline]
-fn segment_of(id: usize) -> (usize, usize) {
-    let x = id / SEGMENT0 + 4;
-    let q = x.ilog2() as usize - 2;
-    let r = (x >> q) - 4;
-    (4 * q + r, id - SEGMENT0 * (((4 + r) << q) - 4))
-}
-
-fn segment_len(s: usize) -> usize {
-    SEGMENT0 << (s / 4)
-}
-
-/// Open-addressing set of mask ids keyed by their mask's hash (linear
-/// probing, at most seven eighths full: inserts are rare, memory is not).
-#[derive(Default)]
-struct IdSet {
-    slots: Vec<u32>,
-    len: usize,
-}
-
-const NO_ID: u32 = u32::MAX;
-
-fn hash_words(words: impl Iterator<Item = u64>) -> u64 {
-    // FxHash-style: fast, and good enough for a set that checks equality.
-    let mut h: u64 = 0;
-    for w in words {
-        h = (h.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-    h ^ (h >> 29)
-}
-
-impl MaskTable {
-    fn new(lights: usize) -> Self {
-        Self {
-            words: lights.div_ceil(64).max(1),
-            segments: std::array::from_fn(|_| OnceLock::new()),
-            shards: std::array::from_fn(|_| Mutex::new(IdSet::default())),
-            next: AtomicU32::new(0),
-        }
-    }
-
-    fn segment(&self, s: usize) -> &[AtomicU64] {
-        self.segments[s].get_or_init(|| {
-            (0..segment_len(s) * self.words)
-                .map(|_| AtomicU64::new(0))
-                .collect()
-        })
-    }
-
-    /// The words of mask `id` (which [`MaskTable::intern`] returned).
-    #[inline]
-    fn get(&self, id: u32) -> &[AtomicU64] {
-        let (s, i) = segment_of(id as usize);
-        let seg = self.segments[s].get().expect("interned ids have segments");
-        &seg[i * self.words..(i + 1) * self.words]
-    }
-
-    fn equals(&self, id: u32, mask: &[u64]) -> bool {
-        self.get(id)
-            .iter()
-            .zip(mask)
-            .all(|(a, &b)| a.load(Ordering::Relaxed) == b)
-    }
-
-    fn intern(&self, mask: &[u64]) -> u32 {
-        let h = hash_words(mask.iter().copied());
-        let shard = &self.shards[(h % SHARDS as u64) as usize];
-        let mut set = shard.lock().unwrap_or_else(|e| e.into_inner());
-        if set.slots.is_empty() {
-            set.slots = vec![NO_ID; 64];
-        }
-        // Any capacity (growth by 3/2, not 2): the home slot is the hash
-        // scaled to the capacity.
-        let home = |h: u64, cap: usize| ((h as u128 * cap as u128) >> 64) as usize;
-        let cap = set.slots.len();
-        let mut i = home(h, cap);
-        loop {
-            let id = set.slots[i];
-            if id == NO_ID {
-                break;
-            }
-            if self.equals(id, mask) {
-                return id;
-            }
-            i = if i + 1 == cap { 0 } else { i + 1 };
-        }
-        let id = self.next.fetch_add(1, Ordering::Relaxed);
-        assert!(id < NO_ID - 1, "more than 4e9 distinct masks");
-        let (s, j) = segment_of(id as usize);
-        let seg = self.segment(s);
-        for (w, &m) in mask.iter().enumerate() {
-            seg[j * self.words + w].store(m, Ordering::Relaxed);
-        }
-        set.slots[i] = id;
-        set.len += 1;
-        if set.len * 8 > cap * 7 {
-            // Grow to keep probes short; ids rehash from their stored masks.
-            let old = std::mem::take(&mut set.slots);
-            let cap = cap + cap / 2;
-            set.slots = vec![NO_ID; cap];
-            for id in old.into_iter().filter(|&id| id != NO_ID) {
-                let h = hash_words(self.get(id).iter().map(|w| w.load(Ordering::Relaxed)));
-                let mut i = home(h, cap);
-                while set.slots[i] != NO_ID {
-                    i = if i + 1 == cap { 0 } else { i + 1 };
-                }
-                set.slots[i] = id;
-            }
-        }
-        id
-    }
-
-    fn len(&self) -> usize {
-        self.next.load(Ordering::Relaxed) as usize
-    }
-
-    /// Bytes held: the segments and the id sets.
-    fn bytes(&self) -> usize {
-        let segs: usize = self
-            .segments
-            .iter()
-            .filter_map(|s| s.get())
-            .map(|s| s.len() * 8)
-            .sum();
-        let sets: usize = self
-            .shards
-            .iter()
-            .map(|m| m.lock().unwrap_or_else(|e| e.into_inner()).slots.len() * 4)
-            .sum();
-        segs + sets
-    }
-}
 
 /// The resolved parameters of one mesh level.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -719,10 +278,9 @@ impl Level {
         })
     }
 
-    /// The same lattice (name, box, parameters, origin and dimensions) with
-    /// empty storage; its key is set by the mesh that takes it.
+    /// The same lattice (name, box, parameters, origin and dimensions), for
+    /// another mesh: that mesh plants its tree and sets its key.
     fn empty_copy(&self) -> Self {
-        let max_dim = *self.dims.iter().max().expect("three axes") as u64;
         Self {
             name: self.name.clone(),
             bounds: self.bounds,
@@ -731,7 +289,7 @@ impl Level {
             inv_step: self.inv_step,
             dims: self.dims,
             volume: self.volume,
-            tree: Tree::new(max_dim),
+            tree: self.tree,
             key: self.key,
         }
     }
@@ -790,6 +348,9 @@ pub struct Neighbourhood {
     cells: Vec<[u32; 3]>,
     /// Mask ids looked up so far ([`NO_SLOT`] until then).
     pub(crate) ids: Vec<u32>,
+    /// Their masks' words, [`LightMesh::words`] per point (valid where the
+    /// id is).
+    pub(crate) masks: Vec<u64>,
     flags: Vec<u8>,
     scratch: Vec<Candidate>,
 }
@@ -807,14 +368,18 @@ pub struct MeshCounters {
     pub computed: u64,
     /// Shadow segments traced from light points to lights.
     pub segments: u64,
-    /// Distinct masks among the computed ones.
-    pub distinct_masks: u64,
+    /// Masks stored: the computed ones, each distinct mask once per brick.
+    pub stored_masks: u64,
     pub bricks: u64,
     pub nodes: u64,
-    /// Bytes of storage held: tree nodes, bricks and the mask table.
+    /// Palette blocks past a brick's inline slots (and wide tables of cells
+    /// whose slots a 4-bit cell cannot name).
+    pub blocks: u64,
+    /// Bytes of storage held: tree nodes, bricks, palette blocks (the
+    /// pages of the storage touched so far), and the mesh itself.
     pub bytes: u64,
-    /// Of `bytes`, the table of distinct masks (masks and their hash sets).
-    pub table_bytes: u64,
+    /// Of `bytes`, the stored masks' words.
+    pub mask_bytes: u64,
 }
 
 /// What changed between the frame a mesh was filled for and the next one
@@ -970,7 +535,7 @@ pub struct LightMesh {
     /// Per light, its position, or for a directional light the unit
     /// direction towards it with `true`.
     lights: Vec<(Vec3, bool)>,
-    masks: MaskTable,
+    store: Store,
     computed: AtomicU64,
     segments: AtomicU64,
 }
@@ -1161,11 +726,15 @@ impl LightMesh {
             levels.push(outer_level);
         }
         set_keys(&mut levels);
+        let store = Store::new(lights.len());
+        for l in &mut levels {
+            store.plant(&mut l.tree);
+        }
         Ok(Self {
             levels,
             has_outer,
             lights: lights.iter().map(light_key).collect(),
-            masks: MaskTable::new(lights.len()),
+            store,
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
         })
@@ -1216,7 +785,7 @@ impl LightMesh {
 
     /// Words per mask: `ceil(nL / 64)`.
     pub fn words(&self) -> usize {
-        self.masks.words
+        self.store.words
     }
 
     /// The level that applies at `p`: the smallest region containing it, else
@@ -1352,6 +921,8 @@ impl LightMesh {
             }
             nb.ids.clear();
             nb.ids.resize(around.len(), NO_SLOT);
+            nb.masks.clear();
+            nb.masks.resize(around.len() * self.words(), 0);
             nb.scratch = around;
         }
         let r2 = level.params.radius * level.params.radius;
@@ -1394,59 +965,58 @@ impl LightMesh {
     /// its shadow segments on first use. The mask's words are
     /// [`LightMesh::mask`]`(id)`.
     pub fn mask_id<A: Accelerator>(&self, level: &Level, c: [u32; 3], accel: &A) -> u32 {
-        self.lookup(level, c, accel).0
+        self.lookup(level, c, accel, &mut Finger::default()).0
     }
 
-    /// [`LightMesh::mask_id`], and the nanoseconds this call spent tracing.
+    /// [`LightMesh::mask_id`] through a worker's `finger`, and the
+    /// nanoseconds this call spent tracing.
     #[inline]
     pub(crate) fn lookup<A: Accelerator>(
         &self,
         level: &Level,
         c: [u32; 3],
         accel: &A,
+        finger: &mut Finger,
     ) -> (u32, u64) {
         debug_assert!(
             (0..3).all(|a| c[a] < level.dims[a]),
             "cell {c:?} outside the lattice {:?}",
             level.dims
         );
-        let brick = level.tree.brick(c);
-        let cell = &brick.cells[cell_index(c)];
-        let overflows = &level.tree.overflows;
-        let v = cell.load(Ordering::Acquire);
+        let store = &self.store;
+        let brick = store.brick_near(&level.tree, level.key, c, finger);
+        let j = cell_index(c);
+        let cell = store.cell(brick, j);
+        let v = cell.load();
         if v >= FIRST_ID {
-            return (brick.id(v), 0);
+            return (store.handle(brick, j, v), 0);
         }
-        if v == EMPTY
-            && cell
-                .compare_exchange(EMPTY, BUSY, Ordering::Acquire, Ordering::Acquire)
-                .is_ok()
-        {
+        if v == EMPTY && cell.claim() {
             // Should tracing panic, the cell goes back to EMPTY (someone
             // else retries) instead of leaving waiters spinning on BUSY.
-            struct Reset<'a>(&'a AtomicU8);
+            struct Reset<'a>(storage::Cell<'a>);
             impl Drop for Reset<'_> {
                 fn drop(&mut self) {
-                    self.0.store(EMPTY, Ordering::Release);
+                    self.0.release();
                 }
             }
             let reset = Reset(cell);
             let t = Instant::now();
             let mask = self.evaluate(level.point(c), accel);
-            let id = self.masks.intern(&mask);
-            let slot = brick.slot_of(id, overflows);
+            let value = store.put(brick, j, &mask);
             std::mem::forget(reset);
-            cell.store(FIRST_ID + slot as u8, Ordering::Release);
+            cell.publish(value);
             self.computed.fetch_add(1, Ordering::Relaxed);
-            return (id, t.elapsed().as_nanos() as u64);
+            return (store.handle(brick, j, value), t.elapsed().as_nanos() as u64);
         }
+        debug_assert!(v == EMPTY || v == BUSY);
         // Another thread is tracing this mask: wait for it.
         let t = Instant::now();
         let mut spins = 0u32;
         loop {
-            let v = cell.load(Ordering::Acquire);
+            let v = cell.load();
             if v >= FIRST_ID {
-                return (brick.id(v), t.elapsed().as_nanos() as u64);
+                return (store.handle(brick, j, v), t.elapsed().as_nanos() as u64);
             }
             spins += 1;
             if spins < 64 {
@@ -1460,19 +1030,22 @@ impl LightMesh {
     /// The words of mask `id`: bit `i % 64` of word `i / 64` is `N^x(i)`.
     #[inline]
     pub fn mask(&self, id: u32) -> impl Iterator<Item = u64> + '_ {
-        self.masks.get(id).iter().map(|w| w.load(Ordering::Relaxed))
+        self.store
+            .mask(id)
+            .iter()
+            .map(|w| w.load(Ordering::Relaxed))
     }
 
     /// Word `word` of mask `id`: bits `64 word ..` of `N^x`.
     #[inline]
     pub fn mask_word(&self, id: u32, word: usize) -> u64 {
-        self.masks.get(id)[word].load(Ordering::Relaxed)
+        self.store.mask(id)[word].load(Ordering::Relaxed)
     }
 
     /// `N^x(i) = V(i, x)` for every light: one shadow segment from the free
     /// point `x` to each light.
     pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
-        let mut mask = vec![0u64; self.masks.words];
+        let mut mask = vec![0u64; self.store.words];
         with_hints(self.lights.len(), |hints| {
             for (i, (&light, hint)) in self.lights.iter().zip(hints).enumerate() {
                 if light_visible(light, x, accel, hint) {
@@ -1492,7 +1065,7 @@ impl LightMesh {
         let mut all = Vec::new();
         for (li, l) in self.levels.iter().enumerate() {
             let mut cells = Vec::new();
-            l.tree.computed(&mut cells);
+            self.store.computed(&l.tree, &mut cells);
             all.extend(cells.into_iter().map(|(c, id)| (li, c, id)));
         }
         all
@@ -1500,21 +1073,16 @@ impl LightMesh {
 
     /// Counters so far.
     pub fn counters(&self) -> MeshCounters {
-        let (mut bricks, mut nodes, mut bytes) = (0, 0, 0);
-        for l in &self.levels {
-            bricks += l.tree.bricks.load(Ordering::Relaxed) as u64;
-            nodes += l.tree.nodes.load(Ordering::Relaxed) as u64;
-            bytes += l.tree.bytes() as u64;
-        }
-        let table_bytes = self.masks.bytes() as u64;
+        let c = self.store.counts();
         MeshCounters {
             computed: self.computed.load(Ordering::Relaxed),
             segments: self.segments.load(Ordering::Relaxed),
-            distinct_masks: self.masks.len() as u64,
-            bricks,
-            nodes,
-            bytes: bytes + table_bytes + (size_of::<Self>() as u64),
-            table_bytes,
+            stored_masks: c.masks as u64,
+            bricks: c.bricks as u64,
+            nodes: c.nodes as u64,
+            blocks: c.blocks as u64,
+            bytes: (c.bytes + size_of::<Self>()) as u64,
+            mask_bytes: (c.masks * self.store.words * 8) as u64,
         }
     }
 }
@@ -1767,16 +1335,19 @@ impl LightMesh {
 
         let mut levels: Vec<Level> = self.levels.iter().map(Level::empty_copy).collect();
         set_keys(&mut levels);
+        let store = Store::new(change.lights.len());
+        for l in &mut levels {
+            store.plant(&mut l.tree);
+        }
         let next = LightMesh {
             levels,
             has_outer: self.has_outer,
             lights: plan.keys,
-            masks: MaskTable::new(change.lights.len()),
+            store,
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
         };
-
-        let words = self.masks.words;
+        let words = self.store.words;
         let limit = (RETRACE_MAX_SHARE as f64 * self.lights.len() as f64) as u32;
         let moved_bits = &plan.moved_bits;
         let keys = &next.lights;
@@ -1795,15 +1366,13 @@ impl LightMesh {
         let (kept, masks_retraced, bits_retraced) = bricks
             .par_iter()
             .map_init(
-                || (vec![0u64; words], Vec::new(), Vec::new()),
-                |(mask, seen_masks, seen_slots), r| {
+                || vec![0u64; words],
+                |mask, r| {
                     let pts = &points[r.clone()];
                     let cross = &crossing[r.start * words..r.end * words];
                     let level = &next.levels[pts[0].level as usize];
                     // Allocated for the first point kept.
                     let mut brick = None;
-                    seen_masks.clear();
-                    seen_slots.clear();
                     let mut counts = (0u64, 0u64, 0u64);
                     for (p, cross) in pts.iter().zip(cross.chunks_exact(words)) {
                         let n: u32 = cross.iter().map(|w| w.count_ones()).sum();
@@ -1829,31 +1398,14 @@ impl LightMesh {
                                 }
                             }
                         });
-                        // Store it as a lazy lookup would, interning each
-                        // distinct mask of the brick once.
-                        let brick = *brick.get_or_insert_with(|| level.tree.brick(p.c));
-                        let known = seen_masks
-                            .chunks_exact(words)
-                            .position(|m: &[u64]| m == mask.as_slice());
-                        let slot = match known {
-                            Some(k) => seen_slots[k],
-                            None => {
-                                let id = next.masks.intern(mask);
-                                let slot = brick.slot_of(id, &level.tree.overflows);
-                                seen_masks.extend_from_slice(mask);
-                                seen_slots.push(slot);
-                                slot
-                            }
-                        };
-                        let cell = &brick.cells[cell_index(p.c)];
-                        let value = FIRST_ID + slot as u8;
-                        let stored = cell.compare_exchange(
-                            EMPTY,
-                            value,
-                            Ordering::Release,
-                            Ordering::Relaxed,
-                        );
-                        assert!(stored.is_ok(), "light point {:?} stored twice", p.c);
+                        // Store it as a lazy lookup would: each distinct
+                        // mask once in the brick's palette.
+                        let brick =
+                            *brick.get_or_insert_with(|| next.store.brick(&level.tree, p.c));
+                        let j = cell_index(p.c);
+                        let value = next.store.put(brick, j, mask);
+                        let stored = next.store.cell(brick, j).fill(value);
+                        assert!(stored, "light point {:?} stored twice", p.c);
                         counts.0 += 1;
                         counts.1 += (n > 0) as u64;
                         counts.2 += n as u64;
@@ -1886,7 +1438,7 @@ impl LightMesh {
     pub fn swept_bits(&self, change: &FrameChange) -> Result<Vec<SweptPoint>, ValidationError> {
         let plan = self.carry_plan(change)?;
         let (points, crossing) = self.crossings(&plan.test);
-        let w = self.masks.words;
+        let w = self.store.words;
         Ok(points
             .iter()
             .zip(crossing.chunks_exact(w))
@@ -1917,7 +1469,7 @@ impl LightMesh {
             boxes.extend(SweptBox::new(b, i)?);
         }
         let keys: Vec<(Vec3, bool)> = change.lights.iter().map(light_key).collect();
-        let words = self.masks.words;
+        let words = self.store.words;
         // The lights that moved (their bits are retraced) and those that did
         // not (their segments are tested against the swept boxes).
         let mut moved = 0;
@@ -2001,25 +1553,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn segments_tile_the_ids() {
-        let mut expect = (0, 0);
-        for id in 0..SEGMENT0 * 200 {
-            let got = segment_of(id);
-            if got.0 != expect.0 {
-                assert_eq!(
-                    expect.1,
-                    segment_len(expect.0),
-                    "segment {} not full",
-                    expect.0
-                );
-                expect = (expect.0 + 1, 0);
-            }
-            assert_eq!(got, expect, "id {id}");
-            expect.1 += 1;
-        }
-    }
-
-    #[test]
     fn swept_boxes_meet_segments_within_their_margin() {
         let b = Aabb::new(Vec3::ZERO, Vec3::ONE);
         let sb = SweptBox::new(&b, 0).unwrap().unwrap();
@@ -2051,35 +1584,6 @@ mod tests {
         let all = Aabb::new(Vec3::NEG_INFINITY, Vec3::INFINITY);
         let all = SweptBox::new(&all, 0).unwrap().unwrap();
         assert!(all.meets(d(1e9, 0.0, 0.0), d(1.0, 0.0, 0.0), 1.0, 1e9));
-    }
-
-    #[test]
-    fn interning_gives_one_id_per_distinct_mask() {
-        let t = MaskTable::new(130);
-        let masks: Vec<Vec<u64>> = (0..5000u64)
-            .map(|i| vec![i % 1777, i.wrapping_mul(0x9e37) % 3, 0])
-            .collect();
-        let ids: Vec<u32> = masks.iter().map(|m| t.intern(m)).collect();
-        for (m, &id) in masks.iter().zip(&ids) {
-            assert_eq!(
-                t.get(id)
-                    .iter()
-                    .map(|w| w.load(Ordering::Relaxed))
-                    .collect::<Vec<_>>(),
-                *m
-            );
-        }
-        let distinct: std::collections::HashSet<&Vec<u64>> = masks.iter().collect();
-        assert_eq!(t.len(), distinct.len());
-        // Equal masks get equal ids, different masks different ids.
-        let mut seen = std::collections::HashMap::new();
-        for (m, &id) in masks.iter().zip(&ids) {
-            assert_eq!(*seen.entry(m).or_insert(id), id);
-        }
-        let mut by_id = std::collections::HashMap::new();
-        for (m, &id) in masks.iter().zip(&ids) {
-            assert_eq!(*by_id.entry(id).or_insert(m), m);
-        }
     }
 
     #[test]
@@ -2193,9 +1697,9 @@ mod tests {
         let c = mesh.counters();
         assert_eq!(c.computed, cells.len() as u64, "each mask traced once");
         assert_eq!(c.segments, cells.len() as u64 * lights.len() as u64);
-        assert!(c.distinct_masks > 1, "{c:?}");
+        assert!(c.stored_masks > 1, "{c:?}");
         assert!(
-            level.tree.overflows.load(Ordering::Relaxed) > 0,
+            mesh.store.counts().blocks > 0,
             "no palette outgrew its inline slots: {c:?}"
         );
         for per_thread in &seen {

@@ -474,7 +474,7 @@ fn camera_and_colour_changes_keep_every_mask() {
     assert_eq!(masks_of(&next), masks_of(&mesh));
     let c = next.counters();
     assert_eq!((c.computed, c.segments), (filled as u64, 0));
-    assert_eq!(c.distinct_masks, mesh.counters().distinct_masks);
+    assert_eq!(c.stored_masks, mesh.counters().stored_masks);
 }
 
 /// Test 3: only a light moves. Nothing is dropped; each kept point traces one

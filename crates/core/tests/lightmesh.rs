@@ -466,7 +466,7 @@ fn render_in_pool(
 }
 
 /// The stats that must not depend on scheduling (not the timings).
-fn counted(s: &LmmStats) -> [u64; 10] {
+fn counted(s: &LmmStats) -> [u64; 9] {
     [
         s.shading_points,
         s.outside,
@@ -477,7 +477,6 @@ fn counted(s: &LmmStats) -> [u64; 10] {
         s.step3_tests,
         s.mesh.computed,
         s.mesh.segments,
-        s.mesh.distinct_masks,
     ]
 }
 
@@ -565,7 +564,16 @@ fn masks_are_computed_lazily_once_each_and_the_image_ignores_thread_count() {
         hits.iter().flatten().count() as u64,
         "one shading point per primary hit"
     );
-    assert!(c.distinct_masks >= 3 && c.distinct_masks <= 4, "{c:?}");
+    // Two lights: at most 4 distinct masks. One thread stores each distinct
+    // mask of a brick once (more threads may store a duplicate).
+    let points = mesh.computed_points();
+    let masks: HashSet<Vec<u64>> = points.iter().map(|p| mesh.mask(p.2).collect()).collect();
+    assert!(masks.len() >= 3 && masks.len() <= 4, "{masks:?}");
+    let per_brick: HashSet<(usize, [u32; 3], Vec<u64>)> = points
+        .iter()
+        .map(|&(l, c, id)| (l, c.map(|x| x >> 2), mesh.mask(id).collect()))
+        .collect();
+    assert_eq!(c.stored_masks, per_brick.len() as u64, "{c:?}");
 
     // Rendering again over the same mesh traces no mask: each was computed once.
     let (again, counts_again, _) = render_in_pool(&scene, &accel, &mesh, 4);
