@@ -991,40 +991,58 @@ impl LightMesh {
         if v >= FIRST_ID {
             return (store.handle(brick, j, v), 0);
         }
-        if v == EMPTY && cell.claim() {
-            // Should tracing panic, the cell goes back to EMPTY (someone
-            // else retries) instead of leaving waiters spinning on BUSY.
-            struct Reset<'a>(storage::Cell<'a>);
-            impl Drop for Reset<'_> {
-                fn drop(&mut self) {
-                    self.0.release();
-                }
-            }
-            let reset = Reset(cell);
-            let t = Instant::now();
-            let mask = self.evaluate(level.point(c), accel);
-            let value = store.put(brick, j, &mask);
-            std::mem::forget(reset);
-            cell.publish(value);
-            self.computed.fetch_add(1, Ordering::Relaxed);
-            return (store.handle(brick, j, value), t.elapsed().as_nanos() as u64);
-        }
-        debug_assert!(v == EMPTY || v == BUSY);
-        // Another thread is tracing this mask: wait for it.
+        // Trace it, unless another thread is tracing it: then wait, and take
+        // over should that thread give the cell back (its tracing panicked).
         let t = Instant::now();
         let mut spins = 0u32;
+        let mut v = v;
         loop {
-            let v = cell.load();
             if v >= FIRST_ID {
                 return (store.handle(brick, j, v), t.elapsed().as_nanos() as u64);
             }
+            if v == EMPTY && cell.claim() {
+                let value = self.trace_cell(level, c, brick, j, cell, accel);
+                return (store.handle(brick, j, value), t.elapsed().as_nanos() as u64);
+            }
+            debug_assert!(v == EMPTY || v == BUSY);
             spins += 1;
             if spins < 64 {
                 std::hint::spin_loop();
             } else {
                 std::thread::yield_now();
             }
+            v = cell.load();
         }
+    }
+
+    /// Traces the mask of light point `c` (cell `j` of `brick`, which this
+    /// thread has just claimed), stores and publishes it; returns the cell's
+    /// value.
+    #[cold]
+    fn trace_cell<A: Accelerator>(
+        &self,
+        level: &Level,
+        c: [u32; 3],
+        brick: u32,
+        j: usize,
+        cell: storage::Cell<'_>,
+        accel: &A,
+    ) -> u8 {
+        // Should tracing panic, the cell goes back to EMPTY, and a thread
+        // waiting for it (or the next to need it) traces it instead.
+        struct Reset<'a>(storage::Cell<'a>);
+        impl Drop for Reset<'_> {
+            fn drop(&mut self) {
+                self.0.release();
+            }
+        }
+        let reset = Reset(cell);
+        let mask = self.evaluate(level.point(c), accel);
+        let value = self.store.put(brick, j, &mask);
+        std::mem::forget(reset);
+        cell.publish(value);
+        self.computed.fetch_add(1, Ordering::Relaxed);
+        value
     }
 
     /// The words of mask `id`: bit `i % 64` of word `i / 64` is `N^x(i)`.
@@ -1712,6 +1730,74 @@ mod tests {
         let mut listed = mesh.computed_points();
         listed.sort();
         assert_eq!(listed.len(), cells.len());
+    }
+
+    /// Panics on its first occlusion query, after a pause (so that another
+    /// thread is waiting for the same light point by then); sees every
+    /// light after that.
+    struct PanicsOnce(std::sync::atomic::AtomicBool);
+
+    impl Accelerator for PanicsOnce {
+        fn intersect(&self, _: &Ray, _: f32) -> Option<crate::accel::Hit> {
+            unreachable!("masks only trace occlusion")
+        }
+        fn occluded(&self, _: &Ray, _: f32) -> bool {
+            if !self.0.swap(true, Ordering::SeqCst) {
+                std::thread::sleep(std::time::Duration::from_millis(300));
+                panic!("tracing failed (on purpose)");
+            }
+            false
+        }
+        fn placement(&self, _: u32) -> crate::accel::Placement {
+            unreachable!()
+        }
+    }
+
+    /// A thread waiting for a mask that another thread is tracing takes the
+    /// light point over when that thread panics, instead of waiting forever.
+    #[test]
+    fn a_waiter_traces_a_mask_whose_tracer_panicked() {
+        use std::sync::Arc;
+        let lights = vec![Light {
+            kind: LightKind::Point,
+            range: None,
+            position: Vec3::new(0.0, 5.0, 0.0),
+            color: Vec3::ONE,
+            intensity: 1.0,
+        }];
+        let settings = LightMeshSettings {
+            step: Some(0.1),
+            ..Default::default()
+        };
+        let mesh = Arc::new(
+            LightMesh::new(&settings, Aabb::new(Vec3::splat(-1.0), Vec3::ONE), &lights).unwrap(),
+        );
+        let accel = Arc::new(PanicsOnce(Default::default()));
+        let (send, receive) = std::sync::mpsc::channel();
+        for _ in 0..2 {
+            let (mesh, accel, send) = (mesh.clone(), accel.clone(), send.clone());
+            // Not scoped: a thread that never returns must not hang the test.
+            std::thread::spawn(move || {
+                let level = &mesh.levels()[0];
+                let got = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let id = mesh.mask_id(level, [3, 4, 5], &*accel);
+                    mesh.mask(id).collect::<Vec<u64>>()
+                }));
+                send.send(got.ok()).unwrap();
+            });
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        let timeout = std::time::Duration::from_secs(20);
+        let mut answers: Vec<Option<Vec<u64>>> = (0..2)
+            .map(|_| {
+                receive
+                    .recv_timeout(timeout)
+                    .expect("a lookup never returned")
+            })
+            .collect();
+        answers.sort();
+        assert_eq!(answers, [None, Some(vec![1])], "one panicked, one traced");
+        assert_eq!(mesh.counters().computed, 1);
     }
 
     /// Steps 1-2 by brute force over a cube of cells: the reference for
