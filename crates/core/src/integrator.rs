@@ -540,18 +540,34 @@ impl LmmStats {
     }
 }
 
+/// Side of the square tiles a worker renders in turn, and height of the
+/// bands of rows that workers take.
+const TILE: usize = 8;
+
 /// Shading points timed for the phase estimates: one in `TIME_EVERY`.
 const TIME_EVERY: u32 = 16;
 
-/// One worker's scratch space and counters (a worker shades one row at a time).
+/// How many neighbourhoods a worker keeps per recursion depth: a tile's
+/// next row of pixels finds the previous row's.
+const NEAR_KEPT: usize = 8;
+
+/// The last [`NEAR_KEPT`] neighbourhoods filled, `next` the last one.
+#[derive(Default)]
+struct RecentNeighbourhoods {
+    slots: [Neighbourhood; NEAR_KEPT],
+    next: usize,
+}
+
+/// One worker's scratch space and counters (a worker shades one band of
+/// rows, tile by tile).
 #[derive(Default)]
 pub struct Worker {
     pub counts: RayCounts,
     pub lmm: LmmStats,
     candidates: Vec<Candidate>,
-    /// Light points around recent shading points, one per recursion depth
+    /// Light points around recent shading points, per recursion depth
     /// (neighbouring pixels' points, and their mirror images, are close).
-    near: Vec<Neighbourhood>,
+    near: Vec<RecentNeighbourhoods>,
     /// Per light, what last blocked a shadow segment of this worker
     /// ([`Accelerator::occluded_hinted`]): neighbouring pixels' segments to a
     /// light are often blocked by the same object.
@@ -821,10 +837,24 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.candidates.clear();
         let d = w.depth.min(3);
         if w.near.len() <= d {
-            w.near.resize_with(d + 1, Neighbourhood::default);
+            w.near.resize_with(d + 1, Default::default);
         }
-        w.lmm.step1 +=
-            mesh.gather_near(&mut w.near[d], level, sp.p, sp.n_geom, &mut w.candidates) as u64;
+        // The recent neighbourhood that covers P, else the oldest, refilled.
+        let near = &mut w.near[d];
+        let k = match near.slots.iter().position(|nb| nb.covers(level, sp.p)) {
+            Some(k) => k,
+            None => {
+                near.next = (near.next + 1) % NEAR_KEPT;
+                near.next
+            }
+        };
+        w.lmm.step1 += mesh.gather_near(
+            &mut near.slots[k],
+            level,
+            sp.p,
+            sp.n_geom,
+            &mut w.candidates,
+        ) as u64;
         w.lmm.step2 += w.candidates.len() as u64;
         let t1 = timed.then(Instant::now);
         // Step 3 (LMM only): keep the light points visible from P.
@@ -852,7 +882,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             w.weights.clear();
             w.masks.clear();
             let words = mesh.words();
-            let nb = &mut w.near[d];
+            let nb = &mut w.near[d].slots[k];
             for c in &w.candidates {
                 let s = c.slot as usize;
                 let held = &mut nb.masks[s * words..(s + 1) * words];
@@ -1063,27 +1093,37 @@ pub fn render_with<A: Accelerator>(
     let mut film = Film::new(settings.width, settings.height);
     let inv_n = 1.0 / n as f32;
     let weight = 1.0 / (n * n) as f32;
+    let width = settings.width as usize;
     let total = film
         .pixels
-        .par_chunks_mut(settings.width as usize)
+        .par_chunks_mut(width * TILE)
         .enumerate()
-        .map(|(j, row)| {
+        .map(|(band, rows)| {
+            // A band of TILE rows, in tiles of TILE x TILE pixels, each row
+            // by row: neighbouring pixels, and the row above, are still in
+            // the worker's neighbourhoods and shadow hints.
             let mut w = Worker::default();
-            for (i, px) in row.iter_mut().enumerate() {
-                let mut sum = Vec3::ZERO;
-                for sy in 0..n {
-                    for sx in 0..n {
-                        let a = (sx as f32 + 0.5) * inv_n;
-                        let b = (sy as f32 + 0.5) * inv_n;
-                        let ray = frame.ray(i as u32, j as u32, a, b);
-                        w.seed = sample_seed(i as u32, j as u32, sy * n + sx);
-                        w.counts.camera += 1;
-                        sum += tracer.radiance_in(&ray, 0, &mut w);
+            let height = rows.len() / width;
+            for x0 in (0..width).step_by(TILE) {
+                for y in 0..height {
+                    let j = (band * TILE + y) as u32;
+                    for i in x0..(x0 + TILE).min(width) {
+                        let mut sum = Vec3::ZERO;
+                        for sy in 0..n {
+                            for sx in 0..n {
+                                let a = (sx as f32 + 0.5) * inv_n;
+                                let b = (sy as f32 + 0.5) * inv_n;
+                                let ray = frame.ray(i as u32, j, a, b);
+                                w.seed = sample_seed(i as u32, j, sy * n + sx);
+                                w.counts.camera += 1;
+                                sum += tracer.radiance_in(&ray, 0, &mut w);
+                            }
+                        }
+                        rows[y * width + i] = sum * weight;
                     }
                 }
-                *px = sum * weight;
             }
-            rows_done.fetch_add(1, Ordering::Relaxed);
+            rows_done.fetch_add(height, Ordering::Relaxed);
             w
         })
         .reduce(Worker::default, |mut a, b| {

@@ -356,7 +356,9 @@ pub struct Neighbourhood {
 }
 
 impl Neighbourhood {
-    fn covers(&self, level: &Level, p: Vec3) -> bool {
+    /// Whether it holds the interpolation sphere of any point of `level`
+    /// at `p`.
+    pub(crate) fn covers(&self, level: &Level, p: Vec3) -> bool {
         self.level == Some(level.key) && (p - self.center).length_squared() <= self.slack2
     }
 }
