@@ -307,6 +307,9 @@ pub struct LightTerms {
     c: Vec<f32>,
     f: [Vec<f32>; 3],
     li: [Vec<f32>; 3],
+    /// Scratch for the Phong lobe: `c^n` and the squared bases.
+    lobe: Vec<f32>,
+    base: Vec<f32>,
 }
 
 impl LightTerms {
@@ -318,8 +321,8 @@ impl LightTerms {
 
 /// [`light_term`] for every light at once, bit for bit the same values, in a
 /// loop the compiler vectorises (the same IEEE operations in the same order;
-/// `powf` alone runs per light, in a second pass, only where the Phong lobe
-/// faces the light).
+/// the Phong lobe in a second pass, by squaring every lane for a whole
+/// exponent, else `powf` per light where the lobe faces it).
 pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut LightTerms) {
     if l.plain {
         light_terms_with::<false>(m, sp, l, out)
@@ -398,14 +401,81 @@ fn light_terms_with<const FALLOFF: bool>(
         (rr[j], rg[j], rb[j]) = (er, eg, eb);
     }
     if m.ks > 0.0 {
+        let lobe = &mut out.lobe;
+        lobe.resize(n, 0.0);
+        let lobe = &mut lobe[..n];
+        match integer_exponent(m.n) {
+            // `phong_lobe`'s squarings, every lane at once (the same
+            // multiplications in the same order, so the same bits).
+            Some(e) => {
+                let base = &mut out.base;
+                base.resize(n, 0.0);
+                let base = &mut base[..n];
+                base.copy_from_slice(cs);
+                lobe.fill(1.0);
+                let mut e = e;
+                loop {
+                    if e & 1 != 0 {
+                        for (a, &b) in lobe.iter_mut().zip(base.iter()) {
+                            *a *= b;
+                        }
+                    }
+                    e >>= 1;
+                    if e == 0 {
+                        break;
+                    }
+                    for b in base.iter_mut() {
+                        *b *= *b;
+                    }
+                }
+            }
+            None => {
+                for (a, &c) in lobe.iter_mut().zip(cs.iter()) {
+                    if c > 0.0 {
+                        *a = c.powf(m.n);
+                    }
+                }
+            }
+        }
         for j in 0..n {
             if cs[j] > 0.0 {
-                let spec = m.ks * cs[j].powf(m.n);
+                let spec = m.ks * lobe[j];
                 qr[j] = (fr[j] + spec) * rr[j];
                 qg[j] = (fg[j] + spec) * rg[j];
                 qb[j] = (fb[j] + spec) * rb[j];
             }
         }
+    }
+}
+
+/// Phong exponents up to this are raised by squaring when whole numbers.
+const SQUARING_MAX: f32 = 1024.0;
+
+/// `n` as a whole number when [`phong_lobe`] raises to it by squaring.
+#[inline(always)]
+fn integer_exponent(n: f32) -> Option<u32> {
+    ((1.0..=SQUARING_MAX).contains(&n) && n.fract() == 0.0).then_some(n as u32)
+}
+
+/// `c^n`, the Phong lobe of [`reflectance`] for `c = w . Rv > 0`. A whole
+/// exponent (the usual case: 8, 20, 300) is raised by repeated squaring, a
+/// few multiplications instead of `powf` (a relative error below `n` ulps,
+/// far under what an image shows); any other through `powf`.
+#[inline(always)]
+pub fn phong_lobe(c: f32, n: f32) -> f32 {
+    let Some(mut e) = integer_exponent(n) else {
+        return c.powf(n);
+    };
+    let (mut acc, mut base) = (1.0f32, c);
+    loop {
+        if e & 1 != 0 {
+            acc *= base;
+        }
+        e >>= 1;
+        if e == 0 {
+            return acc;
+        }
+        base *= base;
     }
 }
 
@@ -418,7 +488,7 @@ pub fn reflectance(m: &Material, sp: &ShadingPoint, w: Vec3) -> Vec3 {
     if m.ks > 0.0 {
         let c = w.dot(sp.rv);
         if c > 0.0 {
-            f += Vec3::splat(m.ks * c.powf(m.n));
+            f += Vec3::splat(m.ks * phong_lobe(c, m.n));
         }
     }
     f
@@ -1180,7 +1250,14 @@ mod tests {
                 name: "m".into(),
                 albedo: v(1.0).abs(),
                 ks: if case % 3 == 0 { 0.0 } else { v(1.0).x.abs() },
-                n: 1.0 + v(100.0).x.abs(),
+                // Whole exponents (raised by squaring) in half the cases,
+                // some above `SQUARING_MAX` (through `powf`, as the others).
+                n: match case % 4 {
+                    0 => 1.0 + v(100.0).x.abs(),
+                    1 => (1.0 + v(100.0).x.abs()).round(),
+                    2 => (1.0 + v(2000.0).x.abs()).round(),
+                    _ => 1.0 + v(3.0).x.abs(),
+                },
                 kr: 0.0,
             };
             let sp = ShadingPoint {
@@ -1192,6 +1269,19 @@ mod tests {
                 albedo: material.albedo,
                 offset_scale: 1.0,
             };
+            let rv = sp.rv;
+            // Some lights in the middle of the Phong lobe (c close to 1).
+            let lights: Vec<Light> = lights
+                .into_iter()
+                .enumerate()
+                .map(|(i, l)| match (i % 5, l.kind) {
+                    (4, LightKind::Point) => Light {
+                        position: rv * 3.0 + v(0.01),
+                        ..l
+                    },
+                    _ => l,
+                })
+                .collect();
             light_terms(&material, &sp, &LightArrays::new(&lights), &mut out);
             for (i, l) in lights.iter().enumerate() {
                 let want = light_term(&material, &sp, l);
@@ -1201,6 +1291,36 @@ mod tests {
                     "case {case} light {i}"
                 );
             }
+        }
+    }
+
+    /// Squaring stays within `n` ulps of the exact power (here, of `f64`'s),
+    /// on the exponents that take it.
+    #[test]
+    fn phong_lobe_is_close_to_the_exact_power() {
+        let mut rng = SplitMix64::new(11);
+        let mut worst = 0.0f64;
+        for case in 0..200_000 {
+            let n = match case % 3 {
+                0 => 1 + case % 16,
+                1 => 1 + case % 400,
+                _ => 1 + case % 1024,
+            } as f32;
+            // c from 1 down to where c^n underflows.
+            let c = (-(rng.f32() as f64) * 80.0 / n as f64).exp() as f32;
+            let got = phong_lobe(c, n) as f64;
+            let want = (c as f64).powf(n as f64);
+            if want < f32::MIN_POSITIVE as f64 {
+                continue;
+            }
+            let ulps = ((got - want) / want).abs() / f32::EPSILON as f64;
+            assert!(ulps <= n as f64, "{c}^{n}: {got} against {want}");
+            worst = worst.max(ulps / n as f64);
+        }
+        assert!(worst > 0.0, "no rounding seen: the test reaches nothing");
+        // Not whole, or above the squaring range: powf itself.
+        for (c, n) in [(0.7f32, 2.5f32), (0.99, 2000.0), (0.5, 0.5)] {
+            assert_eq!(phong_lobe(c, n).to_bits(), c.powf(n).to_bits());
         }
     }
 }
