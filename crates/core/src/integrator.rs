@@ -16,6 +16,7 @@ use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
 use crate::lightmesh::{Candidate, Finger, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
 use crate::scene::{Light, LightKind, Material, Scene, ValidationError, validate_resolution};
+use crate::simd::Lanes;
 
 /// How direct light is computed at a shading point.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -240,7 +241,9 @@ pub fn light_term(m: &Material, sp: &ShadingPoint, light: &Light) -> Vec3 {
     }
 }
 
-/// The scene's lights as arrays, one per field, for [`light_terms`].
+/// The scene's lights as arrays, one per field, for [`light_terms`], each
+/// padded with zeros to a whole number of [`LANES`] (the padding's terms are
+/// computed and never read).
 #[derive(Clone, Debug, Default)]
 pub struct LightArrays {
     /// [`light_origin`]: position and `pw`.
@@ -261,11 +264,22 @@ pub struct LightArrays {
     ir2: Vec<f32>,
     /// Only point lights without a range: the falloff is 1 and skipped.
     plain: bool,
+    /// The number of lights (the arrays are longer).
+    n: usize,
 }
+
+/// The widest vector [`light_terms`] uses (AVX), to which [`LightArrays`]
+/// are padded.
+const LANES: usize = 8;
 
 impl LightArrays {
     pub fn new(lights: &[Light]) -> Self {
-        let f = |g: &dyn Fn(&Light) -> f32| lights.iter().map(g).collect();
+        let padded = lights.len().div_ceil(LANES) * LANES;
+        let f = |g: &dyn Fn(&Light) -> f32| {
+            let mut v: Vec<f32> = lights.iter().map(g).collect();
+            v.resize(padded, 0.0);
+            v
+        };
         Self {
             x: f(&|l| light_origin(l).0.x),
             y: f(&|l| light_origin(l).0.y),
@@ -284,15 +298,16 @@ impl LightArrays {
             plain: lights
                 .iter()
                 .all(|l| l.kind == LightKind::Point && l.range.is_none()),
+            n: lights.len(),
         }
     }
 
     pub fn len(&self) -> usize {
-        self.x.len()
+        self.n
     }
 
     pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
+        self.n == 0
     }
 }
 
@@ -302,14 +317,9 @@ pub struct LightTerms {
     pub r: Vec<f32>,
     pub g: Vec<f32>,
     pub b: Vec<f32>,
-    /// Scratch for the specular pass: `w . Rv` (0 for hidden lights), the
-    /// Lambert term and `Li`.
-    c: Vec<f32>,
-    f: [Vec<f32>; 3],
-    li: [Vec<f32>; 3],
-    /// Scratch for the Phong lobe: `c^n` and the squared bases.
+    /// Scratch for a Phong exponent that is not raised by squaring: `w . Rv`,
+    /// then its power.
     lobe: Vec<f32>,
-    base: Vec<f32>,
 }
 
 impl LightTerms {
@@ -319,132 +329,153 @@ impl LightTerms {
     }
 }
 
-/// [`light_term`] for every light at once, bit for bit the same values, in a
-/// loop the compiler vectorises (the same IEEE operations in the same order;
-/// the Phong lobe in a second pass, by squaring every lane for a whole
-/// exponent, else `powf` per light where the lobe faces it).
+/// [`light_term`] for every light at once, bit for bit the same values: the
+/// same IEEE operations in the same order, [`LANES`] lights at a time with
+/// AVX where the CPU has it, else 4 with SSE (or the portable lanes), in one
+/// pass (the Phong lobe by squaring every lane for a whole exponent, else
+/// `powf` per light).
 pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut LightTerms) {
-    if l.plain {
-        light_terms_with::<false>(m, sp, l, out)
-    } else {
-        light_terms_with::<true>(m, sp, l, out)
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() {
+        let padded = l.x.len();
+        for v in [&mut out.r, &mut out.g, &mut out.b] {
+            v.resize(padded, 0.0);
+        }
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { light_terms_avx2(m, sp, l, out) };
     }
+    light_terms_portable(m, sp, l, out)
 }
 
-/// [`light_terms`]; `FALLOFF` false skips the spot cone and range window
-/// (all 1 for point lights without a range, so the bits are the same).
-#[allow(clippy::manual_clamp)] // as in `falloff`
-#[inline(always)]
-fn light_terms_with<const FALLOFF: bool>(
+/// [`light_terms`] 4 lanes at a time whatever the CPU: the path of CPUs
+/// without AVX2. Tests compare the two, which must agree bit for bit.
+pub fn light_terms_portable(
     m: &Material,
     sp: &ShadingPoint,
     l: &LightArrays,
     out: &mut LightTerms,
 ) {
-    let n = l.len();
-    for v in [&mut out.r, &mut out.g, &mut out.b, &mut out.c] {
-        v.resize(n, 0.0);
+    let padded = l.x.len();
+    for v in [&mut out.r, &mut out.g, &mut out.b] {
+        v.resize(padded, 0.0);
     }
-    for v in out.f.iter_mut().chain(out.li.iter_mut()) {
-        v.resize(n, 0.0);
+    light_terms_lanes::<crate::simd::F32x4>(m, sp, l, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn light_terms_avx2(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut LightTerms) {
+    light_terms_lanes::<crate::simd::F32x8>(m, sp, l, out)
+}
+
+#[inline(always)]
+fn light_terms_lanes<L: Lanes>(
+    m: &Material,
+    sp: &ShadingPoint,
+    l: &LightArrays,
+    out: &mut LightTerms,
+) {
+    if l.plain {
+        light_terms_with::<L, false>(m, sp, l, out)
+    } else {
+        light_terms_with::<L, true>(m, sp, l, out)
     }
+}
+
+/// [`light_terms`] over `L` lanes; `FALLOFF` false skips the spot cone and
+/// range window (all 1 for point lights without a range, so the bits are the
+/// same).
+#[inline(always)]
+fn light_terms_with<L: Lanes, const FALLOFF: bool>(
+    m: &Material,
+    sp: &ShadingPoint,
+    l: &LightArrays,
+    out: &mut LightTerms,
+) {
+    let v = |x: f32| L::splat(x);
     let (p, ng, nn, rv, alb) = (sp.p, sp.n_geom, sp.n, sp.rv, sp.albedo);
-    let (lx, ly, lz, pw) = (&l.x[..n], &l.y[..n], &l.z[..n], &l.pw[..n]);
-    let (lr, lg, lb, li) = (&l.r[..n], &l.g[..n], &l.b[..n], &l.intensity[..n]);
-    let (sx, sy, sz) = (&l.sx[..n], &l.sy[..n], &l.sz[..n]);
-    let (scale, offset, ir2) = (&l.scale[..n], &l.offset[..n], &l.ir2[..n]);
-    let (qr, qg, qb, cs) = (
-        &mut out.r[..n],
-        &mut out.g[..n],
-        &mut out.b[..n],
-        &mut out.c[..n],
-    );
-    let [fr, fg, fb] = &mut out.f;
-    let (fr, fg, fb) = (&mut fr[..n], &mut fg[..n], &mut fb[..n]);
-    let [rr, rg, rb] = &mut out.li;
-    let (rr, rg, rb) = (&mut rr[..n], &mut rg[..n], &mut rb[..n]);
-    for j in 0..n {
+    let (px, py, pz) = (v(p.x), v(p.y), v(p.z));
+    let (zero, one, pi, big) = (v(0.0), v(1.0), v(PI), v(f32::MAX));
+    let ks = v(m.ks);
+    let exponent = integer_exponent(m.n);
+    let padded = l.x.len();
+    if exponent.is_none() && m.ks > 0.0 {
+        out.lobe.resize(padded, 0.0);
+    }
+    let dot = |a: Vec3, x: L, y: L, z: L| v(a.x).mul(x).add(v(a.y).mul(y)).add(v(a.z).mul(z));
+    for j in (0..padded).step_by(L::N) {
+        let at = |a: &[f32]| L::load(&a[j..]);
         let (tx, ty, tz) = if FALLOFF {
+            let pw = at(&l.pw);
             (
-                lx[j] - p.x * pw[j],
-                ly[j] - p.y * pw[j],
-                lz[j] - p.z * pw[j],
+                at(&l.x).sub(px.mul(pw)),
+                at(&l.y).sub(py.mul(pw)),
+                at(&l.z).sub(pz.mul(pw)),
             )
         } else {
-            (lx[j] - p.x, ly[j] - p.y, lz[j] - p.z)
+            (at(&l.x).sub(px), at(&l.y).sub(py), at(&l.z).sub(pz))
         };
-        let d2 = tx * tx + ty * ty + tz * tz;
+        let d2 = tx.mul(tx).add(ty.mul(ty)).add(tz.mul(tz));
         let len = d2.sqrt();
-        let (wx, wy, wz) = (tx / len, ty / len, tz / len);
+        let (wx, wy, wz) = (tx.div(len), ty.div(len), tz.div(len));
         // NaN (d2 = 0) compares false: hidden, like `light_term`.
-        let front = (d2 != 0.0) & (ng.x * wx + ng.y * wy + ng.z * wz > 0.0);
-        let lam = (nn.x * wx + nn.y * wy + nn.z * wz).max(0.0);
-        let mut s = (li[j] / (PI * d2)).min(f32::MAX);
+        let front = d2.ne(zero).and(dot(ng, wx, wy, wz).gt(zero));
+        let lam = dot(nn, wx, wy, wz).max(zero);
+        let mut s = at(&l.intensity).div(pi.mul(d2)).min(big);
         if FALLOFF {
-            let cd = -(sx[j] * wx + sy[j] * wy + sz[j] * wz);
-            let a = (cd * scale[j] + offset[j]).max(0.0).min(1.0);
-            let q = d2 * ir2[j];
-            let window = (1.0 - q * q).max(0.0).min(1.0);
-            s *= a * a * window;
+            let sd = (at(&l.sx), at(&l.sy), at(&l.sz));
+            let cd =
+                sd.0.mul(wx)
+                    .add(sd.1.mul(wy))
+                    .add(sd.2.mul(wz))
+                    .xor(v(-0.0));
+            let a = cd.mul(at(&l.scale)).add(at(&l.offset)).max(zero).min(one);
+            let q = d2.mul(at(&l.ir2));
+            let window = one.sub(q.mul(q)).max(zero).min(one);
+            s = s.mul(a.mul(a).mul(window));
         }
-        let (ar, ag, ab) = (alb.x * lam, alb.y * lam, alb.z * lam);
-        let (er, eg, eb) = (lr[j] * s, lg[j] * s, lb[j] * s);
-        qr[j] = if front { ar * er } else { 0.0 };
-        qg[j] = if front { ag * eg } else { 0.0 };
-        qb[j] = if front { ab * eb } else { 0.0 };
-        cs[j] = if front {
-            rv.x * wx + rv.y * wy + rv.z * wz
-        } else {
-            0.0
-        };
-        (fr[j], fg[j], fb[j]) = (ar, ag, ab);
-        (rr[j], rg[j], rb[j]) = (er, eg, eb);
-    }
-    if m.ks > 0.0 {
-        let lobe = &mut out.lobe;
-        lobe.resize(n, 0.0);
-        let lobe = &mut lobe[..n];
-        match integer_exponent(m.n) {
-            // `phong_lobe`'s squarings, every lane at once (the same
-            // multiplications in the same order, so the same bits).
-            Some(e) => {
-                let base = &mut out.base;
-                base.resize(n, 0.0);
-                let base = &mut base[..n];
-                base.copy_from_slice(cs);
-                lobe.fill(1.0);
-                let mut e = e;
-                loop {
-                    if e & 1 != 0 {
-                        for (a, &b) in lobe.iter_mut().zip(base.iter()) {
-                            *a *= b;
+        let (ar, ag, ab) = (v(alb.x).mul(lam), v(alb.y).mul(lam), v(alb.z).mul(lam));
+        let (er, eg, eb) = (at(&l.r).mul(s), at(&l.g).mul(s), at(&l.b).mul(s));
+        let mut q = [ar.mul(er), ag.mul(eg), ab.mul(eb)].map(|x| front.and(x));
+        if m.ks > 0.0 {
+            let c = front.and(dot(rv, wx, wy, wz));
+            let lobe = match exponent {
+                // `phong_lobe`'s multiplications, lane by lane.
+                Some(mut e) => {
+                    let (mut acc, mut base) = (one, c);
+                    loop {
+                        if e & 1 != 0 {
+                            acc = acc.mul(base);
+                        }
+                        e >>= 1;
+                        if e == 0 {
+                            break acc;
+                        }
+                        base = base.mul(base);
+                    }
+                }
+                None => {
+                    let lobe = &mut out.lobe[j..j + L::N];
+                    c.store(lobe);
+                    for x in lobe.iter_mut() {
+                        if *x > 0.0 {
+                            *x = x.powf(m.n);
                         }
                     }
-                    e >>= 1;
-                    if e == 0 {
-                        break;
-                    }
-                    for b in base.iter_mut() {
-                        *b *= *b;
-                    }
+                    L::load(lobe)
                 }
-            }
-            None => {
-                for (a, &c) in lobe.iter_mut().zip(cs.iter()) {
-                    if c > 0.0 {
-                        *a = c.powf(m.n);
-                    }
-                }
-            }
+            };
+            let on = c.gt(zero);
+            let spec = ks.mul(lobe);
+            q = [
+                on.select(ar.add(spec).mul(er), q[0]),
+                on.select(ag.add(spec).mul(eg), q[1]),
+                on.select(ab.add(spec).mul(eb), q[2]),
+            ];
         }
-        for j in 0..n {
-            if cs[j] > 0.0 {
-                let spec = m.ks * lobe[j];
-                qr[j] = (fr[j] + spec) * rr[j];
-                qg[j] = (fg[j] + spec) * rg[j];
-                qb[j] = (fb[j] + spec) * rb[j];
-            }
-        }
+        q[0].store(&mut out.r[j..]);
+        q[1].store(&mut out.g[j..]);
+        q[2].store(&mut out.b[j..]);
     }
 }
 
@@ -1282,14 +1313,20 @@ mod tests {
                     _ => l,
                 })
                 .collect();
-            light_terms(&material, &sp, &LightArrays::new(&lights), &mut out);
-            for (i, l) in lights.iter().enumerate() {
-                let want = light_term(&material, &sp, l);
-                assert_eq!(
-                    out.get(i).to_array().map(f32::to_bits),
-                    want.to_array().map(f32::to_bits),
-                    "case {case} light {i}"
-                );
+            let arrays = LightArrays::new(&lights);
+            for (path, terms) in [
+                ("dispatched", light_terms as fn(&_, &_, &_, &mut _)),
+                ("portable", light_terms_portable),
+            ] {
+                terms(&material, &sp, &arrays, &mut out);
+                for (i, l) in lights.iter().enumerate() {
+                    let want = light_term(&material, &sp, l);
+                    assert_eq!(
+                        out.get(i).to_array().map(f32::to_bits),
+                        want.to_array().map(f32::to_bits),
+                        "case {case} light {i}, {path}"
+                    );
+                }
             }
         }
     }

@@ -1,8 +1,9 @@
-//! Minimal 4-wide (SSE) and 8-wide (AVX) `f32` vectors for BVH node and triangle tests.
+//! Minimal 4-wide (SSE) and 8-wide (AVX) `f32` vectors for BVH node and triangle tests
+//! and for the light terms of a shading point.
 //!
 //! On x86_64 it wraps SSE2 (part of the x86_64 baseline, so no runtime
 //! detection is needed); elsewhere it falls back to plain arrays, which LLVM
-//! vectorises well. Only the handful of operations that traversal needs exist.
+//! vectorises well. Only the handful of operations that traversal and shading need exist.
 
 #[cfg(target_arch = "x86_64")]
 mod imp {
@@ -99,6 +100,37 @@ mod imp {
         #[inline(always)]
         pub fn abs(self) -> Self {
             unsafe { Self(_mm_andnot_ps(_mm_set1_ps(-0.0), self.0)) }
+        }
+        /// Lane-wise square root (correctly rounded, as `f32::sqrt`).
+        #[inline(always)]
+        pub fn sqrt(self) -> Self {
+            unsafe { Self(_mm_sqrt_ps(self.0)) }
+        }
+        /// All ones in the lanes where `self > b` (false for NaN), else 0.
+        #[inline(always)]
+        pub fn gt(self, b: Self) -> Self {
+            unsafe { Self(_mm_cmpgt_ps(self.0, b.0)) }
+        }
+        /// All ones in the lanes where `self != b` (true for NaN, as `!=`).
+        #[inline(always)]
+        pub fn ne(self, b: Self) -> Self {
+            unsafe { Self(_mm_cmpneq_ps(self.0, b.0)) }
+        }
+        /// Lane-wise `self & b` on the bit patterns.
+        #[inline(always)]
+        pub fn and(self, b: Self) -> Self {
+            unsafe { Self(_mm_and_ps(self.0, b.0)) }
+        }
+        /// `a` in the lanes where the mask `self` (from `gt`, `ne`) is set,
+        /// else `b`.
+        #[inline(always)]
+        pub fn select(self, a: Self, b: Self) -> Self {
+            unsafe {
+                Self(_mm_or_ps(
+                    _mm_and_ps(self.0, a.0),
+                    _mm_andnot_ps(self.0, b.0),
+                ))
+            }
         }
     }
 
@@ -225,6 +257,40 @@ mod imp {
         pub fn abs(self) -> Self {
             Self(std::array::from_fn(|k| self.0[k].abs()))
         }
+        #[inline(always)]
+        pub fn sqrt(self) -> Self {
+            Self(self.0.map(f32::sqrt))
+        }
+        #[inline(always)]
+        fn bits(f: impl Fn(usize) -> bool) -> Self {
+            Self(std::array::from_fn(|k| {
+                f32::from_bits(if f(k) { !0 } else { 0 })
+            }))
+        }
+        #[inline(always)]
+        pub fn gt(self, b: Self) -> Self {
+            Self::bits(|k| self.0[k] > b.0[k])
+        }
+        #[inline(always)]
+        pub fn ne(self, b: Self) -> Self {
+            Self::bits(|k| self.0[k] != b.0[k])
+        }
+        #[inline(always)]
+        pub fn and(self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| {
+                f32::from_bits(self.0[k].to_bits() & b.0[k].to_bits())
+            }))
+        }
+        #[inline(always)]
+        pub fn select(self, a: Self, b: Self) -> Self {
+            Self(std::array::from_fn(|k| {
+                if self.0[k].to_bits() != 0 {
+                    a.0[k]
+                } else {
+                    b.0[k]
+                }
+            }))
+        }
     }
 
     impl std::ops::Add for F32x4 {
@@ -291,6 +357,15 @@ pub(crate) trait Lanes: Copy {
     fn min(self, b: Self) -> Self;
     /// Returns `b` where either lane is NaN.
     fn max(self, b: Self) -> Self;
+    fn div(self, b: Self) -> Self;
+    fn sqrt(self) -> Self;
+    /// All ones in the lanes where `self > b` (false for NaN), else 0.
+    fn gt(self, b: Self) -> Self;
+    /// All ones in the lanes where `self != b` (true for NaN).
+    fn ne(self, b: Self) -> Self;
+    fn and(self, b: Self) -> Self;
+    /// `a` where the mask `self` is set, else `b`.
+    fn select(self, a: Self, b: Self) -> Self;
 }
 
 impl Lanes for F32x4 {
@@ -354,6 +429,30 @@ impl Lanes for F32x4 {
     #[inline(always)]
     fn max(self, b: Self) -> Self {
         F32x4::max(self, b)
+    }
+    #[inline(always)]
+    fn div(self, b: Self) -> Self {
+        self / b
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F32x4::sqrt(self)
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> Self {
+        F32x4::gt(self, b)
+    }
+    #[inline(always)]
+    fn ne(self, b: Self) -> Self {
+        F32x4::ne(self, b)
+    }
+    #[inline(always)]
+    fn and(self, b: Self) -> Self {
+        F32x4::and(self, b)
+    }
+    #[inline(always)]
+    fn select(self, a: Self, b: Self) -> Self {
+        F32x4::select(self, a, b)
     }
 }
 
@@ -429,6 +528,32 @@ impl Lanes for F32x8 {
     #[inline(always)]
     fn max(self, b: Self) -> Self {
         unsafe { Self(std::arch::x86_64::_mm256_max_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn div(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_div_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_sqrt_ps(self.0)) }
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> Self {
+        use std::arch::x86_64::*;
+        unsafe { Self(_mm256_cmp_ps::<_CMP_GT_OQ>(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn ne(self, b: Self) -> Self {
+        use std::arch::x86_64::*;
+        unsafe { Self(_mm256_cmp_ps::<_CMP_NEQ_UQ>(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn and(self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_and_ps(self.0, b.0)) }
+    }
+    #[inline(always)]
+    fn select(self, a: Self, b: Self) -> Self {
+        unsafe { Self(std::arch::x86_64::_mm256_blendv_ps(b.0, a.0, self.0)) }
     }
 }
 
