@@ -519,6 +519,10 @@ struct MeshStats {
     mean_used: f64,
     fallback_share: f64,
     outside_points: u64,
+    /// Share of the shading points (LMM1) whose candidates were those of the
+    /// previous point lit through the same neighbourhood, so that their
+    /// masks' groups for formula (2) were reused.
+    reused_share: f64,
     /// CPU seconds summed over threads; masks exact, the rest sampled.
     cpu_time_s: MeshTimes,
 }
@@ -771,6 +775,7 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> MeshStats {
         mean_used: s.mean_used(),
         fallback_share: s.fallback_share(),
         outside_points: s.outside,
+        reused_share: s.reused as f64 / s.shading_points.max(1) as f64,
         cpu_time_s: MeshTimes {
             gather: s.time.gather,
             step3: s.time.visibility,
@@ -825,12 +830,13 @@ fn print_summary(s: &Stats) {
             m.segments_to_lights - m.mask_segments
         );
         println!(
-            "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1)",
+            "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1); {:.1}% reused the last point's",
             m.mean_candidates_step1,
             m.mean_candidates_step2,
             m.mean_step3_tests,
             m.mean_used,
-            100.0 * m.fallback_share
+            100.0 * m.fallback_share,
+            100.0 * m.reused_share
         );
         let c = &m.cpu_time_s;
         println!(

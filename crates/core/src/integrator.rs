@@ -584,6 +584,9 @@ pub struct LmmStats {
     pub used: u64,
     /// Step-3 segment tests (zero for LMM1).
     pub step3_tests: u64,
+    /// LMM1 points whose candidates were those of the last point lit
+    /// through the same neighbourhood: their mask groups were reused.
+    pub reused: u64,
     pub time: LmmTimes,
     /// The mesh's counters after the render (N_LM, storage).
     pub mesh: MeshCounters,
@@ -613,6 +616,7 @@ impl LmmStats {
         self.step2 += o.step2;
         self.used += o.used;
         self.step3_tests += o.step3_tests;
+        self.reused += o.reused;
     }
 
     fn mean(&self, v: u64) -> f64 {
@@ -652,11 +656,103 @@ const TIME_EVERY: u32 = 16;
 /// next row of pixels finds the previous row's.
 const NEAR_KEPT: usize = 8;
 
-/// The last [`NEAR_KEPT`] neighbourhoods filled, `next` the last one.
+/// The last [`NEAR_KEPT`] neighbourhoods filled, `next` the last one, and
+/// for LMM1 the groups of the last point lit through each.
 #[derive(Default)]
 struct RecentNeighbourhoods {
     slots: [Neighbourhood; NEAR_KEPT],
+    kept: [Kept; NEAR_KEPT],
     next: usize,
+}
+
+/// The candidates of the last point lit through a neighbourhood (its flags)
+/// and their groups; `valid` until the neighbourhood is refilled.
+#[derive(Default)]
+struct Kept {
+    valid: bool,
+    flags: Vec<u8>,
+    groups: Groups,
+}
+
+/// The candidates of a shading point grouped by mask, and what formula (2)
+/// needs of them besides `Q`.
+#[derive(Default)]
+struct Groups {
+    words: usize,
+    /// Candidates after step 2, and after step 3 (m).
+    step2: u32,
+    m: u32,
+    /// The distinct masks, `masks[j * words + word]`, and how many
+    /// candidates have each.
+    masks: Vec<u64>,
+    weights: Vec<u32>,
+    /// Per word: the AND and the OR of the masks, and `c_i` of the lights
+    /// in the OR but not the AND (0 elsewhere).
+    all_any: Vec<(u64, u64)>,
+    counts: Vec<[u32; 64]>,
+    /// Lights in the OR.
+    seen: usize,
+}
+
+impl Groups {
+    fn clear(&mut self, words: usize) {
+        self.words = words;
+        self.step2 = 0;
+        self.m = 0;
+        self.masks.clear();
+        self.weights.clear();
+    }
+
+    /// One more candidate, with mask `held`.
+    #[inline]
+    fn add(&mut self, held: &[u64]) {
+        self.m += 1;
+        let known = if self.words == 1 {
+            self.masks.iter().position(|&x| x == held[0])
+        } else {
+            self.masks.chunks_exact(self.words).position(|x| x == held)
+        };
+        match known {
+            Some(j) => self.weights[j] += 1,
+            None => {
+                self.masks.extend_from_slice(held);
+                self.weights.push(1);
+            }
+        }
+    }
+
+    /// The ANDs, ORs and counts, once every candidate is in.
+    fn finish(&mut self) {
+        self.all_any.clear();
+        self.counts.clear();
+        self.seen = 0;
+        if self.m == 0 {
+            return;
+        }
+        let words = self.words;
+        for word in 0..words {
+            let (mut all, mut any) = (!0u64, 0u64);
+            for j in 0..self.weights.len() {
+                let bits = self.masks[j * words + word];
+                all &= bits;
+                any |= bits;
+            }
+            self.seen += any.count_ones() as usize;
+            self.all_any.push((all, any));
+            let partial = any & !all;
+            let mut c = [0u32; 64];
+            if partial != 0 {
+                for (j, &n) in self.weights.iter().enumerate() {
+                    let mut bits = self.masks[j * words + word] & partial;
+                    while bits != 0 {
+                        c[bits.trailing_zeros() as usize] += n;
+                        bits &= bits - 1;
+                    }
+                }
+            }
+            self.counts.push(c);
+        }
+    }
 }
 
 /// One worker's scratch space and counters (a worker shades one band of
@@ -680,14 +776,11 @@ pub struct Worker {
     pub seed: u64,
     /// Where this worker's last mask lookup went in the mesh's tree.
     finger: Finger,
-    /// How many candidates have each of the distinct masks in `masks`.
-    weights: Vec<u32>,
-    /// The candidates' distinct masks: `masks[j * words + word]`.
-    masks: Vec<u64>,
+    /// The current shading point's candidates grouped by mask (LMM; LMM1
+    /// keeps them in `near`).
+    groups: Groups,
     /// `Q(i, P)` of every light at the current shading point.
     q: LightTerms,
-    /// Formula (2)'s AND and OR of the candidates' masks, per word.
-    all_any: Vec<(u64, u64)>,
     tick: u32,
     timed_points: u64,
     /// Nanoseconds on timed points: gather, step 3, lookups + formula.
@@ -934,59 +1027,65 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             w.lmm.fallback += 1;
             return self.direct_in(sp, w);
         };
-        // Steps 1-2.
-        w.candidates.clear();
+        // Steps 1-2, through the recent neighbourhood that covers P, else
+        // the oldest, refilled.
         let d = w.depth.min(3);
         if w.near.len() <= d {
             w.near.resize_with(d + 1, Default::default);
         }
-        // The recent neighbourhood that covers P, else the oldest, refilled.
         let near = &mut w.near[d];
         let k = match near.slots.iter().position(|nb| nb.covers(level, sp.p)) {
             Some(k) => k,
             None => {
                 near.next = (near.next + 1) % NEAR_KEPT;
+                near.kept[near.next].valid = false;
                 near.next
             }
         };
-        w.lmm.step1 += mesh.gather_near(
-            &mut near.slots[k],
-            level,
-            sp.p,
-            sp.n_geom,
-            &mut w.candidates,
-        ) as u64;
-        w.lmm.step2 += w.candidates.len() as u64;
-        let t1 = timed.then(Instant::now);
-        // Step 3 (LMM only): keep the light points visible from P.
-        if self.method == Method::Lmm && !w.candidates.is_empty() {
-            let tests = w.candidates.len() as u64;
-            w.lmm.step3_tests += tests;
-            w.counts.visibility += tests;
-            w.candidates.retain(|c| {
-                let (seg, t_max) = sp.spawn_segment(c.x);
-                !self.accel.occluded(&seg, t_max)
-            });
-        }
-        let t2 = timed.then(Instant::now);
-        // Step 4: D_LM(P) = {x_1 .. x_m}.
-        let m = w.candidates.len() as u32;
-        w.lmm.used += m as u64;
+        let nb = &mut near.slots[k];
+        w.lmm.step1 += mesh.select_near(nb, level, sp.p, sp.n_geom) as u64;
+        // LMM1 at a point with the same candidates as the last point lit
+        // through this neighbourhood (a neighbouring pixel, usually): the
+        // same masks, so the same groups for formula (2).
+        let kept = &mut near.kept[k];
+        let reuse = self.method == Method::Lmm1 && kept.valid && kept.flags == nb.kept();
         let mut mask_ns = 0;
-        let sum = if m == 0 {
-            // Step 6: formula (1).
-            w.lmm.fallback += 1;
-            self.direct_in(sp, w)
+        let (t1, t2);
+        if reuse {
+            w.lmm.reused += 1;
+            t1 = timed.then(Instant::now);
+            t2 = t1;
         } else {
-            // Step 5: formula (2), regrouped, over the candidates' distinct
-            // masks (remembered by the neighbourhood once looked up).
-            w.weights.clear();
-            w.masks.clear();
-            let words = mesh.words();
-            let nb = &mut w.near[d].slots[k];
+            w.candidates.clear();
+            nb.push_kept(&mut w.candidates);
+            let step2 = w.candidates.len() as u32;
+            t1 = timed.then(Instant::now);
+            // Step 3 (LMM only): keep the light points visible from P.
+            if self.method == Method::Lmm && !w.candidates.is_empty() {
+                let tests = w.candidates.len() as u64;
+                w.lmm.step3_tests += tests;
+                w.counts.visibility += tests;
+                w.candidates.retain(|c| {
+                    let (seg, t_max) = sp.spawn_segment(c.x);
+                    !self.accel.occluded(&seg, t_max)
+                });
+            }
+            t2 = timed.then(Instant::now);
+            // Step 4: D_LM(P) = {x_1 .. x_m}, grouped by mask (masks looked
+            // up once per neighbourhood, then held there).
+            let g = if self.method == Method::Lmm1 {
+                kept.flags.clear();
+                kept.flags.extend_from_slice(nb.kept());
+                kept.valid = true;
+                &mut kept.groups
+            } else {
+                &mut w.groups
+            };
+            g.clear(mesh.words());
+            g.step2 = step2;
             for c in &w.candidates {
                 let s = c.slot as usize;
-                let held = &mut nb.masks[s * words..(s + 1) * words];
+                let held = &mut nb.masks[s * g.words..(s + 1) * g.words];
                 if nb.ids[s] == NO_SLOT {
                     let (id, ns) = mesh.lookup(level, c.cell, self.accel, &mut w.finger);
                     mask_ns += ns;
@@ -995,20 +1094,24 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                         *h = v;
                     }
                 }
-                let known = if words == 1 {
-                    w.masks.iter().position(|&x| x == held[0])
-                } else {
-                    w.masks.chunks_exact(words).position(|x| x == held)
-                };
-                match known {
-                    Some(j) => w.weights[j] += 1,
-                    None => {
-                        w.masks.extend_from_slice(held);
-                        w.weights.push(1);
-                    }
-                }
+                g.add(held);
             }
-            self.formula2(mesh, sp, m, w)
+            g.finish();
+        }
+        let g = if self.method == Method::Lmm1 {
+            &near.kept[k].groups
+        } else {
+            &w.groups
+        };
+        w.lmm.step2 += g.step2 as u64;
+        w.lmm.used += g.m as u64;
+        let sum = if g.m == 0 {
+            // Step 6: formula (1).
+            w.lmm.fallback += 1;
+            self.direct_in(sp, w)
+        } else {
+            // Step 5: formula (2).
+            self.formula2(sp, g, &mut w.q)
         };
         w.mask_ns += mask_ns;
         if let (Some(t0), Some(t1), Some(t2)) = (t0, t1, t2) {
@@ -1021,57 +1124,33 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         sum
     }
 
-    /// Formula (2) regrouped over the distinct masks in `w.masks`. Per mask
+    /// Formula (2) over the groups `g` of the candidates' masks. Per mask
     /// word, the lights every candidate sees (the AND of the masks) get
     /// `c_i = m` without counting; only the lights some but not all see (the
-    /// penumbra's, usually few) are counted mask by mask. Lights are summed in
+    /// penumbra's) were counted, by [`Groups::finish`]. Lights are summed in
     /// index order, as in formula (1).
-    fn formula2(&self, mesh: &LightMesh, sp: &ShadingPoint, m: u32, w: &mut Worker) -> Vec3 {
+    fn formula2(&self, sp: &ShadingPoint, g: &Groups, q: &mut LightTerms) -> Vec3 {
         let mat = &self.scene.materials[sp.material as usize];
-        let words = mesh.words();
-        // Per word, the lights every candidate sees and those any sees.
-        w.all_any.clear();
-        let mut seen = 0;
-        for word in 0..words {
-            let (mut all, mut any) = (!0u64, 0u64);
-            for j in 0..w.weights.len() {
-                let bits = w.masks[j * words + word];
-                all &= bits;
-                any |= bits;
-            }
-            seen += any.count_ones() as usize;
-            w.all_any.push((all, any));
-        }
         // Q of all lights in one vectorised pass, unless few are seen (a
         // street lamp's neighbours hide most of the others): then one by one.
         // Both give the same bits.
-        let batch = seen * 4 >= self.scene.lights.len();
+        let batch = g.seen * 4 >= self.scene.lights.len();
         if batch {
-            light_terms(mat, sp, &self.lights, &mut w.q);
+            light_terms(mat, sp, &self.lights, q);
         }
         let lights = &self.scene.lights;
-        let inv_m = 1.0 / m as f32;
+        let inv_m = 1.0 / g.m as f32;
         let mut sum = Vec3::ZERO;
-        for (word, &(all, any)) in w.all_any.iter().enumerate() {
+        for (word, &(all, any)) in g.all_any.iter().enumerate() {
             let partial = any & !all;
-            let mut c = [0u32; 64];
-            if partial != 0 {
-                // c_i for the penumbra's lights only.
-                for (j, &n) in w.weights.iter().enumerate() {
-                    let mut bits = w.masks[j * words + word] & partial;
-                    while bits != 0 {
-                        c[bits.trailing_zeros() as usize] += n;
-                        bits &= bits - 1;
-                    }
-                }
-            }
+            let c = &g.counts[word];
             let mut bits = any;
             while bits != 0 {
                 let b = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 let i = word * 64 + b;
                 let q = if batch {
-                    w.q.get(i)
+                    q.get(i)
                 } else {
                     light_term(mat, sp, &lights[i])
                 };

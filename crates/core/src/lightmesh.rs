@@ -361,6 +361,30 @@ impl Neighbourhood {
     pub(crate) fn covers(&self, level: &Level, p: Vec3) -> bool {
         self.level == Some(level.key) && (p - self.center).length_squared() <= self.slack2
     }
+
+    /// A flag (0 or 1) per point, padded to a multiple of 8: whether the
+    /// last [`LightMesh::select_near`] kept it. Equal flags in an unrefilled
+    /// neighbourhood mean the same candidates.
+    pub(crate) fn kept(&self) -> &[u8] {
+        &self.flags
+    }
+
+    /// The second half of [`LightMesh::gather_near`]: the kept points as
+    /// candidates, eight flags at a time.
+    pub(crate) fn push_kept(&self, out: &mut Vec<Candidate>) {
+        for (g, chunk) in self.flags.chunks_exact(8).enumerate() {
+            let mut bits = u64::from_le_bytes(chunk.try_into().expect("8 flags"));
+            while bits != 0 {
+                let j = g * 8 + (bits.trailing_zeros() / 8) as usize;
+                bits &= bits - 1;
+                out.push(Candidate {
+                    cell: self.cells[j],
+                    x: Vec3::new(self.xs[j], self.ys[j], self.zs[j]),
+                    slot: j as u32,
+                });
+            }
+        }
+    }
 }
 
 /// Counters of the mesh over its lifetime.
@@ -898,6 +922,21 @@ impl LightMesh {
         n_geom: Vec3,
         out: &mut Vec<Candidate>,
     ) -> u32 {
+        let n1 = self.select_near(nb, level, p, n_geom);
+        nb.push_kept(out);
+        n1
+    }
+
+    /// The first half of [`LightMesh::gather_near`]: refills `nb` if needed
+    /// and flags the points that steps 1-2 keep ([`Neighbourhood::kept`]);
+    /// returns the count after step 1.
+    pub(crate) fn select_near(
+        &self,
+        nb: &mut Neighbourhood,
+        level: &Level,
+        p: Vec3,
+        n_geom: Vec3,
+    ) -> u32 {
         if !nb.covers(level, p) {
             let slack = 0.5 * level.params.step;
             // The margin absorbs rounding in the distances: the list must
@@ -946,19 +985,6 @@ impl LightMesh {
             let above = n_geom.x * dx + n_geom.y * dy + n_geom.z * dz >= 0.0;
             n1 += inside as u32;
             *f = (inside & above) as u8;
-        }
-        // Pass 2: the kept points, eight flags at a time.
-        for (g, chunk) in nb.flags.chunks_exact(8).enumerate() {
-            let mut bits = u64::from_le_bytes(chunk.try_into().expect("8 flags"));
-            while bits != 0 {
-                let j = g * 8 + (bits.trailing_zeros() / 8) as usize;
-                bits &= bits - 1;
-                out.push(Candidate {
-                    cell: nb.cells[j],
-                    x: Vec3::new(nb.xs[j], nb.ys[j], nb.zs[j]),
-                    slot: j as u32,
-                });
-            }
         }
         n1
     }

@@ -1108,3 +1108,52 @@ fn mirror_reflected_shading_points_use_the_light_mesh() {
         "{mirror_differs} mirror pixels show the soft shadow"
     );
 }
+
+/// LMM1 reuses a neighbourhood's mask groups where a pixel's candidates are
+/// those of the last pixel lit through it: every pixel still gets exactly
+/// what a fresh worker (with nothing to reuse) gives it, with one mask word
+/// and with two.
+#[test]
+fn reused_mask_groups_light_pixels_as_fresh_ones_do() {
+    let ring = |n: usize| -> Vec<Light> {
+        (0..n)
+            .map(|i| {
+                let a = i as f32 / n as f32 * std::f32::consts::TAU;
+                light(Vec3::new(3.0 * a.cos(), 8.0, 3.0 * a.sin()), 2.0)
+            })
+            .collect()
+    };
+    for lights in [two_lights(), ring(70)] {
+        // Pixels 3 cm apart, a tenth of the mesh step.
+        let scene = ball_scene(lights, 100, 1.5);
+        let accel = SceneAccel::build(&scene);
+        let mesh = mesh_for(&scene, &mesh_settings(0.3, 2.0));
+        let (film, _, stats) = render_method(&scene, &accel, Method::Lmm1, Some(&mesh));
+        let what = format!("{} lights", scene.lights.len());
+        assert!(
+            stats.reused * 10 > stats.shading_points,
+            "{what}: {} of {} points reused groups",
+            stats.reused,
+            stats.shading_points
+        );
+        let lmm1 = Whitted::with_method(&scene, &accel, Method::Lmm1, Some(&mesh));
+        let frame = scene.camera.frame();
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        let brightest = film.pixels.iter().map(|p| p.x).fold(0.0, f32::max);
+        let mut shadowed = 0;
+        for j in 0..h {
+            for i in 0..w {
+                let mut fresh = Worker::default();
+                let want = lmm1.radiance_in(&frame.ray(i, j, 0.5, 0.5), 0, &mut fresh);
+                assert_eq!(fresh.lmm.reused, 0);
+                let got = film.pixels[(j * w + i) as usize];
+                assert_eq!(bits(got), bits(want), "{what}, pixel ({i}, {j})");
+                shadowed += (want.x < 0.9 * brightest) as u32;
+            }
+        }
+        assert!(
+            shadowed > 100,
+            "{what}: the view holds shade ({shadowed} pixels)"
+        );
+    }
+}
