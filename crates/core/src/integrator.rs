@@ -670,7 +670,7 @@ struct RecentNeighbourhoods {
 #[derive(Default)]
 struct Kept {
     valid: bool,
-    flags: Vec<u8>,
+    flags: Vec<u64>,
     groups: Groups,
 }
 

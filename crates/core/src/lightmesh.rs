@@ -57,6 +57,7 @@ use rayon::prelude::*;
 use crate::accel::{Accelerator, ShadowHint};
 use crate::geometry::{Aabb, Ray};
 use crate::scene::{Light, LightKind, Scene, Shape, ValidationError};
+use crate::simd::Lanes;
 
 /// Default `kI`: the interpolation sphere holds about 33 light points, 17 of
 /// them above a flat surface.
@@ -342,6 +343,7 @@ pub struct Neighbourhood {
     level: Option<(u64, usize)>,
     center: Vec3,
     slack2: f32,
+    /// The points' coordinates, padded with NaN to whole vectors.
     xs: Vec<f32>,
     ys: Vec<f32>,
     zs: Vec<f32>,
@@ -351,8 +353,59 @@ pub struct Neighbourhood {
     /// Their masks' words, [`LightMesh::words`] per point (valid where the
     /// id is).
     pub(crate) masks: Vec<u64>,
-    flags: Vec<u8>,
+    flags: Vec<u64>,
     scratch: Vec<Candidate>,
+}
+
+/// The widest vector [`flag_points`] uses (AVX), to which a neighbourhood's
+/// coordinates are padded.
+const FLAG_LANES: usize = 8;
+
+/// Steps 1-2 over a neighbourhood's points (`xs`, `ys`, `zs`, padded with
+/// NaN to whole vectors), `L::N` at a time: sets bit `j % 64` of
+/// `flags[j / 64]` for each point within `sqrt(r2)` of `p` on the side of
+/// `n_geom`; returns the count within `sqrt(r2)` (step 1). The same
+/// arithmetic as [`LightMesh::gather`] (glam's `length_squared` and `dot`
+/// sum left to right), so both select the same points.
+#[inline(always)]
+fn flag_points<L: Lanes>(
+    xs: &[f32],
+    ys: &[f32],
+    zs: &[f32],
+    p: Vec3,
+    n_geom: Vec3,
+    r2: f32,
+    flags: &mut [u64],
+) -> u32 {
+    let (px, py, pz) = (L::splat(p.x), L::splat(p.y), L::splat(p.z));
+    let (nx, ny, nz) = (L::splat(n_geom.x), L::splat(n_geom.y), L::splat(n_geom.z));
+    let (r2, zero) = (L::splat(r2), L::splat(0.0));
+    let mut n1 = 0;
+    for j in (0..xs.len()).step_by(L::N) {
+        let dx = L::load(&xs[j..]).sub(px);
+        let dy = L::load(&ys[j..]).sub(py);
+        let dz = L::load(&zs[j..]).sub(pz);
+        let d2 = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz));
+        let inside = d2.lt_mask(r2);
+        let above = zero.le_mask(nx.mul(dx).add(ny.mul(dy)).add(nz.mul(dz)));
+        n1 += inside.count_ones();
+        flags[j / 64] |= ((inside & above) as u64) << (j % 64);
+    }
+    n1
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn flag_points_avx2(
+    xs: &[f32],
+    ys: &[f32],
+    zs: &[f32],
+    p: Vec3,
+    n_geom: Vec3,
+    r2: f32,
+    flags: &mut [u64],
+) -> u32 {
+    flag_points::<crate::simd::F32x8>(xs, ys, zs, p, n_geom, r2, flags)
 }
 
 impl Neighbourhood {
@@ -362,20 +415,20 @@ impl Neighbourhood {
         self.level == Some(level.key) && (p - self.center).length_squared() <= self.slack2
     }
 
-    /// A flag (0 or 1) per point, padded to a multiple of 8: whether the
-    /// last [`LightMesh::select_near`] kept it. Equal flags in an unrefilled
+    /// A bit per point (bit `j % 64` of word `j / 64`): whether the last
+    /// [`LightMesh::select_near`] kept it. Equal flags in an unrefilled
     /// neighbourhood mean the same candidates.
-    pub(crate) fn kept(&self) -> &[u8] {
+    pub(crate) fn kept(&self) -> &[u64] {
         &self.flags
     }
 
     /// The second half of [`LightMesh::gather_near`]: the kept points as
-    /// candidates, eight flags at a time.
+    /// candidates, in order.
     pub(crate) fn push_kept(&self, out: &mut Vec<Candidate>) {
-        for (g, chunk) in self.flags.chunks_exact(8).enumerate() {
-            let mut bits = u64::from_le_bytes(chunk.try_into().expect("8 flags"));
+        for (g, &word) in self.flags.iter().enumerate() {
+            let mut bits = word;
             while bits != 0 {
-                let j = g * 8 + (bits.trailing_zeros() / 8) as usize;
+                let j = g * 64 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 out.push(Candidate {
                     cell: self.cells[j],
@@ -960,6 +1013,11 @@ impl LightMesh {
                 nb.zs.push(c.x.z);
                 nb.cells.push(c.cell);
             }
+            // NaN padding to whole vectors: never inside, never above.
+            let padded = around.len().next_multiple_of(FLAG_LANES);
+            for v in [&mut nb.xs, &mut nb.ys, &mut nb.zs] {
+                v.resize(padded, f32::NAN);
+            }
             nb.ids.clear();
             nb.ids.resize(around.len(), NO_SLOT);
             nb.masks.clear();
@@ -967,26 +1025,15 @@ impl LightMesh {
             nb.scratch = around;
         }
         let r2 = level.params.radius * level.params.radius;
-        let n = nb.xs.len();
-        // Pass 1, vectorisable: a flag per point. The same arithmetic as
-        // `gather` (glam's `length_squared` and `dot` sum left to right), so
-        // both select the same points.
         nb.flags.clear();
-        nb.flags.resize(n.next_multiple_of(8), 0);
-        let mut n1 = 0;
-        for (((f, &x), &y), &z) in nb.flags[..n]
-            .iter_mut()
-            .zip(&nb.xs[..n])
-            .zip(&nb.ys[..n])
-            .zip(&nb.zs[..n])
-        {
-            let (dx, dy, dz) = (x - p.x, y - p.y, z - p.z);
-            let inside = dx * dx + dy * dy + dz * dz < r2;
-            let above = n_geom.x * dx + n_geom.y * dy + n_geom.z * dz >= 0.0;
-            n1 += inside as u32;
-            *f = (inside & above) as u8;
+        nb.flags.resize(nb.xs.len().div_ceil(64), 0);
+        let (xs, ys, zs, flags) = (&nb.xs[..], &nb.ys[..], &nb.zs[..], &mut nb.flags[..]);
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { flag_points_avx2(xs, ys, zs, p, n_geom, r2, flags) };
         }
-        n1
+        flag_points::<crate::simd::F32x4>(xs, ys, zs, p, n_geom, r2, flags)
     }
 
     /// Step 5's input: the id of light point `c`'s mask in `level`, tracing
@@ -1597,6 +1644,56 @@ impl LightMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Steps 1-2 over a neighbourhood give the same flags and count 4 lanes
+    /// at a time, 8 at a time (where the CPU has AVX2) and one by one, with
+    /// points on the sphere and on the plane (where rounding decides).
+    #[test]
+    fn flag_points_agrees_on_every_path() {
+        let mut rng = crate::rng::SplitMix64::new(5);
+        for case in 0..500 {
+            let n: usize = 1 + case % 90;
+            let p = Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 100.0;
+            let n_geom = Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5).normalize();
+            let r = 0.1 + rng.f32();
+            let pts: Vec<Vec3> = (0..n)
+                .map(|i| {
+                    let d = Vec3::new(rng.f32() - 0.5, rng.f32() - 0.5, rng.f32() - 0.5);
+                    match i % 3 {
+                        0 => p + d.normalize() * r,
+                        1 => p + (d - n_geom * n_geom.dot(d)) * 2.0 * r,
+                        _ => p + d * 3.0 * r,
+                    }
+                })
+                .collect();
+            let padded = n.next_multiple_of(FLAG_LANES);
+            let coord = |a: usize| -> Vec<f32> {
+                let mut v: Vec<f32> = pts.iter().map(|x| x[a]).collect();
+                v.resize(padded, f32::NAN);
+                v
+            };
+            let (xs, ys, zs) = (coord(0), coord(1), coord(2));
+            let r2 = r * r;
+            let mut want = vec![0u64; padded.div_ceil(64)];
+            let mut want_n1 = 0;
+            for (j, x) in pts.iter().enumerate() {
+                let d = *x - p;
+                let inside = d.length_squared() < r2;
+                want_n1 += inside as u32;
+                want[j / 64] |= ((inside && n_geom.dot(d) >= 0.0) as u64) << (j % 64);
+            }
+            let mut got = vec![0u64; want.len()];
+            let n1 = flag_points::<crate::simd::F32x4>(&xs, &ys, &zs, p, n_geom, r2, &mut got);
+            assert_eq!((n1, &got), (want_n1, &want), "case {case}, 4 lanes");
+            #[cfg(target_arch = "x86_64")]
+            if crate::simd::has_avx2() {
+                let mut got = vec![0u64; want.len()];
+                // SAFETY: the CPU supports AVX2, checked just above.
+                let n1 = unsafe { flag_points_avx2(&xs, &ys, &zs, p, n_geom, r2, &mut got) };
+                assert_eq!((n1, &got), (want_n1, &want), "case {case}, 8 lanes");
+            }
+        }
+    }
 
     #[test]
     fn swept_boxes_meet_segments_within_their_margin() {
