@@ -515,7 +515,10 @@ pub fn phong_lobe(c: f32, n: f32) -> f32 {
 /// shading point (its texture looked up).
 #[inline]
 pub fn reflectance(m: &Material, sp: &ShadingPoint, w: Vec3) -> Vec3 {
-    let mut f = sp.albedo * sp.n.dot(w).max(0.0);
+    // Not `max(0.0)`, whose zero's sign Rust leaves open (and debug builds
+    // give -0 for -0): SSE's `max(x, 0)`, as `light_terms` computes it.
+    let lam = sp.n.dot(w);
+    let mut f = sp.albedo * if lam > 0.0 { lam } else { 0.0 };
     if m.ks > 0.0 {
         let c = w.dot(sp.rv);
         if c > 0.0 {
@@ -1073,10 +1076,10 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             t2 = timed.then(Instant::now);
             // Step 4: D_LM(P) = {x_1 .. x_m}, grouped by mask (masks looked
             // up once per neighbourhood, then held there).
+            // Kept's groups count only once finished (below): a lookup that
+            // panics leaves them invalid.
+            kept.valid = false;
             let g = if self.method == Method::Lmm1 {
-                kept.flags.clear();
-                kept.flags.extend_from_slice(nb.kept());
-                kept.valid = true;
                 &mut kept.groups
             } else {
                 &mut w.groups
@@ -1097,6 +1100,11 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 g.add(held);
             }
             g.finish();
+            if self.method == Method::Lmm1 {
+                kept.flags.clear();
+                kept.flags.extend_from_slice(nb.kept());
+                kept.valid = true;
+            }
         }
         let g = if self.method == Method::Lmm1 {
             &near.kept[k].groups
