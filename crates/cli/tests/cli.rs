@@ -502,6 +502,13 @@ fn light_mesh_methods_report_the_papers_statistics() {
                 );
             }
             assert!((0.0..=1.0).contains(&n("fallback_share")));
+            // Only LMM1 reuses mask groups (LMM's step 3 depends on P).
+            let reused = n("reused_share");
+            if method == "lmm1" {
+                assert!((0.0..=1.0).contains(&reused));
+            } else {
+                assert_eq!(reused, 0.0);
+            }
             let levels = mesh["levels"].as_array().unwrap();
             assert_eq!(levels[0]["name"], "outer");
             let (h, k) = (

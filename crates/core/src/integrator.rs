@@ -337,10 +337,6 @@ impl LightTerms {
 pub fn light_terms(m: &Material, sp: &ShadingPoint, l: &LightArrays, out: &mut LightTerms) {
     #[cfg(target_arch = "x86_64")]
     if crate::simd::has_avx2() {
-        let padded = l.x.len();
-        for v in [&mut out.r, &mut out.g, &mut out.b] {
-            v.resize(padded, 0.0);
-        }
         // SAFETY: the CPU supports AVX2, checked just above.
         return unsafe { light_terms_avx2(m, sp, l, out) };
     }
@@ -355,10 +351,6 @@ pub fn light_terms_portable(
     l: &LightArrays,
     out: &mut LightTerms,
 ) {
-    let padded = l.x.len();
-    for v in [&mut out.r, &mut out.g, &mut out.b] {
-        v.resize(padded, 0.0);
-    }
     light_terms_lanes::<crate::simd::F32x4>(m, sp, l, out)
 }
 
@@ -375,6 +367,10 @@ fn light_terms_lanes<L: Lanes>(
     l: &LightArrays,
     out: &mut LightTerms,
 ) {
+    let padded = l.x.len();
+    for v in [&mut out.r, &mut out.g, &mut out.b] {
+        v.resize(padded, 0.0);
+    }
     if l.plain {
         light_terms_with::<L, false>(m, sp, l, out)
     } else {
@@ -441,19 +437,7 @@ fn light_terms_with<L: Lanes, const FALLOFF: bool>(
             let c = front.and(dot(rv, wx, wy, wz));
             let lobe = match exponent {
                 // `phong_lobe`'s multiplications, lane by lane.
-                Some(mut e) => {
-                    let (mut acc, mut base) = (one, c);
-                    loop {
-                        if e & 1 != 0 {
-                            acc = acc.mul(base);
-                        }
-                        e >>= 1;
-                        if e == 0 {
-                            break acc;
-                        }
-                        base = base.mul(base);
-                    }
-                }
+                Some(e) => power_by_squaring(c, e),
                 None => {
                     let lobe = &mut out.lobe[j..j + L::N];
                     c.store(lobe);
@@ -494,19 +478,28 @@ fn integer_exponent(n: f32) -> Option<u32> {
 /// far under what an image shows); any other through `powf`.
 #[inline(always)]
 pub fn phong_lobe(c: f32, n: f32) -> f32 {
-    let Some(mut e) = integer_exponent(n) else {
-        return c.powf(n);
-    };
-    let (mut acc, mut base) = (1.0f32, c);
+    match integer_exponent(n) {
+        // The lanes' routine on one lane: `light_terms` gets the same bits
+        // by construction.
+        Some(e) => power_by_squaring(crate::simd::F32x4::splat(c), e).to_array()[0],
+        None => c.powf(n),
+    }
+}
+
+/// `c^e` in every lane, `e >= 1`: the products of `c^(2^k)` for the set
+/// bits `k` of `e`, from the lowest.
+#[inline(always)]
+fn power_by_squaring<L: Lanes>(c: L, mut e: u32) -> L {
+    let (mut acc, mut base) = (L::splat(1.0), c);
     loop {
         if e & 1 != 0 {
-            acc *= base;
+            acc = acc.mul(base);
         }
         e >>= 1;
         if e == 0 {
             return acc;
         }
-        base *= base;
+        base = base.mul(base);
     }
 }
 
