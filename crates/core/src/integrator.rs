@@ -317,9 +317,6 @@ pub struct LightTerms {
     pub r: Vec<f32>,
     pub g: Vec<f32>,
     pub b: Vec<f32>,
-    /// Scratch for a Phong exponent that is not raised by squaring: `w . Rv`,
-    /// then its power.
-    lobe: Vec<f32>,
 }
 
 impl LightTerms {
@@ -371,95 +368,271 @@ fn light_terms_lanes<L: Lanes>(
     for v in [&mut out.r, &mut out.g, &mut out.b] {
         v.resize(padded, 0.0);
     }
-    if l.plain {
-        light_terms_with::<L, false>(m, sp, l, out)
-    } else {
-        light_terms_with::<L, true>(m, sp, l, out)
-    }
-}
-
-/// [`light_terms`] over `L` lanes; `FALLOFF` false skips the spot cone and
-/// range window (all 1 for point lights without a range, so the bits are the
-/// same).
-#[inline(always)]
-fn light_terms_with<L: Lanes, const FALLOFF: bool>(
-    m: &Material,
-    sp: &ShadingPoint,
-    l: &LightArrays,
-    out: &mut LightTerms,
-) {
-    let v = |x: f32| L::splat(x);
-    let (p, ng, nn, rv, alb) = (sp.p, sp.n_geom, sp.n, sp.rv, sp.albedo);
-    let (px, py, pz) = (v(p.x), v(p.y), v(p.z));
-    let (zero, one, pi, big) = (v(0.0), v(1.0), v(PI), v(f32::MAX));
-    let ks = v(m.ks);
-    let exponent = integer_exponent(m.n);
-    let padded = l.x.len();
-    if exponent.is_none() && m.ks > 0.0 {
-        out.lobe.resize(padded, 0.0);
-    }
-    let dot = |a: Vec3, x: L, y: L, z: L| v(a.x).mul(x).add(v(a.y).mul(y)).add(v(a.z).mul(z));
-    for j in (0..padded).step_by(L::N) {
-        let at = |a: &[f32]| L::load(&a[j..]);
-        let (tx, ty, tz) = if FALLOFF {
-            let pw = at(&l.pw);
-            (
-                at(&l.x).sub(px.mul(pw)),
-                at(&l.y).sub(py.mul(pw)),
-                at(&l.z).sub(pz.mul(pw)),
-            )
-        } else {
-            (at(&l.x).sub(px), at(&l.y).sub(py), at(&l.z).sub(pz))
-        };
-        let d2 = tx.mul(tx).add(ty.mul(ty)).add(tz.mul(tz));
-        let len = d2.sqrt();
-        let (wx, wy, wz) = (tx.div(len), ty.div(len), tz.div(len));
-        // NaN (d2 = 0) compares false: hidden, like `light_term`.
-        let front = d2.ne(zero).and(dot(ng, wx, wy, wz).gt(zero));
-        let lam = dot(nn, wx, wy, wz).max(zero);
-        let mut s = at(&l.intensity).div(pi.mul(d2)).min(big);
-        if FALLOFF {
-            let sd = (at(&l.sx), at(&l.sy), at(&l.sz));
-            let cd =
-                sd.0.mul(wx)
-                    .add(sd.1.mul(wy))
-                    .add(sd.2.mul(wz))
-                    .xor(v(-0.0));
-            let a = cd.mul(at(&l.scale)).add(at(&l.offset)).max(zero).min(one);
-            let q = d2.mul(at(&l.ir2));
-            let window = one.sub(q.mul(q)).max(zero).min(one);
-            s = s.mul(a.mul(a).mul(window));
-        }
-        let (ar, ag, ab) = (v(alb.x).mul(lam), v(alb.y).mul(lam), v(alb.z).mul(lam));
-        let (er, eg, eb) = (at(&l.r).mul(s), at(&l.g).mul(s), at(&l.b).mul(s));
-        let mut q = [ar.mul(er), ag.mul(eg), ab.mul(eb)].map(|x| front.and(x));
-        if m.ks > 0.0 {
-            let c = front.and(dot(rv, wx, wy, wz));
-            let lobe = match exponent {
-                // `phong_lobe`'s multiplications, lane by lane.
-                Some(e) => power_by_squaring(c, e),
-                None => {
-                    let lobe = &mut out.lobe[j..j + L::N];
-                    c.store(lobe);
-                    for x in lobe.iter_mut() {
-                        if *x > 0.0 {
-                            *x = x.powf(m.n);
-                        }
-                    }
-                    L::load(lobe)
-                }
-            };
-            let on = c.gt(zero);
-            let spec = ks.mul(lobe);
-            q = [
-                on.select(ar.add(spec).mul(er), q[0]),
-                on.select(ag.add(spec).mul(eg), q[1]),
-                on.select(ab.add(spec).mul(eb), q[2]),
-            ];
-        }
+    let terms = Terms::<L>::new(m, sp);
+    let f = |j: usize, q: [L; 3]| {
         q[0].store(&mut out.r[j..]);
         q[1].store(&mut out.g[j..]);
         q[2].store(&mut out.b[j..]);
+    };
+    if l.plain {
+        terms.each::<false>(l, |_| true, f)
+    } else {
+        terms.each::<true>(l, |_| true, f)
+    }
+}
+
+/// `sum_i w_i Q(i, P)`, the sum of formulas (1) and (2) with the weights
+/// `w` (1 for a light seen, `c_i / m` for one in the penumbra, 0 else),
+/// from the `Q` that [`light_terms`] left in `q`.
+///
+/// Light `i` goes into partial sum `i % 8`, lights in index order, whatever
+/// the lanes; the 8 partial sums are then added in one fixed order
+/// ([`add_partial_sums`]). So the dispatched and portable paths, and
+/// [`light_sum`] (which computes `Q` on the way), give the same bits for the
+/// same weights; a light of weight 0 adds exactly 0 and may be skipped.
+pub fn weighted_sum(q: &LightTerms, w: &[f32]) -> Vec3 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { weighted_sum_avx2(q, w) };
+    }
+    weighted_sum_lanes::<crate::simd::F32x4>(q, w)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn weighted_sum_avx2(q: &LightTerms, w: &[f32]) -> Vec3 {
+    weighted_sum_lanes::<crate::simd::F32x8>(q, w)
+}
+
+#[inline(always)]
+fn weighted_sum_lanes<L: Lanes>(q: &LightTerms, w: &[f32]) -> Vec3 {
+    let mut acc = PartialSums::<L>::new();
+    for j in (0..q.r.len().min(w.len())).step_by(L::N) {
+        let at = |a: &[f32]| L::load(&a[j..]);
+        acc.add(j, [at(&q.r), at(&q.g), at(&q.b)], at(w));
+    }
+    acc.total()
+}
+
+/// [`light_terms`] and [`weighted_sum`] in one pass, skipping the blocks of
+/// [`LANES`] lights that `live` rejects (block `b` holds lights `8b ..
+/// 8b + 8`; the caller knows their weights are all 0): the bits of
+/// `weighted_sum` after `light_terms`.
+fn light_sum(
+    m: &Material,
+    sp: &ShadingPoint,
+    l: &LightArrays,
+    w: &[f32],
+    live: impl Fn(usize) -> bool + Copy,
+) -> Vec3 {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { light_sum_avx2(m, sp, l, w, live) };
+    }
+    light_sum_lanes::<crate::simd::F32x4>(m, sp, l, w, live)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn light_sum_avx2(
+    m: &Material,
+    sp: &ShadingPoint,
+    l: &LightArrays,
+    w: &[f32],
+    live: impl Fn(usize) -> bool + Copy,
+) -> Vec3 {
+    light_sum_lanes::<crate::simd::F32x8>(m, sp, l, w, live)
+}
+
+#[inline(always)]
+fn light_sum_lanes<L: Lanes>(
+    m: &Material,
+    sp: &ShadingPoint,
+    l: &LightArrays,
+    w: &[f32],
+    live: impl Fn(usize) -> bool + Copy,
+) -> Vec3 {
+    let terms = Terms::<L>::new(m, sp);
+    let mut acc = PartialSums::<L>::new();
+    let f = |j: usize, q: [L; 3]| acc.add(j, q, L::load(&w[j..]));
+    if l.plain {
+        terms.each::<false>(l, live, f)
+    } else {
+        terms.each::<true>(l, live, f)
+    }
+    acc.total()
+}
+
+/// Formula (1)'s and (2)'s 8 partial sums per channel ([`weighted_sum`]),
+/// as `LANES / L::N` vectors.
+struct PartialSums<L: Lanes> {
+    v: [[L; 2]; 3],
+}
+
+impl<L: Lanes> PartialSums<L> {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            v: [[L::splat(0.0); 2]; 3],
+        }
+    }
+
+    /// Adds `q * w` of the lights `j .. j + L::N`.
+    #[inline(always)]
+    fn add(&mut self, j: usize, q: [L; 3], w: L) {
+        let half = (j % LANES) / L::N;
+        for (v, q) in self.v.iter_mut().zip(q) {
+            v[half] = v[half].add(q.mul(w));
+        }
+    }
+
+    #[inline(always)]
+    fn total(&self) -> Vec3 {
+        let channel = |v: &[L; 2]| {
+            let mut a = [0.0f32; LANES];
+            for (half, x) in v.iter().take(LANES / L::N).enumerate() {
+                x.store(&mut a[half * L::N..]);
+            }
+            add_partial_sums(a)
+        };
+        Vec3::new(
+            channel(&self.v[0]),
+            channel(&self.v[1]),
+            channel(&self.v[2]),
+        )
+    }
+}
+
+/// The one order in which every path adds the 8 partial sums.
+#[inline(always)]
+fn add_partial_sums(a: [f32; LANES]) -> f32 {
+    ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
+}
+
+/// [`weighted_sum`] one light at a time, for a few lights: `terms` yields
+/// `(i, Q(i, P), w_i)` in increasing `i`, each light added to its partial
+/// sum as the lanes add it.
+fn weighted_sum_scalar(terms: impl Iterator<Item = (usize, Vec3, f32)>) -> Vec3 {
+    let mut acc = [[0.0f32; LANES]; 3];
+    for (i, q, w) in terms {
+        for (a, q) in acc.iter_mut().zip(q.to_array()) {
+            a[i % LANES] += q * w;
+        }
+    }
+    Vec3::from_array(acc.map(add_partial_sums))
+}
+
+/// What [`light_term`] needs of a material and shading point, splatted
+/// into lanes.
+struct Terms<L: Lanes> {
+    p: [L; 3],
+    ng: Vec3,
+    nn: Vec3,
+    rv: Vec3,
+    alb: [L; 3],
+    ks: L,
+    specular: bool,
+    exponent: Option<u32>,
+    n: f32,
+}
+
+impl<L: Lanes> Terms<L> {
+    #[inline(always)]
+    fn new(m: &Material, sp: &ShadingPoint) -> Self {
+        let v = |x: f32| L::splat(x);
+        Self {
+            p: [v(sp.p.x), v(sp.p.y), v(sp.p.z)],
+            ng: sp.n_geom,
+            nn: sp.n,
+            rv: sp.rv,
+            alb: [v(sp.albedo.x), v(sp.albedo.y), v(sp.albedo.z)],
+            ks: v(m.ks),
+            specular: m.ks > 0.0,
+            exponent: integer_exponent(m.n),
+            n: m.n,
+        }
+    }
+
+    /// Calls `f(j, Q)` for each block of `L::N` lights from `j` whose
+    /// [`LANES`]-block `live` accepts; `FALLOFF` false skips the spot cone
+    /// and range window (all 1 for point lights without a range, so the
+    /// bits are the same).
+    #[inline(always)]
+    fn each<const FALLOFF: bool>(
+        &self,
+        l: &LightArrays,
+        live: impl Fn(usize) -> bool,
+        mut f: impl FnMut(usize, [L; 3]),
+    ) {
+        let v = |x: f32| L::splat(x);
+        let [px, py, pz] = self.p;
+        let (zero, one, pi, big) = (v(0.0), v(1.0), v(PI), v(f32::MAX));
+        let dot = |a: Vec3, x: L, y: L, z: L| v(a.x).mul(x).add(v(a.y).mul(y)).add(v(a.z).mul(z));
+        for j in (0..l.x.len()).step_by(L::N) {
+            if !live(j / LANES) {
+                continue;
+            }
+            let at = |a: &[f32]| L::load(&a[j..]);
+            let (tx, ty, tz) = if FALLOFF {
+                let pw = at(&l.pw);
+                (
+                    at(&l.x).sub(px.mul(pw)),
+                    at(&l.y).sub(py.mul(pw)),
+                    at(&l.z).sub(pz.mul(pw)),
+                )
+            } else {
+                (at(&l.x).sub(px), at(&l.y).sub(py), at(&l.z).sub(pz))
+            };
+            let d2 = tx.mul(tx).add(ty.mul(ty)).add(tz.mul(tz));
+            let len = d2.sqrt();
+            let (wx, wy, wz) = (tx.div(len), ty.div(len), tz.div(len));
+            // NaN (d2 = 0) compares false: hidden, like `light_term`.
+            let front = d2.ne(zero).and(dot(self.ng, wx, wy, wz).gt(zero));
+            let lam = dot(self.nn, wx, wy, wz).max(zero);
+            let mut s = at(&l.intensity).div(pi.mul(d2)).min(big);
+            if FALLOFF {
+                let sd = (at(&l.sx), at(&l.sy), at(&l.sz));
+                let cd =
+                    sd.0.mul(wx)
+                        .add(sd.1.mul(wy))
+                        .add(sd.2.mul(wz))
+                        .xor(v(-0.0));
+                let a = cd.mul(at(&l.scale)).add(at(&l.offset)).max(zero).min(one);
+                let q = d2.mul(at(&l.ir2));
+                let window = one.sub(q.mul(q)).max(zero).min(one);
+                s = s.mul(a.mul(a).mul(window));
+            }
+            let [ar, ag, ab] = self.alb.map(|a| a.mul(lam));
+            let (er, eg, eb) = (at(&l.r).mul(s), at(&l.g).mul(s), at(&l.b).mul(s));
+            let mut q = [ar.mul(er), ag.mul(eg), ab.mul(eb)].map(|x| front.and(x));
+            if self.specular {
+                let c = front.and(dot(self.rv, wx, wy, wz));
+                let lobe = match self.exponent {
+                    // `phong_lobe`'s multiplications, lane by lane.
+                    Some(e) => power_by_squaring(c, e),
+                    None => {
+                        let mut lobe = [0.0f32; LANES];
+                        c.store(&mut lobe);
+                        for x in lobe.iter_mut() {
+                            if *x > 0.0 {
+                                *x = x.powf(self.n);
+                            }
+                        }
+                        L::load(&lobe)
+                    }
+                };
+                let on = c.gt(zero);
+                let spec = self.ks.mul(lobe);
+                q = [
+                    on.select(ar.add(spec).mul(er), q[0]),
+                    on.select(ag.add(spec).mul(eg), q[1]),
+                    on.select(ab.add(spec).mul(eb), q[2]),
+                ];
+            }
+            f(j, q);
+        }
     }
 }
 
@@ -682,10 +855,11 @@ struct Groups {
     /// candidates have each.
     masks: Vec<u64>,
     weights: Vec<u32>,
-    /// Per word: the AND and the OR of the masks, and `c_i` of the lights
-    /// in the OR but not the AND (0 elsewhere).
+    /// Per word: the AND and the OR of the masks.
     all_any: Vec<(u64, u64)>,
-    counts: Vec<[u32; 64]>,
+    /// Formula (2)'s weight of each light (64 per word): 1 where every
+    /// candidate sees it, `c_i / m` where some do, 0 where none does.
+    light_w: Vec<f32>,
     /// Lights in the OR.
     seen: usize,
 }
@@ -720,11 +894,12 @@ impl Groups {
     /// The ANDs, ORs and counts, once every candidate is in.
     fn finish(&mut self) {
         self.all_any.clear();
-        self.counts.clear();
+        self.light_w.clear();
         self.seen = 0;
         if self.m == 0 {
             return;
         }
+        let inv_m = 1.0 / self.m as f32;
         let words = self.words;
         for word in 0..words {
             let (mut all, mut any) = (!0u64, 0u64);
@@ -735,9 +910,19 @@ impl Groups {
             }
             self.seen += any.count_ones() as usize;
             self.all_any.push((all, any));
+            // Zero where no candidate sees the light, 1 where all do, else
+            // the share that do.
+            let base = self.light_w.len();
+            self.light_w.resize(base + 64, 0.0);
+            let w = &mut self.light_w[base..];
+            let mut bits = all;
+            while bits != 0 {
+                w[bits.trailing_zeros() as usize] = 1.0;
+                bits &= bits - 1;
+            }
             let partial = any & !all;
-            let mut c = [0u32; 64];
             if partial != 0 {
+                let mut c = [0u32; 64];
                 for (j, &n) in self.weights.iter().enumerate() {
                     let mut bits = self.masks[j * words + word] & partial;
                     while bits != 0 {
@@ -745,8 +930,13 @@ impl Groups {
                         bits &= bits - 1;
                     }
                 }
+                let mut bits = partial;
+                while bits != 0 {
+                    let b = bits.trailing_zeros() as usize;
+                    w[b] = c[b] as f32 * inv_m;
+                    bits &= bits - 1;
+                }
             }
-            self.counts.push(c);
         }
     }
 }
@@ -775,8 +965,10 @@ pub struct Worker {
     /// The current shading point's candidates grouped by mask (LMM; LMM1
     /// keeps them in `near`).
     groups: Groups,
-    /// `Q(i, P)` of every light at the current shading point.
+    /// `Q(i, P)` of every light at the current shading point, and `V(i, P)`
+    /// (RRTA).
     q: LightTerms,
+    visible: Vec<f32>,
     tick: u32,
     timed_points: u64,
     /// Nanoseconds on timed points: gather, step 3, lookups + formula.
@@ -886,26 +1078,26 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         l
     }
 
-    /// `V(i, P) Q(i, P)` for one light whose `Q` is `q`: a shadow segment
+    /// `V(i, P)` for one light whose `Q` is `q`, 1 or 0: a shadow segment
     /// only where `q` is not zero.
     #[inline]
-    fn shadowed(
+    fn visible(
         &self,
         sp: &ShadingPoint,
         light: &Light,
         q: Vec3,
         counts: &mut RayCounts,
         hint: &mut ShadowHint,
-    ) -> Vec3 {
+    ) -> f32 {
         if q == Vec3::ZERO {
-            return q;
+            return 0.0;
         }
         counts.shadow += 1;
         let (seg, t_max) = light_segment(sp, light);
         if self.accel.occluded_hinted(&seg, t_max, hint) {
-            Vec3::ZERO
+            0.0
         } else {
-            q
+            1.0
         }
     }
 
@@ -918,11 +1110,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         if w.hints.len() < lights.len() {
             w.hints.resize(lights.len(), ShadowHint::default());
         }
-        let mut sum = Vec3::ZERO;
+        w.visible.clear();
+        w.visible.resize(w.q.r.len(), 0.0);
         for (i, (light, hint)) in lights.iter().zip(&mut w.hints).enumerate() {
-            sum += self.shadowed(sp, light, w.q.get(i), &mut w.counts, hint);
+            w.visible[i] = self.visible(sp, light, w.q.get(i), &mut w.counts, hint);
         }
-        sum
+        weighted_sum(&w.q, &w.visible)
     }
 
     /// The soft-shadow ground truth at `sp`: for each light, a sphere of
@@ -948,13 +1141,8 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let d2 = to_c.length_squared();
             if d2 <= radius * radius || radius <= 0.0 || light.is_directional() {
                 let mut hint = ShadowHint::default();
-                sum += self.shadowed(
-                    sp,
-                    light,
-                    light_term(m, sp, light),
-                    &mut w.counts,
-                    &mut hint,
-                );
+                let q = light_term(m, sp, light);
+                sum += q * self.visible(sp, light, q, &mut w.counts, &mut hint);
                 continue;
             }
             let d = d2.sqrt();
@@ -1112,7 +1300,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             self.direct_in(sp, w)
         } else {
             // Step 5: formula (2).
-            self.formula2(sp, g, &mut w.q)
+            self.formula2(sp, g)
         };
         w.mask_ns += mask_ns;
         if let (Some(t0), Some(t1), Some(t2)) = (t0, t1, t2) {
@@ -1125,44 +1313,30 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         sum
     }
 
-    /// Formula (2) over the groups `g` of the candidates' masks. Per mask
-    /// word, the lights every candidate sees (the AND of the masks) get
-    /// `c_i = m` without counting; only the lights some but not all see (the
-    /// penumbra's) were counted, by [`Groups::finish`]. Lights are summed in
-    /// index order, as in formula (1).
-    fn formula2(&self, sp: &ShadingPoint, g: &Groups, q: &mut LightTerms) -> Vec3 {
+    /// Formula (2) over the groups `g` of the candidates' masks: per light,
+    /// `Q(i, P)` weighted by 1 where every candidate sees it (the AND of the
+    /// masks: no counting), by `c_i / m` in the penumbra (counted by
+    /// [`Groups::finish`]), summed as formula (1) sums ([`weighted_sum`]).
+    fn formula2(&self, sp: &ShadingPoint, g: &Groups) -> Vec3 {
         let mat = &self.scene.materials[sp.material as usize];
-        // Q of all lights in one vectorised pass, unless few are seen (a
-        // street lamp's neighbours hide most of the others): then one by one.
-        // Both give the same bits.
-        let batch = g.seen * 4 >= self.scene.lights.len();
-        if batch {
-            light_terms(mat, sp, &self.lights, q);
-        }
         let lights = &self.scene.lights;
-        let inv_m = 1.0 / g.m as f32;
-        let mut sum = Vec3::ZERO;
-        for (word, &(all, any)) in g.all_any.iter().enumerate() {
-            let partial = any & !all;
-            let c = &g.counts[word];
-            let mut bits = any;
-            while bits != 0 {
-                let b = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let i = word * 64 + b;
-                let q = if batch {
-                    q.get(i)
-                } else {
-                    light_term(mat, sp, &lights[i])
-                };
-                if partial >> b & 1 == 0 {
-                    sum += q;
-                } else {
-                    sum += q * (c[b] as f32 * inv_m);
-                }
-            }
+        if g.seen * 4 >= lights.len() {
+            // `Q` in lanes, of the blocks of 8 lights some candidate sees.
+            light_sum(mat, sp, &self.lights, &g.light_w, |b| {
+                g.all_any[b / 8].1 >> (b % 8 * 8) & 0xff != 0
+            })
+        } else {
+            // Few are seen (a street lamp's neighbours hide most of the
+            // others): those one by one, to the same bits.
+            let seen = g.all_any.iter().enumerate().flat_map(|(word, &(_, any))| {
+                std::iter::successors((any != 0).then_some(any), |&b| {
+                    let rest = b & (b - 1);
+                    (rest != 0).then_some(rest)
+                })
+                .map(move |b| word * 64 + b.trailing_zeros() as usize)
+            });
+            weighted_sum_scalar(seen.map(|i| (i, light_term(mat, sp, &lights[i]), g.light_w[i])))
         }
-        sum
     }
 
     /// Radiance along `ray` at recursion level `depth` (0 = camera ray).
@@ -1327,72 +1501,79 @@ mod tests {
     use super::*;
     use crate::rng::SplitMix64;
 
+    /// Lights of every kind around a random shading point, with a random
+    /// material: case `case` of the light-term tests.
+    fn random_case(rng: &mut SplitMix64, case: usize) -> (Vec<Light>, Material, ShadingPoint) {
+        let mut v = |s: f32| Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 * s - s;
+        let lights: Vec<Light> = (0..1 + case % 70)
+            .map(|i| Light {
+                // Every kind in a third of the cases, point lights alone
+                // (the branch without falloff) in the rest.
+                kind: match (case % 3, i % 3) {
+                    (0, 1) => LightKind::Spot {
+                        direction: v(1.0).normalize(),
+                        inner_cone: 0.2,
+                        outer_cone: 0.9,
+                    },
+                    (0, 2) => LightKind::Directional {
+                        direction: v(1.0).normalize(),
+                    },
+                    _ => LightKind::Point,
+                },
+                range: (case % 3 == 0 && i % 4 == 0).then_some(4.0),
+                // Some lights at the shading point itself (d = 0).
+                position: if i % 13 == 5 { Vec3::ZERO } else { v(5.0) },
+                color: v(1.0).abs(),
+                intensity: v(100.0).x.abs(),
+            })
+            .collect();
+        let n = v(1.0).normalize();
+        let material = Material {
+            albedo_texture: None,
+            name: "m".into(),
+            albedo: v(1.0).abs(),
+            ks: if case % 3 == 0 { 0.0 } else { v(1.0).x.abs() },
+            // Whole exponents (raised by squaring) in half the cases,
+            // some above `SQUARING_MAX` (through `powf`, as the others).
+            n: match case % 4 {
+                0 => 1.0 + v(100.0).x.abs(),
+                1 => (1.0 + v(100.0).x.abs()).round(),
+                2 => (1.0 + v(2000.0).x.abs()).round(),
+                _ => 1.0 + v(3.0).x.abs(),
+            },
+            kr: 0.0,
+        };
+        let sp = ShadingPoint {
+            p: Vec3::ZERO,
+            n_geom: n,
+            n: (n + v(0.2)).normalize(),
+            rv: v(1.0).normalize(),
+            material: 0,
+            albedo: material.albedo,
+            offset_scale: 1.0,
+        };
+        let rv = sp.rv;
+        // Some lights in the middle of the Phong lobe (c close to 1).
+        let lights: Vec<Light> = lights
+            .into_iter()
+            .enumerate()
+            .map(|(i, l)| match (i % 5, l.kind) {
+                (4, LightKind::Point) => Light {
+                    position: rv * 3.0 + v(0.01),
+                    ..l
+                },
+                _ => l,
+            })
+            .collect();
+        (lights, material, sp)
+    }
+
     #[test]
     fn light_terms_equal_light_term_bit_for_bit() {
         let mut rng = SplitMix64::new(3);
-        let mut v = |s: f32| Vec3::new(rng.f32(), rng.f32(), rng.f32()) * 2.0 * s - s;
         let mut out = LightTerms::default();
         for case in 0..2000 {
-            let lights: Vec<Light> = (0..1 + case % 70)
-                .map(|i| Light {
-                    // Every kind in a third of the cases, point lights alone
-                    // (the branch without falloff) in the rest.
-                    kind: match (case % 3, i % 3) {
-                        (0, 1) => LightKind::Spot {
-                            direction: v(1.0).normalize(),
-                            inner_cone: 0.2,
-                            outer_cone: 0.9,
-                        },
-                        (0, 2) => LightKind::Directional {
-                            direction: v(1.0).normalize(),
-                        },
-                        _ => LightKind::Point,
-                    },
-                    range: (case % 3 == 0 && i % 4 == 0).then_some(4.0),
-                    // Some lights at the shading point itself (d = 0).
-                    position: if i % 13 == 5 { Vec3::ZERO } else { v(5.0) },
-                    color: v(1.0).abs(),
-                    intensity: v(100.0).x.abs(),
-                })
-                .collect();
-            let n = v(1.0).normalize();
-            let material = Material {
-                albedo_texture: None,
-                name: "m".into(),
-                albedo: v(1.0).abs(),
-                ks: if case % 3 == 0 { 0.0 } else { v(1.0).x.abs() },
-                // Whole exponents (raised by squaring) in half the cases,
-                // some above `SQUARING_MAX` (through `powf`, as the others).
-                n: match case % 4 {
-                    0 => 1.0 + v(100.0).x.abs(),
-                    1 => (1.0 + v(100.0).x.abs()).round(),
-                    2 => (1.0 + v(2000.0).x.abs()).round(),
-                    _ => 1.0 + v(3.0).x.abs(),
-                },
-                kr: 0.0,
-            };
-            let sp = ShadingPoint {
-                p: Vec3::ZERO,
-                n_geom: n,
-                n: (n + v(0.2)).normalize(),
-                rv: v(1.0).normalize(),
-                material: 0,
-                albedo: material.albedo,
-                offset_scale: 1.0,
-            };
-            let rv = sp.rv;
-            // Some lights in the middle of the Phong lobe (c close to 1).
-            let lights: Vec<Light> = lights
-                .into_iter()
-                .enumerate()
-                .map(|(i, l)| match (i % 5, l.kind) {
-                    (4, LightKind::Point) => Light {
-                        position: rv * 3.0 + v(0.01),
-                        ..l
-                    },
-                    _ => l,
-                })
-                .collect();
+            let (lights, material, sp) = random_case(&mut rng, case);
             let arrays = LightArrays::new(&lights);
             for (path, terms) in [
                 ("dispatched", light_terms as fn(&_, &_, &_, &mut _)),
@@ -1408,6 +1589,65 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Formula (1)'s and (2)'s sum gives the same bits on every path: after
+    /// `light_terms` (dispatched or portable lanes), `Q` computed on the way
+    /// (skipping blocks of weight 0 or not), and one light at a time.
+    #[test]
+    fn light_sums_agree_bit_for_bit_on_every_path() {
+        let mut rng = SplitMix64::new(5);
+        let mut q = LightTerms::default();
+        for case in 0..2000 {
+            let (lights, material, sp) = random_case(&mut rng, case);
+            let arrays = LightArrays::new(&lights);
+            // Weights as formula (2) makes them: 0, 1 or c / m, with runs of
+            // zeros so that whole blocks of 8 are skipped.
+            let m = 1 + (case % 17) as u32;
+            let w: Vec<f32> = (0..arrays.x.len())
+                .map(|i| match (rng.f32() * 4.0) as u32 {
+                    _ if i >= lights.len() || (i / 8 + case) % 3 == 0 => 0.0,
+                    0 => 0.0,
+                    1 => 1.0,
+                    _ => (1 + rng.next_u64() as u32 % m) as f32 * (1.0 / m as f32),
+                })
+                .collect();
+            let live = |b: usize| w[b * LANES..(b + 1) * LANES].iter().any(|&x| x != 0.0);
+            light_terms(&material, &sp, &arrays, &mut q);
+            let want = weighted_sum(&q, &w).to_array().map(f32::to_bits);
+            let scalar = weighted_sum_scalar(
+                (0..lights.len())
+                    .filter(|&i| w[i] != 0.0)
+                    .map(|i| (i, light_term(&material, &sp, &lights[i]), w[i])),
+            );
+            let mut got = vec![
+                ("portable", weighted_sum_lanes::<crate::simd::F32x4>(&q, &w)),
+                ("fused", light_sum(&material, &sp, &arrays, &w, live)),
+                (
+                    "fused, every block",
+                    light_sum(&material, &sp, &arrays, &w, |_| true),
+                ),
+                (
+                    "fused portable",
+                    light_sum_lanes::<crate::simd::F32x4>(&material, &sp, &arrays, &w, live),
+                ),
+                ("scalar", scalar),
+            ];
+            light_terms_portable(&material, &sp, &arrays, &mut q);
+            got.push(("after portable terms", weighted_sum(&q, &w)));
+            for (path, v) in got {
+                assert_eq!(v.to_array().map(f32::to_bits), want, "case {case}, {path}");
+            }
+            // Not vacuous: the sum is that of the weighted terms.
+            let plain: Vec3 = (0..lights.len())
+                .map(|i| light_term(&material, &sp, &lights[i]) * w[i])
+                .sum();
+            let got = Vec3::from_array(want.map(f32::from_bits));
+            assert!(
+                (got - plain).abs().max_element() <= 1e-4 * (1.0 + plain.abs().max_element()),
+                "case {case}: {got} against {plain}"
+            );
         }
     }
 
