@@ -523,6 +523,9 @@ struct MeshStats {
     /// previous point lit through the same neighbourhood, so that their
     /// masks' groups for formula (2) were reused.
     reused_share: f64,
+    /// Share of the shading points (LMM1) whose candidates were a few apart
+    /// from that previous point's, so that its groups were updated.
+    updated_share: f64,
     /// CPU seconds summed over threads; masks exact, the rest sampled.
     cpu_time_s: MeshTimes,
 }
@@ -776,6 +779,7 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> MeshStats {
         fallback_share: s.fallback_share(),
         outside_points: s.outside,
         reused_share: s.reused as f64 / s.shading_points.max(1) as f64,
+        updated_share: s.updated as f64 / s.shading_points.max(1) as f64,
         cpu_time_s: MeshTimes {
             gather: s.time.gather,
             step3: s.time.visibility,
@@ -830,13 +834,14 @@ fn print_summary(s: &Stats) {
             m.segments_to_lights - m.mask_segments
         );
         println!(
-            "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1); {:.1}% reused the last point's",
+            "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1); {:.1}% reused the last point's groups, {:.1}% updated them",
             m.mean_candidates_step1,
             m.mean_candidates_step2,
             m.mean_step3_tests,
             m.mean_used,
             100.0 * m.fallback_share,
-            100.0 * m.reused_share
+            100.0 * m.reused_share,
+            100.0 * m.updated_share
         );
         let c = &m.cpu_time_s;
         println!(

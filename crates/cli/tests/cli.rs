@@ -503,11 +503,12 @@ fn light_mesh_methods_report_the_papers_statistics() {
             }
             assert!((0.0..=1.0).contains(&n("fallback_share")));
             // Only LMM1 reuses mask groups (LMM's step 3 depends on P).
-            let reused = n("reused_share");
+            let (reused, updated) = (n("reused_share"), n("updated_share"));
             if method == "lmm1" {
                 assert!((0.0..=1.0).contains(&reused));
+                assert!((0.0..=1.0).contains(&updated) && reused + updated <= 1.0);
             } else {
-                assert_eq!(reused, 0.0);
+                assert_eq!((reused, updated), (0.0, 0.0));
             }
             let levels = mesh["levels"].as_array().unwrap();
             assert_eq!(levels[0]["name"], "outer");

@@ -756,6 +756,10 @@ pub struct LmmStats {
     /// LMM1 points whose candidates were those of the last point lit
     /// through the same neighbourhood: their mask groups were reused.
     pub reused: u64,
+    /// LMM1 points whose candidates were at most [`UPDATE_MAX`] apart from
+    /// that last point's: its groups were updated (the candidates that left
+    /// taken out, those that came added).
+    pub updated: u64,
     pub time: LmmTimes,
     /// The mesh's counters after the render (N_LM, storage).
     pub mesh: MeshCounters,
@@ -786,6 +790,7 @@ impl LmmStats {
         self.used += o.used;
         self.step3_tests += o.step3_tests;
         self.reused += o.reused;
+        self.updated += o.updated;
     }
 
     fn mean(&self, v: u64) -> f64 {
@@ -824,6 +829,10 @@ const TIME_EVERY: u32 = 16;
 /// How many neighbourhoods a worker keeps per recursion depth: a tile's
 /// next row of pixels finds the previous row's.
 const NEAR_KEPT: usize = 8;
+
+/// LMM1 updates the last point's groups instead of building its own when
+/// the two points' candidates differ by at most this many.
+pub const UPDATE_MAX: u32 = 12;
 
 /// The last [`NEAR_KEPT`] neighbourhoods filled, `next` the last one, and
 /// for LMM1 the groups of the last point lit through each.
@@ -888,6 +897,27 @@ impl Groups {
                 self.masks.extend_from_slice(held);
                 self.weights.push(1);
             }
+        }
+    }
+
+    /// One candidate fewer, with mask `held` (one of those added).
+    fn remove(&mut self, held: &[u64]) {
+        let words = self.words;
+        let j = self
+            .masks
+            .chunks_exact(words)
+            .position(|x| x == held)
+            .expect("a mask of the groups");
+        self.m -= 1;
+        self.weights[j] -= 1;
+        if self.weights[j] == 0 {
+            // The last group takes its place: the order of the groups does
+            // not change formula (2)'s bits (ANDs, ORs and whole counts).
+            let last = self.weights.len() - 1;
+            self.weights.swap_remove(j);
+            self.masks
+                .copy_within(last * words..(last + 1) * words, j * words);
+            self.masks.truncate(last * words);
         }
     }
 
@@ -1233,12 +1263,58 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         // same masks, so the same groups for formula (2).
         let kept = &mut near.kept[k];
         let reuse = self.method == Method::Lmm1 && kept.valid && kept.flags == nb.kept();
+        // Or a few candidates apart: the groups updated.
+        let update = !reuse
+            && self.method == Method::Lmm1
+            && kept.valid
+            && kept
+                .flags
+                .iter()
+                .zip(nb.kept())
+                .map(|(a, b)| (a ^ b).count_ones())
+                .sum::<u32>()
+                <= UPDATE_MAX;
         let mut mask_ns = 0;
         let (t1, t2);
         if reuse {
             w.lmm.reused += 1;
             t1 = timed.then(Instant::now);
             t2 = t1;
+        } else if update {
+            w.lmm.updated += 1;
+            t1 = timed.then(Instant::now);
+            t2 = t1;
+            kept.valid = false;
+            let words = mesh.words();
+            let Kept { flags, groups, .. } = &mut *kept;
+            for word in 0..flags.len() {
+                let (old, new) = (flags[word], nb.kept()[word]);
+                let mut gone = old & !new;
+                while gone != 0 {
+                    let s = word * 64 + gone.trailing_zeros() as usize;
+                    gone &= gone - 1;
+                    groups.remove(&nb.masks[s * words..(s + 1) * words]);
+                }
+                let mut came = new & !old;
+                while came != 0 {
+                    let s = word * 64 + came.trailing_zeros() as usize;
+                    came &= came - 1;
+                    if nb.ids[s] == NO_SLOT {
+                        let (id, ns) = mesh.lookup(level, nb.cell(s), self.accel, &mut w.finger);
+                        mask_ns += ns;
+                        nb.ids[s] = id;
+                        let held = &mut nb.masks[s * words..(s + 1) * words];
+                        for (h, v) in held.iter_mut().zip(mesh.mask(id)) {
+                            *h = v;
+                        }
+                    }
+                    groups.add(&nb.masks[s * words..(s + 1) * words]);
+                }
+            }
+            groups.step2 = nb.kept().iter().map(|f| f.count_ones()).sum();
+            groups.finish();
+            flags.copy_from_slice(nb.kept());
+            kept.valid = true;
         } else {
             w.candidates.clear();
             nb.push_kept(&mut w.candidates);

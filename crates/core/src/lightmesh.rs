@@ -422,6 +422,11 @@ impl Neighbourhood {
         &self.flags
     }
 
+    /// Lattice coordinates of point `j`.
+    pub(crate) fn cell(&self, j: usize) -> [u32; 3] {
+        self.cells[j]
+    }
+
     /// The second half of [`LightMesh::gather_near`]: the kept points as
     /// candidates, in order.
     pub(crate) fn push_kept(&self, out: &mut Vec<Candidate>) {

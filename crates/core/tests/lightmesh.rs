@@ -1131,10 +1131,11 @@ fn reused_mask_groups_light_pixels_as_fresh_ones_do() {
         let (film, _, stats) = render_method(&scene, &accel, Method::Lmm1, Some(&mesh));
         let what = format!("{} lights", scene.lights.len());
         assert!(
-            stats.reused * 10 > stats.shading_points,
-            "{what}: {} of {} points reused groups",
+            stats.reused * 10 > stats.shading_points && stats.updated * 10 > stats.shading_points,
+            "{what}: {} of {} points reused groups, {} updated them",
             stats.reused,
-            stats.shading_points
+            stats.shading_points,
+            stats.updated
         );
         let lmm1 = Whitted::with_method(&scene, &accel, Method::Lmm1, Some(&mesh));
         let frame = scene.camera.frame();
