@@ -243,7 +243,7 @@ pub fn light_term(m: &Material, sp: &ShadingPoint, light: &Light) -> Vec3 {
 
 /// The scene's lights as arrays, one per field, for [`light_terms`], each
 /// padded with zeros to a whole number of [`LANES`] (the padding's terms are
-/// computed and never read).
+/// computed, and weighted by 0 in [`weighted_sum`]).
 #[derive(Clone, Debug, Default)]
 pub struct LightArrays {
     /// [`light_origin`]: position and `pw`.
@@ -479,12 +479,15 @@ impl<L: Lanes> PartialSums<L> {
         }
     }
 
-    /// Adds `q * w` of the lights `j .. j + L::N`.
+    /// Adds `q * w` of the lights `j .. j + L::N`; exactly 0 where `w` is 0,
+    /// even for a `Q` that overflowed to infinity (a light almost on the
+    /// surface), as a light left out adds nothing.
     #[inline(always)]
     fn add(&mut self, j: usize, q: [L; 3], w: L) {
         let half = (j % LANES) / L::N;
+        let weighed = w.ne(L::splat(0.0));
         for (v, q) in self.v.iter_mut().zip(q) {
-            v[half] = v[half].add(q.mul(w));
+            v[half] = v[half].add(weighed.and(q.mul(w)));
         }
     }
 
@@ -516,7 +519,7 @@ fn add_partial_sums(a: [f32; LANES]) -> f32 {
 /// sum as the lanes add it.
 fn weighted_sum_scalar(terms: impl Iterator<Item = (usize, Vec3, f32)>) -> Vec3 {
     let mut acc = [[0.0f32; LANES]; 3];
-    for (i, q, w) in terms {
+    for (i, q, w) in terms.filter(|t| t.2 != 0.0) {
         for (a, q) in acc.iter_mut().zip(q.to_array()) {
             a[i % LANES] += q * w;
         }
@@ -1172,7 +1175,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             if d2 <= radius * radius || radius <= 0.0 || light.is_directional() {
                 let mut hint = ShadowHint::default();
                 let q = light_term(m, sp, light);
-                sum += q * self.visible(sp, light, q, &mut w.counts, &mut hint);
+                if self.visible(sp, light, q, &mut w.counts, &mut hint) != 0.0 {
+                    sum += q;
+                }
                 continue;
             }
             let d = d2.sqrt();
@@ -1725,6 +1730,124 @@ mod tests {
                 "case {case}: {got} against {plain}"
             );
         }
+    }
+
+    /// A light of weight 0 adds exactly 0 on every path, even when its `Q`
+    /// overflowed to infinity (a light 1e-20 above the surface, in the
+    /// Phong lobe): the pixel stays that of the other lights.
+    #[test]
+    fn a_light_of_weight_zero_adds_nothing_even_with_an_infinite_q() {
+        let point = |position: Vec3, intensity: f32| Light {
+            kind: LightKind::Point,
+            range: None,
+            position,
+            color: Vec3::ONE,
+            intensity,
+        };
+        let mut lights = vec![point(Vec3::new(0.0, 1e-20, 0.0), 100.0)];
+        lights.extend((0..9).map(|k| point(Vec3::new(k as f32, 3.0, 1.0), 10.0)));
+        let material = Material {
+            albedo_texture: None,
+            name: "m".into(),
+            albedo: Vec3::splat(0.8),
+            ks: 0.5,
+            n: 10.0,
+            kr: 0.0,
+        };
+        let sp = ShadingPoint {
+            p: Vec3::ZERO,
+            n_geom: Vec3::Y,
+            n: Vec3::Y,
+            rv: Vec3::Y,
+            material: 0,
+            albedo: material.albedo,
+            offset_scale: 1.0,
+        };
+        assert!(light_term(&material, &sp, &lights[0]).x.is_infinite());
+        let arrays = LightArrays::new(&lights);
+        let mut q = LightTerms::default();
+        light_terms(&material, &sp, &arrays, &mut q);
+        let mut w = vec![0.0f32; arrays.x.len()];
+        w[1] = 1.0;
+        let want = light_term(&material, &sp, &lights[1]);
+        assert!(want.x > 0.0 && want.is_finite());
+        for (path, got) in [
+            ("lanes", weighted_sum(&q, &w)),
+            ("portable", weighted_sum_lanes::<crate::simd::F32x4>(&q, &w)),
+            ("fused", light_sum(&material, &sp, &arrays, &w, |_| true)),
+            (
+                "scalar",
+                weighted_sum_scalar((0..lights.len()).map(|i| (i, q.get(i), w[i]))),
+            ),
+        ] {
+            assert_eq!(
+                got.to_array().map(f32::to_bits),
+                want.to_array().map(f32::to_bits),
+                "{path}"
+            );
+        }
+    }
+
+    /// Groups updated by taking masks out and putting others in hold what
+    /// groups built afresh from the same candidates hold: the same masks
+    /// and weights (in another order), and the same bits for formula (2).
+    #[test]
+    fn updated_groups_equal_groups_built_afresh() {
+        let mut rng = SplitMix64::new(11);
+        let mut emptied = 0;
+        for case in 0..3000 {
+            let words = 1 + case % 3;
+            let pool: Vec<Vec<u64>> = (0..1 + case % 6)
+                .map(|_| {
+                    (0..words)
+                        .map(|_| rng.next_u64() & rng.next_u64())
+                        .collect()
+                })
+                .collect();
+            let mut held: Vec<usize> = Vec::new();
+            let mut g = Groups::default();
+            g.clear(words);
+            for _ in 0..40 {
+                if !held.is_empty() && rng.next_u64() % 2 == 0 {
+                    let x = held.swap_remove((rng.next_u64() % held.len() as u64) as usize);
+                    g.remove(&pool[x]);
+                } else {
+                    let x = (rng.next_u64() % pool.len() as u64) as usize;
+                    held.push(x);
+                    g.add(&pool[x]);
+                }
+                g.finish();
+                emptied += held.is_empty() as u32;
+                let mut f = Groups::default();
+                f.clear(words);
+                for &x in &held {
+                    f.add(&pool[x]);
+                }
+                f.finish();
+                assert_eq!(
+                    (g.m, g.seen, &g.all_any),
+                    (f.m, f.seen, &f.all_any),
+                    "case {case}"
+                );
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&g.light_w), bits(&f.light_w), "case {case}");
+                let sorted = |g: &Groups| {
+                    let mut v: Vec<(Vec<u64>, u32)> = g
+                        .masks
+                        .chunks(words)
+                        .map(<[u64]>::to_vec)
+                        .zip(g.weights.iter().copied())
+                        .collect();
+                    v.sort();
+                    v
+                };
+                assert_eq!(sorted(&g), sorted(&f), "case {case}");
+            }
+        }
+        assert!(
+            emptied > 100,
+            "{emptied} sequences went back to no candidate"
+        );
     }
 
     /// Squaring stays within `n` ulps of the exact power (here, of `f64`'s),

@@ -1158,3 +1158,63 @@ fn reused_mask_groups_light_pixels_as_fresh_ones_do() {
         );
     }
 }
+
+/// A worker that updates its groups (LMM1) lights every pixel as a fresh
+/// worker does, in whatever order it meets them: row order, reversed,
+/// shuffled within windows (neighbours out of order) and fully shuffled;
+/// with 1, 2 and 3 mask words.
+#[test]
+fn lmm1_group_updates_match_fresh_workers_in_any_pixel_order() {
+    let ring = |n: usize, seed: u64| -> Vec<Light> {
+        let mut r = lightmesh_core::rng::SplitMix64::new(seed);
+        (0..n)
+            .map(|i| {
+                let a = i as f32 / n as f32 * std::f32::consts::TAU;
+                let rad = 1.0 + 3.0 * r.f32();
+                light(
+                    Vec3::new(rad * a.cos(), 5.0 + 4.0 * r.f32(), rad * a.sin()),
+                    2.0,
+                )
+            })
+            .collect()
+    };
+    let mut updates = 0;
+    for (n, seed) in [(9usize, 2u64), (65, 4), (150, 7)] {
+        let scene = ball_scene(ring(n, seed), 40, 1.5);
+        let accel = SceneAccel::build(&scene);
+        let mesh = mesh_for(&scene, &mesh_settings(0.3, 2.0));
+        let lmm1 = Whitted::with_method(&scene, &accel, Method::Lmm1, Some(&mesh));
+        let frame = scene.camera.frame();
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        let ray = |p: u32| frame.ray(p % w, p / w, 0.5, 0.5);
+        let want: Vec<[u32; 3]> = (0..w * h)
+            .map(|p| bits(lmm1.radiance_in(&ray(p), 0, &mut Worker::default())))
+            .collect();
+        let mut rng = lightmesh_core::rng::SplitMix64::new(seed * 77);
+        let mut shuffle = |v: &mut [u32]| {
+            for k in (1..v.len()).rev() {
+                v.swap(k, (rng.next_u64() % (k as u64 + 1)) as usize);
+            }
+        };
+        for order in ["rows", "reversed", "windows of 50", "shuffled"] {
+            let mut pixels: Vec<u32> = (0..w * h).collect();
+            match order {
+                "reversed" => pixels.reverse(),
+                "windows of 50" => pixels.chunks_mut(50).for_each(&mut shuffle),
+                "shuffled" => shuffle(&mut pixels),
+                _ => {}
+            }
+            let mut worker = Worker::default();
+            for &p in &pixels {
+                let got = lmm1.radiance_in(&ray(p), 0, &mut worker);
+                assert_eq!(
+                    bits(got),
+                    want[p as usize],
+                    "{n} lights, {order}, pixel {p}"
+                );
+            }
+            updates += worker.lmm.updated;
+        }
+    }
+    assert!(updates > 1000, "{updates} group updates");
+}
