@@ -369,15 +369,44 @@ fn light_terms_lanes<L: Lanes>(
         v.resize(padded, 0.0);
     }
     let terms = Terms::<L>::new(m, sp);
-    let f = |j: usize, q: [L; 3]| {
-        q[0].store(&mut out.r[j..]);
-        q[1].store(&mut out.g[j..]);
-        q[2].store(&mut out.b[j..]);
-    };
+    let mut sink = StoreTerms(out);
     if l.plain {
-        terms.each::<false>(l, |_| true, f)
+        terms.each::<false>(l, |_| true, &mut sink)
     } else {
-        terms.each::<true>(l, |_| true, f)
+        terms.each::<true>(l, |_| true, &mut sink)
+    }
+}
+
+/// What [`Terms::each`] does with each block of `Q`: a trait, not a closure,
+/// because a closure does not inherit the caller's AVX target feature, and
+/// one that LLVM does not inline then runs its lanes through calls.
+trait TermSink<L: Lanes> {
+    /// `Q` of the lights `j .. j + L::N`.
+    fn take(&mut self, j: usize, q: [L; 3]);
+}
+
+/// [`light_terms`]'s sink: `Q` stored.
+struct StoreTerms<'a>(&'a mut LightTerms);
+
+impl<L: Lanes> TermSink<L> for StoreTerms<'_> {
+    #[inline(always)]
+    fn take(&mut self, j: usize, q: [L; 3]) {
+        q[0].store(&mut self.0.r[j..]);
+        q[1].store(&mut self.0.g[j..]);
+        q[2].store(&mut self.0.b[j..]);
+    }
+}
+
+/// [`light_sum`]'s sink: `Q w` added to the partial sums.
+struct SumTerms<'a, L: Lanes> {
+    acc: PartialSums<L>,
+    w: &'a [f32],
+}
+
+impl<L: Lanes> TermSink<L> for SumTerms<'_, L> {
+    #[inline(always)]
+    fn take(&mut self, j: usize, q: [L; 3]) {
+        self.acc.add(j, q, L::load(&self.w[j..]));
     }
 }
 
@@ -455,14 +484,16 @@ fn light_sum_lanes<L: Lanes>(
     live: impl Fn(usize) -> bool + Copy,
 ) -> Vec3 {
     let terms = Terms::<L>::new(m, sp);
-    let mut acc = PartialSums::<L>::new();
-    let f = |j: usize, q: [L; 3]| acc.add(j, q, L::load(&w[j..]));
+    let mut sink = SumTerms {
+        acc: PartialSums::<L>::new(),
+        w,
+    };
     if l.plain {
-        terms.each::<false>(l, live, f)
+        terms.each::<false>(l, live, &mut sink)
     } else {
-        terms.each::<true>(l, live, f)
+        terms.each::<true>(l, live, &mut sink)
     }
-    acc.total()
+    sink.acc.total()
 }
 
 /// Formula (1)'s and (2)'s 8 partial sums per channel ([`weighted_sum`]),
@@ -558,7 +589,7 @@ impl<L: Lanes> Terms<L> {
         }
     }
 
-    /// Calls `f(j, Q)` for each block of `L::N` lights from `j` whose
+    /// Gives `sink` `Q` for each block of `L::N` lights from `j` whose
     /// [`LANES`]-block `live` accepts; `FALLOFF` false skips the spot cone
     /// and range window (all 1 for point lights without a range, so the
     /// bits are the same).
@@ -567,7 +598,7 @@ impl<L: Lanes> Terms<L> {
         &self,
         l: &LightArrays,
         live: impl Fn(usize) -> bool,
-        mut f: impl FnMut(usize, [L; 3]),
+        sink: &mut impl TermSink<L>,
     ) {
         let v = |x: f32| L::splat(x);
         let [px, py, pz] = self.p;
@@ -634,7 +665,7 @@ impl<L: Lanes> Terms<L> {
                     on.select(ab.add(spec).mul(eb), q[2]),
                 ];
             }
-            f(j, q);
+            sink.take(j, q);
         }
     }
 }
@@ -1403,9 +1434,14 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let lights = &self.scene.lights;
         if g.seen * 4 >= lights.len() {
             // `Q` in lanes, of the blocks of 8 lights some candidate sees.
-            light_sum(mat, sp, &self.lights, &g.light_w, |b| {
-                g.all_any[b / 8].1 >> (b % 8 * 8) & 0xff != 0
-            })
+            light_sum(
+                mat,
+                sp,
+                &self.lights,
+                &g.light_w,
+                #[inline(always)]
+                |b| g.all_any[b / 8].1 >> (b % 8 * 8) & 0xff != 0,
+            )
         } else {
             // Few are seen (a street lamp's neighbours hide most of the
             // others): those one by one, to the same bits.
