@@ -354,7 +354,6 @@ pub struct Neighbourhood {
     /// id is).
     pub(crate) masks: Vec<u64>,
     flags: Vec<u64>,
-    scratch: Vec<Candidate>,
 }
 
 /// The widest vector [`flag_points`] uses (AVX), to which a neighbourhood's
@@ -899,9 +898,50 @@ impl LightMesh {
         out: &mut Vec<Candidate>,
     ) -> u32 {
         let r2 = radius * radius;
+        let mut n1 = 0;
+        self.lattice_rows(level, p, radius, |y, z, x0, x1| {
+            // Branch-free: which points pass is unpredictable, so every
+            // point is written to spare capacity and kept by bumping the
+            // length.
+            out.reserve((x1 - x0 + 1) as usize);
+            let base = out.len();
+            let spare = out.spare_capacity_mut();
+            let mut kept = 0;
+            for x in x0..=x1 {
+                let c = [x, y, z];
+                let xp = level.point(c);
+                let d = xp - p;
+                let inside = d.length_squared() < r2;
+                n1 += inside as u32;
+                spare[kept].write(Candidate {
+                    cell: c,
+                    x: xp,
+                    slot: NO_SLOT,
+                });
+                kept += (inside & (!one_side | (n_geom.dot(d) >= 0.0))) as usize;
+            }
+            // SAFETY: the first `kept` spare slots were written above.
+            unsafe { out.set_len(base + kept) };
+        });
+        n1
+    }
+
+    /// The rows of `level`'s lattice that may hold points within `radius`
+    /// of `p`: `row(y, z, x0, x1)` for each, in lattice order (z, then y,
+    /// then x). The ranges are widened for rounding, so a point the exact
+    /// test `|x - p|^2 < radius^2` on [`Level::point`] keeps is never left
+    /// out; the caller makes that test.
+    #[inline(always)]
+    fn lattice_rows(
+        &self,
+        level: &Level,
+        p: Vec3,
+        radius: f32,
+        mut row: impl FnMut(u32, u32, u32, u32),
+    ) {
         let u = (p - level.origin) * level.inv_step;
         if !u.is_finite() {
-            return 0;
+            return;
         }
         // The lattice ranges below work in lattice units; the exact test on
         // `Level::point`, in world units. Both round, so the ranges are
@@ -915,15 +955,13 @@ impl LightMesh {
             let l = ceil(u[a] - k).max(0.0);
             let h = floor(u[a] + k).min(level.dims[a] as f32 - 1.0);
             if l > h {
-                return 0;
+                return;
             }
             lo[a] = l as u32;
             hi[a] = h as u32;
         }
-        // Walk the sphere slice by slice: each (z, y) row's x range comes
-        // from the circle's half-chord (widened by a cell for rounding), and
-        // every point is still tested exactly.
-        let mut n1 = 0;
+        // Slice by slice: each (z, y) row's x range comes from the circle's
+        // half-chord (widened by a cell for rounding).
         for z in lo[2]..=hi[2] {
             let dz = (z as f32 - u.z) * level.params.step;
             let rem_z = r2_range - dz * dz;
@@ -939,34 +977,11 @@ impl LightMesh {
                 let half = rem.sqrt() * level.inv_step;
                 let x0 = floor(u.x - half - slop).max(lo[0] as f32) as u32;
                 let x1 = ceil(u.x + half + slop).min(hi[0] as f32) as u32;
-                if x0 > x1 {
-                    continue;
+                if x0 <= x1 {
+                    row(y, z, x0, x1);
                 }
-                // Branch-free: which points pass is unpredictable, so every
-                // point is written to spare capacity and kept by bumping the
-                // length.
-                out.reserve((x1 - x0 + 1) as usize);
-                let base = out.len();
-                let spare = out.spare_capacity_mut();
-                let mut kept = 0;
-                for x in x0..=x1 {
-                    let c = [x, y, z];
-                    let xp = level.point(c);
-                    let d = xp - p;
-                    let inside = d.length_squared() < r2;
-                    n1 += inside as u32;
-                    spare[kept].write(Candidate {
-                        cell: c,
-                        x: xp,
-                        slot: NO_SLOT,
-                    });
-                    kept += (inside & (!one_side | (n_geom.dot(d) >= 0.0))) as usize;
-                }
-                // SAFETY: the first `kept` spare slots were written above.
-                unsafe { out.set_len(base + kept) };
             }
         }
-        n1
     }
 
     /// [`LightMesh::gather`] through `nb`: the same candidates (in lattice
@@ -1002,32 +1017,57 @@ impl LightMesh {
             let u = (p - level.origin) * level.inv_step;
             let slop = level.slop(u, level.params.radius + slack);
             let reach = level.params.radius + slack * 1.01 + level.params.step * 4.0 * slop;
-            let mut around = std::mem::take(&mut nb.scratch);
-            around.clear();
-            self.lattice_ball(level, p, reach, Vec3::ZERO, false, &mut around);
             nb.level = Some(level.key);
             nb.center = p;
             nb.slack2 = slack * slack;
-            nb.xs.clear();
-            nb.ys.clear();
-            nb.zs.clear();
-            nb.cells.clear();
-            for c in &around {
-                nb.xs.push(c.x.x);
-                nb.ys.push(c.x.y);
-                nb.zs.push(c.x.z);
-                nb.cells.push(c.cell);
+            // The points within `reach`, straight into the neighbourhood's
+            // arrays: `lattice_ball`'s set, positions and test, with each
+            // row's y and z (and their squares) computed once. Every point
+            // of a row is written, and kept by advancing the count.
+            let (o, step, reach2) = (level.origin, level.params.step, reach * reach);
+            let Neighbourhood {
+                xs, ys, zs, cells, ..
+            } = nb;
+            // Room for the ball's points (a sphere of `reach` widened by a
+            // cell and a half), grown should rounding ever need more.
+            let k = reach * level.inv_step + 1.5;
+            let room = (4.2 * k * k * k) as usize;
+            for v in [&mut *xs, &mut *ys, &mut *zs] {
+                v.clear();
+                v.resize(room, 0.0);
             }
+            cells.clear();
+            cells.resize(room, [0; 3]);
+            let mut n = 0;
+            self.lattice_rows(level, p, reach, |y, z, x0, x1| {
+                let len = n + (x1 - x0 + 1) as usize;
+                if len > cells.len() {
+                    for v in [&mut *xs, &mut *ys, &mut *zs] {
+                        v.resize(len, 0.0);
+                    }
+                    cells.resize(len, [0; 3]);
+                }
+                let (yp, zp) = (o.y + y as f32 * step, o.z + z as f32 * step);
+                let (dy, dz) = (yp - p.y, zp - p.z);
+                let (dyy, dzz) = (dy * dy, dz * dz);
+                for x in x0..x1 + 1 {
+                    let xp = o.x + x as f32 * step;
+                    let dx = xp - p.x;
+                    (xs[n], ys[n], zs[n], cells[n]) = (xp, yp, zp, [x, y, z]);
+                    n += ((dx * dx + dyy) + dzz < reach2) as usize;
+                }
+            });
+            cells.truncate(n);
             // NaN padding to whole vectors: never inside, never above.
-            let padded = around.len().next_multiple_of(FLAG_LANES);
-            for v in [&mut nb.xs, &mut nb.ys, &mut nb.zs] {
+            let padded = n.next_multiple_of(FLAG_LANES);
+            for v in [xs, ys, zs] {
+                v.truncate(n);
                 v.resize(padded, f32::NAN);
             }
             nb.ids.clear();
-            nb.ids.resize(around.len(), NO_SLOT);
+            nb.ids.resize(n, NO_SLOT);
             nb.masks.clear();
-            nb.masks.resize(around.len() * self.words(), 0);
-            nb.scratch = around;
+            nb.masks.resize(n * self.words(), 0);
         }
         let r2 = level.params.radius * level.params.radius;
         nb.flags.clear();
