@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use crate::accel::{Accelerator, Hit, ShadowHint, surface_at};
 use crate::film::Film;
 use crate::geometry::{Ray, spawn_ray, spawn_segment};
-use crate::lightmesh::{Candidate, Finger, LightMesh, MeshCounters, NO_SLOT, Neighbourhood};
+use crate::lightmesh::{Candidate, Finger, LightMesh, MeshCounters, Neighbourhood};
 use crate::scene::{Light, LightKind, Material, Scene, ValidationError, validate_resolution};
 use crate::simd::Lanes;
 
@@ -1323,6 +1323,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             kept.valid = false;
             let words = mesh.words();
             let Kept { flags, groups, .. } = &mut *kept;
+            let finger = &mut w.finger;
             for word in 0..flags.len() {
                 let (old, new) = (flags[word], nb.kept()[word]);
                 let mut gone = old & !new;
@@ -1335,16 +1336,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 while came != 0 {
                     let s = word * 64 + came.trailing_zeros() as usize;
                     came &= came - 1;
-                    if nb.ids[s] == NO_SLOT {
-                        let (id, ns) = mesh.lookup(level, nb.cell(s), self.accel, &mut w.finger);
-                        mask_ns += ns;
-                        nb.ids[s] = id;
-                        let held = &mut nb.masks[s * words..(s + 1) * words];
-                        for (h, v) in held.iter_mut().zip(mesh.mask(id)) {
-                            *h = v;
-                        }
-                    }
-                    groups.add(&nb.masks[s * words..(s + 1) * words]);
+                    let (held, ns) = mesh.held(nb, level, s, self.accel, finger);
+                    mask_ns += ns;
+                    groups.add(held);
                 }
             }
             groups.step2 = nb.kept().iter().map(|f| f.count_ones()).sum();
@@ -1380,16 +1374,8 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             g.clear(mesh.words());
             g.step2 = step2;
             for c in &w.candidates {
-                let s = c.slot as usize;
-                let held = &mut nb.masks[s * g.words..(s + 1) * g.words];
-                if nb.ids[s] == NO_SLOT {
-                    let (id, ns) = mesh.lookup(level, c.cell, self.accel, &mut w.finger);
-                    mask_ns += ns;
-                    nb.ids[s] = id;
-                    for (h, v) in held.iter_mut().zip(mesh.mask(id)) {
-                        *h = v;
-                    }
-                }
+                let (held, ns) = mesh.held(nb, level, c.slot as usize, self.accel, &mut w.finger);
+                mask_ns += ns;
                 g.add(held);
             }
             g.finish();
@@ -1445,13 +1431,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         } else {
             // Few are seen (a street lamp's neighbours hide most of the
             // others): those one by one, to the same bits.
-            let seen = g.all_any.iter().enumerate().flat_map(|(word, &(_, any))| {
-                std::iter::successors((any != 0).then_some(any), |&b| {
-                    let rest = b & (b - 1);
-                    (rest != 0).then_some(rest)
-                })
-                .map(move |b| word * 64 + b.trailing_zeros() as usize)
-            });
+            let seen = (0..lights.len()).filter(|&i| g.light_w[i] != 0.0);
             weighted_sum_scalar(seen.map(|i| (i, light_term(mat, sp, &lights[i]), g.light_w[i])))
         }
     }
@@ -1618,6 +1598,10 @@ mod tests {
     use super::*;
     use crate::rng::SplitMix64;
 
+    fn bits(v: Vec3) -> [u32; 3] {
+        v.to_array().map(f32::to_bits)
+    }
+
     /// Lights of every kind around a random shading point, with a random
     /// material: case `case` of the light-term tests.
     fn random_case(rng: &mut SplitMix64, case: usize) -> (Vec<Light>, Material, ShadingPoint) {
@@ -1700,8 +1684,8 @@ mod tests {
                 for (i, l) in lights.iter().enumerate() {
                     let want = light_term(&material, &sp, l);
                     assert_eq!(
-                        out.get(i).to_array().map(f32::to_bits),
-                        want.to_array().map(f32::to_bits),
+                        bits(out.get(i)),
+                        bits(want),
                         "case {case} light {i}, {path}"
                     );
                 }
@@ -1732,7 +1716,7 @@ mod tests {
                 .collect();
             let live = |b: usize| w[b * LANES..(b + 1) * LANES].iter().any(|&x| x != 0.0);
             light_terms(&material, &sp, &arrays, &mut q);
-            let want = weighted_sum(&q, &w).to_array().map(f32::to_bits);
+            let want = bits(weighted_sum(&q, &w));
             let scalar = weighted_sum_scalar(
                 (0..lights.len())
                     .filter(|&i| w[i] != 0.0)
@@ -1754,7 +1738,7 @@ mod tests {
             light_terms_portable(&material, &sp, &arrays, &mut q);
             got.push(("after portable terms", weighted_sum(&q, &w)));
             for (path, v) in got {
-                assert_eq!(v.to_array().map(f32::to_bits), want, "case {case}, {path}");
+                assert_eq!(bits(v), want, "case {case}, {path}");
             }
             // Not vacuous: the sum is that of the weighted terms.
             let plain: Vec3 = (0..lights.len())
@@ -1816,11 +1800,7 @@ mod tests {
                 weighted_sum_scalar((0..lights.len()).map(|i| (i, q.get(i), w[i]))),
             ),
         ] {
-            assert_eq!(
-                got.to_array().map(f32::to_bits),
-                want.to_array().map(f32::to_bits),
-                "{path}"
-            );
+            assert_eq!(bits(got), bits(want), "{path}");
         }
     }
 

@@ -421,11 +421,6 @@ impl Neighbourhood {
         &self.flags
     }
 
-    /// Lattice coordinates of point `j`.
-    pub(crate) fn cell(&self, j: usize) -> [u32; 3] {
-        self.cells[j]
-    }
-
     /// The second half of [`LightMesh::gather_near`]: the kept points as
     /// candidates, in order.
     pub(crate) fn push_kept(&self, out: &mut Vec<Candidate>) {
@@ -1133,6 +1128,49 @@ impl LightMesh {
             }
             v = cell.load();
         }
+    }
+
+    /// The mask words of `nb`'s point `s`, looked up through `finger` (and
+    /// traced on first use) unless `nb` holds them already; with the
+    /// nanoseconds this call spent tracing.
+    #[inline(always)]
+    pub(crate) fn held<'n, A: Accelerator>(
+        &self,
+        nb: &'n mut Neighbourhood,
+        level: &Level,
+        s: usize,
+        accel: &A,
+        finger: &mut Finger,
+    ) -> (&'n [u64], u64) {
+        let ns = if nb.ids[s] == NO_SLOT {
+            self.hold(nb, level, s, accel, finger)
+        } else {
+            0
+        };
+        let words = self.words();
+        (&nb.masks[s * words..(s + 1) * words], ns)
+    }
+
+    /// [`LightMesh::held`]'s lookup, for a point `nb` does not hold yet.
+    #[inline(always)]
+    fn hold<A: Accelerator>(
+        &self,
+        nb: &mut Neighbourhood,
+        level: &Level,
+        s: usize,
+        accel: &A,
+        finger: &mut Finger,
+    ) -> u64 {
+        let words = self.words();
+        let (id, ns) = self.lookup(level, nb.cells[s], accel, finger);
+        nb.ids[s] = id;
+        for (h, v) in nb.masks[s * words..(s + 1) * words]
+            .iter_mut()
+            .zip(self.mask(id))
+        {
+            *h = v;
+        }
+        ns
     }
 
     /// Traces the mask of light point `c` (cell `j` of `brick`, which this
