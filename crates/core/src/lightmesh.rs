@@ -1142,35 +1142,18 @@ impl LightMesh {
         accel: &A,
         finger: &mut Finger,
     ) -> (&'n [u64], u64) {
-        let ns = if nb.ids[s] == NO_SLOT {
-            self.hold(nb, level, s, accel, finger)
-        } else {
-            0
-        };
         let words = self.words();
-        (&nb.masks[s * words..(s + 1) * words], ns)
-    }
-
-    /// [`LightMesh::held`]'s lookup, for a point `nb` does not hold yet.
-    #[inline(always)]
-    fn hold<A: Accelerator>(
-        &self,
-        nb: &mut Neighbourhood,
-        level: &Level,
-        s: usize,
-        accel: &A,
-        finger: &mut Finger,
-    ) -> u64 {
-        let words = self.words();
-        let (id, ns) = self.lookup(level, nb.cells[s], accel, finger);
-        nb.ids[s] = id;
-        for (h, v) in nb.masks[s * words..(s + 1) * words]
-            .iter_mut()
-            .zip(self.mask(id))
-        {
-            *h = v;
+        let held = &mut nb.masks[s * words..(s + 1) * words];
+        let mut ns = 0;
+        if nb.ids[s] == NO_SLOT {
+            let id;
+            (id, ns) = self.lookup(level, nb.cells[s], accel, finger);
+            nb.ids[s] = id;
+            for (h, v) in held.iter_mut().zip(self.mask(id)) {
+                *h = v;
+            }
         }
-        ns
+        (held, ns)
     }
 
     /// Traces the mask of light point `c` (cell `j` of `brick`, which this
