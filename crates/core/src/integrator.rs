@@ -1323,7 +1323,6 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             kept.valid = false;
             let words = mesh.words();
             let Kept { flags, groups, .. } = &mut *kept;
-            let finger = &mut w.finger;
             for word in 0..flags.len() {
                 let (old, new) = (flags[word], nb.kept()[word]);
                 let mut gone = old & !new;
@@ -1336,7 +1335,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 while came != 0 {
                     let s = word * 64 + came.trailing_zeros() as usize;
                     came &= came - 1;
-                    let (held, ns) = mesh.held(nb, level, s, self.accel, finger);
+                    let (held, ns) = mesh.held(nb, level, s, self.accel, &mut w.finger);
                     mask_ns += ns;
                     groups.add(held);
                 }
