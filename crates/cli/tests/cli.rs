@@ -289,6 +289,23 @@ fn unknown_builtin_lists_the_builtins() {
 }
 
 #[test]
+fn folders_do_not_hide_builtins() {
+    let dir = TempDir::new("folders");
+    // A folder named like a built-in (say, where its renders go) leaves the
+    // built-in reachable by name; any other folder is refused as not a scene.
+    fs::create_dir_all(dir.path("base")).unwrap();
+    fs::create_dir_all(dir.path("renders")).unwrap();
+    let o = dir.run(&["render", "base", "--width", "16", "-o", "a.png"]);
+    assert_success(&o);
+    assert_eq!(read_png(&dir.path("a.png")).dimensions(), (16, 12));
+    assert_input_error(
+        &dir.run(&["render", "renders", "-o", "b.png"]),
+        &["renders", "folder, not a scene file"],
+    );
+    assert!(!dir.path("b.png").exists());
+}
+
+#[test]
 fn non_finite_numbers_in_toml() {
     let dir = TempDir::new("nonfinite");
     let nan = SCENE_TOML.replace("radius = 1", "radius = nan");

@@ -235,9 +235,11 @@ pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Loaded, S
 }
 
 /// A scene from a command-line argument: the built-in of that name if `arg`
-/// names one and no such file exists, else the file. An argument that is
-/// neither a file nor a built-in is [`SceneError::UnknownBuiltin`] when it has
-/// no extension (a mistyped built-in) and [`SceneError::NotFound`] otherwise.
+/// names one and no such file exists (a folder of that name does not hide
+/// the built-in), else the file. An argument that is neither a file nor a
+/// built-in is [`SceneError::UnknownBuiltin`] when it does not exist and has no
+/// extension (a mistyped built-in), [`SceneError::Read`] when it is a folder,
+/// and [`SceneError::NotFound`] otherwise.
 pub fn resolve(arg: &str) -> Result<Scene, SceneError> {
     resolve_with(arg, &LoadOptions::default()).map(|l| l.scene)
 }
@@ -245,7 +247,7 @@ pub fn resolve(arg: &str) -> Result<Scene, SceneError> {
 /// [`resolve`] with options, keeping the warnings and notes.
 pub fn resolve_with(arg: &str, opts: &LoadOptions) -> Result<Loaded, SceneError> {
     let path = Path::new(arg);
-    if !path.exists() {
+    if !path.is_file() {
         if let Some(scene) = builtin(arg) {
             if opts.camera.is_some() {
                 return Err(SceneError::Invalid {
@@ -261,6 +263,15 @@ pub fn resolve_with(arg: &str, opts: &LoadOptions) -> Result<Loaded, SceneError>
             return Ok(Loaded {
                 animation,
                 ..Loaded::plain(scene)
+            });
+        }
+        if path.is_dir() {
+            return Err(SceneError::Read {
+                file: arg.to_string(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::IsADirectory,
+                    "it is a folder, not a scene file",
+                ),
             });
         }
         if path.extension().is_none() {
