@@ -574,6 +574,13 @@ fn resolution(
     width: Option<u32>,
     height: Option<u32>,
 ) -> Result<(u32, u32), CliError> {
+    for (flag, v) in [("--width", width), ("--height", height)] {
+        if v == Some(0) {
+            return Err(input(format!(
+                "{flag} 0: an image needs at least one pixel on each side"
+            )));
+        }
+    }
     let (cw, ch) = (scene.camera.width as f64, scene.camera.height as f64);
     let scaled = |v: u32, from: f64, to: f64| ((v as f64) * to / from).round().max(1.0) as u32;
     let (w, h) = match (width, height) {

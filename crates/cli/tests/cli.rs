@@ -343,10 +343,13 @@ fn absurd_resolution_is_refused_before_allocating() {
             &["--width", "30000", "--height", "30000"][..],
             "30000x30000",
         ),
-        (&["--height", "0"][..], "1x0"),
     ] {
         let o = dir.run_limited(&[&["render", "--threads", "1"][..], args].concat());
         assert_input_error(&o, &["--width/--height", "resolution", size]);
+    }
+    for flag in ["--width", "--height"] {
+        let o = dir.run(&["render", flag, "0"]);
+        assert_input_error(&o, &[&format!("{flag} 0"), "at least one pixel"]);
     }
     assert_eq!(dir.files(), Vec::<String>::new());
 }
