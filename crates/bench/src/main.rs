@@ -54,6 +54,10 @@ enum Cmd {
         /// Rays per random workload.
         #[arg(long, default_value_t = 1_000_000)]
         rays: usize,
+        /// Triangle counts of the random workloads, comma-separated (5000 fits
+        /// in a core's caches, 100000 does not).
+        #[arg(long, value_delimiter = ',', default_value = "100000")]
+        random_tris: Vec<usize>,
     },
     /// Occlusion cost against segment length, 1% to 100% of the scene diagonal (criterion *).
     Segments {
@@ -133,7 +137,8 @@ fn main() {
             repeat,
             only,
             rays,
-        } => trace(threads, repeat, only.as_deref(), rays),
+            random_tris,
+        } => trace(threads, repeat, only.as_deref(), rays, &random_tris),
         Cmd::Segments {
             scene,
             threads,
@@ -186,11 +191,18 @@ fn time_rays(
     (best, hits)
 }
 
-fn workloads(only: Option<&str>, rays: usize) -> Vec<(Workload, SceneAccel, f64)> {
+fn workloads(
+    only: Option<&str>,
+    rays: usize,
+    random_tris: &[usize],
+) -> Vec<(Workload, SceneAccel, f64)> {
     let wanted = |name: &str| only.is_none_or(|o| name.contains(o));
     let mut out = Vec::new();
-    if wanted("random 100k tris") {
-        let w = random_workload(100_000, rays);
+    for &n in random_tris {
+        if !wanted(&workload::random_name(n)) {
+            continue;
+        }
+        let w = random_workload(n, rays);
         let t = Instant::now();
         let accel = SceneAccel::build(&w.scene);
         out.push((w, accel, t.elapsed().as_secs_f64()));
@@ -226,7 +238,7 @@ fn workloads(only: Option<&str>, rays: usize) -> Vec<(Workload, SceneAccel, f64)
     out
 }
 
-fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize) {
+fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize, random_tris: &[usize]) {
     let pool = pool(threads);
     println!("threads: {threads}, best of {repeat} runs; Mrays/s = rays / wall-clock seconds");
     println!(
@@ -242,7 +254,7 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize) {
         "ratio",
         "agree"
     );
-    for (w, accel, _build) in workloads(only, rays) {
+    for (w, accel, _build) in workloads(only, rays, random_tris) {
         #[cfg(feature = "embree")]
         let em = embree::Embree::build(&w.scene);
         #[cfg(feature = "embree")]

@@ -86,6 +86,15 @@ pub fn random_triangles(n: usize, size: f32, seed: u64) -> Scene {
     }
 }
 
+/// The name of [`random_workload`]`(n_tris, _)`.
+pub fn random_name(n_tris: usize) -> String {
+    if n_tris % 1000 == 0 {
+        format!("random {}k tris", n_tris / 1000)
+    } else {
+        format!("random {n_tris} tris")
+    }
+}
+
 /// Random rays from inside the unit cube in uniform directions (closest hit),
 /// and segments between two random points of the cube (occlusion).
 pub fn random_workload(n_tris: usize, n_rays: usize) -> Workload {
@@ -103,7 +112,7 @@ pub fn random_workload(n_tris: usize, n_rays: usize) -> Workload {
         })
         .collect();
     Workload {
-        name: format!("random {}k tris", n_tris / 1000),
+        name: random_name(n_tris),
         scene,
         closest: RaySet { rays: closest },
         occlusion: RaySet { rays: occlusion },

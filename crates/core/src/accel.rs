@@ -158,11 +158,10 @@ impl TriBlock {
     fn test<L: Lanes>(&self, ray: &Ray, sh: &RayShear, t_max: f32, want_hit: bool) -> BlockTest {
         let [kx, ky, kz] = sh.k;
         let (sx, sy, sz) = (L::splat(sh.s[0]), L::splat(sh.s[1]), L::splat(sh.s[2]));
-        let (ox, oy, oz) = (
-            L::splat(ray.o[kx]),
-            L::splat(ray.o[ky]),
-            L::splat(ray.o[kz]),
-        );
+        // Through an array: `Vec3`'s index is a `match`, a branch that
+        // mispredicts whenever the ray's dominant axis changes.
+        let o = ray.o.to_array();
+        let (ox, oy, oz) = (L::splat(o[kx]), L::splat(o[ky]), L::splat(o[kz]));
         let zero = L::splat(0.0);
         let t_max_v = L::splat(t_max);
         let mut out = BlockTest {
@@ -346,19 +345,15 @@ impl MeshBvh {
                 Some(t)
             },
             #[inline(always)]
-            |first| self.prefetch_block(first),
+            |first| self.block_addr(first),
         );
         best
     }
 
+    /// Where leaf `first`'s block starts, for the traversal's prefetch.
     #[inline(always)]
-    fn prefetch_block(&self, first: u32) {
-        if let Some(b) = self.blocks.get(first as usize) {
-            crate::simd::prefetch(
-                b as *const TriBlock as *const u8,
-                std::mem::size_of::<TriBlock>(),
-            );
-        }
+    fn block_addr(&self, first: u32) -> *const u8 {
+        self.blocks.as_ptr().wrapping_add(first as usize) as *const u8
     }
 
     #[inline(always)]
@@ -382,7 +377,7 @@ impl MeshBvh {
                     != 0
             },
             #[inline(always)]
-            |first| self.prefetch_block(first),
+            |first| self.block_addr(first),
         )
     }
 }
@@ -818,17 +813,10 @@ impl SceneAccel {
         self.occluded_with::<RayBoxesSse>(ray, t_max)
     }
 
-    /// Starts loading the instance at top-level leaf `first`.
+    /// Where top-level leaf `first`'s entry lies, for the traversal's prefetch.
     #[inline(always)]
-    fn prefetch_instance(&self, first: u32) {
-        if let Some(&(i, _)) = self.top_order.get(first as usize) {
-            if let Some(inst) = self.instances.get(i as usize) {
-                crate::simd::prefetch(
-                    inst as *const Instance as *const u8,
-                    std::mem::size_of::<Instance>(),
-                );
-            }
-        }
+    fn top_leaf_addr(&self, first: u32) -> *const u8 {
+        self.top_order.as_ptr().wrapping_add(first as usize) as *const u8
     }
 
     avx_dispatch!(fn intersect_dispatch / intersect_avx2 -> Option<Hit> => intersect_with);
@@ -877,7 +865,7 @@ impl SceneAccel {
                 found.then_some(t_best)
             },
             #[inline(always)]
-            |first| self.prefetch_instance(first),
+            |first| self.top_leaf_addr(first),
         );
         best
     }
@@ -905,7 +893,7 @@ impl SceneAccel {
                 false
             },
             #[inline(always)]
-            |first| self.prefetch_instance(first),
+            |first| self.top_leaf_addr(first),
         )
     }
 }
@@ -980,7 +968,7 @@ impl SceneAccel {
                 false
             },
             #[inline(always)]
-            |first| self.prefetch_instance(first),
+            |first| self.top_leaf_addr(first),
         );
         found
     }

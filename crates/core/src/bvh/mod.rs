@@ -5,9 +5,9 @@
 //! parallel, then collapsed from binary into 8-wide nodes. Traversal tests a
 //! ray against the eight child boxes of a node at once (one AVX2 pass where the
 //! CPU has it, two SSE halves otherwise, with identical results), prefetches
-//! the children it is about to visit, and, for closest-hit queries, visits
-//! children front to back and culls stacked nodes whose entry distance lies
-//! beyond the nearest hit found so far.
+//! the children it pushes, and, for closest-hit queries, visits children front
+//! to back (sorted without branches on the distances) and culls stacked nodes
+//! whose entry distance lies beyond the nearest hit found so far.
 //!
 //! The cost of a segment test grows with the number of nodes whose boxes the
 //! segment meets, so short segments are cheap: criterion (*) of the paper.
@@ -31,6 +31,13 @@ pub const EMPTY_CHILD: u32 = u32::MAX;
 /// median-split levels (below 2^32 primitives), so no path can need more.
 /// `Bvh::validate` checks the bound on the built tree.
 pub const STACK_SIZE: usize = (WIDTH - 1) * (build::MAX_SAH_DEPTH as usize + 34);
+/// Length of the traversal stacks: one more than [`STACK_SIZE`], because a node
+/// writes all its hit children before it takes one of them back off the top.
+const STACK_SLOTS: usize = STACK_SIZE + 1;
+
+/// Bytes that traversal prefetches of a child it is about to visit: a whole
+/// node (256), or a whole triangle block (320).
+const PREFETCH_BYTES: usize = 320;
 
 /// Children per node. Eight children halve the depth of a 4-wide tree, so a
 /// ray visits about half as many nodes; each node's boxes are tested four lanes
@@ -169,6 +176,9 @@ impl<L: Lanes> BoxTest for RayBoxes<L> {
     fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32) {
         let b = &node.bounds;
         let [n0, n1, n2] = self.near;
+        // SAFETY: `new` sets every `near` entry to `2 * axis` or `2 * axis + 1`
+        // with `axis < 3`, so it and its `^ 1` partner index the six rows.
+        let row = |i: usize| unsafe { b.get_unchecked(i) };
         let mut tn_out = [0f32; WIDTH];
         let mut mask = 0u32;
         let zero = L::splat(0.0);
@@ -176,12 +186,12 @@ impl<L: Lanes> BoxTest for RayBoxes<L> {
         let robust = L::splat(ROBUST_FAR);
         let mut c = 0;
         while c < WIDTH {
-            let nx = L::load(&b[n0][c..]).sub(self.o[0]).mul(self.inv[0]);
-            let ny = L::load(&b[n1][c..]).sub(self.o[1]).mul(self.inv[1]);
-            let nz = L::load(&b[n2][c..]).sub(self.o[2]).mul(self.inv[2]);
-            let fx = L::load(&b[n0 ^ 1][c..]).sub(self.o[0]).mul(self.inv[0]);
-            let fy = L::load(&b[n1 ^ 1][c..]).sub(self.o[1]).mul(self.inv[1]);
-            let fz = L::load(&b[n2 ^ 1][c..]).sub(self.o[2]).mul(self.inv[2]);
+            let nx = L::load(&row(n0)[c..]).sub(self.o[0]).mul(self.inv[0]);
+            let ny = L::load(&row(n1)[c..]).sub(self.o[1]).mul(self.inv[1]);
+            let nz = L::load(&row(n2)[c..]).sub(self.o[2]).mul(self.inv[2]);
+            let fx = L::load(&row(n0 ^ 1)[c..]).sub(self.o[0]).mul(self.inv[0]);
+            let fy = L::load(&row(n1 ^ 1)[c..]).sub(self.o[1]).mul(self.inv[1]);
+            let fz = L::load(&row(n2 ^ 1)[c..]).sub(self.o[2]).mul(self.inv[2]);
             let tn = nx.max(ny).max(nz.max(zero));
             let tf = fx.min(fy).min(fz.min(tmax)).mul(robust);
             mask |= tn.le_mask(tf) << c;
@@ -266,20 +276,16 @@ impl Bvh {
         self.nodes.is_empty()
     }
 
-    /// Starts loading the children a ray is about to visit: inner nodes here,
-    /// leaves through the owner's `prefetch_leaf`. Traversal of large trees
-    /// waits on memory more than it computes.
+    /// Starts loading child reference `c`: a node of this tree, or for a leaf
+    /// whatever `leaf_addr` says it reads first. The address is chosen without
+    /// a branch (a branch on the child's kind mispredicts often), and a
+    /// prefetch never faults, so neither address needs a bounds check.
     #[inline(always)]
-    fn prefetch_children(&self, node: &Node, mut mask: u32, prefetch_leaf: &mut impl FnMut(u32)) {
-        while mask != 0 {
-            let c = node.child[mask.trailing_zeros() as usize];
-            mask &= mask - 1;
-            if c & LEAF_BIT != 0 {
-                prefetch_leaf(leaf_range(c).0);
-            } else if let Some(n) = self.nodes.get(c as usize) {
-                crate::simd::prefetch(n as *const Node as *const u8, std::mem::size_of::<Node>());
-            }
-        }
+    fn prefetch_child(&self, c: u32, leaf_addr: &impl Fn(u32) -> *const u8) {
+        let node = self.nodes.as_ptr().wrapping_add(c as usize) as *const u8;
+        let leaf = leaf_addr(c & INDEX_MASK);
+        let at = if c & LEAF_BIT != 0 { leaf } else { node };
+        crate::simd::prefetch(at, PREFETCH_BYTES);
     }
 
     /// Closest-hit traversal from `start` (0 = the root; or a child reference
@@ -292,14 +298,14 @@ impl Bvh {
         start: u32,
         mut t_max: f32,
         mut leaf: impl FnMut(u32, u32, f32) -> Option<f32>,
-        mut prefetch_leaf: impl FnMut(u32),
+        leaf_addr: impl Fn(u32) -> *const u8,
     ) {
         if self.nodes.is_empty() {
             return;
         }
         // Left uninitialised: zeroing 2.5 KiB per ray costs more than a shallow traversal.
-        let mut stack_node = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
-        let mut stack_t = [std::mem::MaybeUninit::<f32>::uninit(); STACK_SIZE];
+        let mut stack_node = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SLOTS];
+        let mut stack_t = [std::mem::MaybeUninit::<f32>::uninit(); STACK_SLOTS];
         let mut sp = 0usize;
         let mut current = start;
         loop {
@@ -312,7 +318,8 @@ impl Bvh {
                 let node = &self.nodes[current as usize];
                 let (tn, mask) = rb.test(node, t_max);
                 if mask != 0 {
-                    self.prefetch_children(node, mask, &mut prefetch_leaf);
+                    // One child is visited at once: no prefetch. Otherwise each
+                    // pushed child is prefetched as it is pushed.
                     let k0 = mask.trailing_zeros() as usize;
                     let rest = mask & (mask - 1);
                     if rest == 0 {
@@ -323,34 +330,46 @@ impl Bvh {
                     if rest & (rest - 1) == 0 {
                         // Two children: the common case, ordered without a sort.
                         let (near, far) = if tn[k0] <= tn[k1] { (k0, k1) } else { (k1, k0) };
+                        self.prefetch_child(node.child[far], &leaf_addr);
                         stack_node[sp].write(node.child[far]);
                         stack_t[sp].write(tn[far]);
                         sp += 1;
                         current = node.child[near];
                         continue;
                     }
-                    // Sort the hit children front to back; push all but the nearest.
-                    let mut order = [(0f32, 0u32); WIDTH];
-                    let mut n = 0;
+                    // Three or more: sort front to back without branches on
+                    // the distances. Each hit child's rank is the number of hit
+                    // children nearer than it, ties going to the lower slot
+                    // (a stable sort); the child of rank r goes to stack slot
+                    // `sp + n - 1 - r`, so the nearest lands on top and is
+                    // popped at once, the others in front-to-back order after it.
+                    let n = mask.count_ones() as usize;
+                    let top = sp + n - 1;
                     let mut m = mask;
                     while m != 0 {
                         let k = m.trailing_zeros() as usize;
                         m &= m - 1;
-                        let item = (tn[k], node.child[k]);
-                        let mut j = n;
-                        while j > 0 && order[j - 1].0 > item.0 {
-                            order[j] = order[j - 1];
-                            j -= 1;
+                        let tk = <B::Lanes as Lanes>::splat(tn[k]);
+                        let mut nearer = 0u32;
+                        let mut tied = 0u32;
+                        let mut c = 0;
+                        while c < WIDTH {
+                            let t = <B::Lanes as Lanes>::load(&tn[c..]);
+                            nearer |= t.lt_mask(tk) << c;
+                            tied |= t.eq_mask(tk) << c;
+                            c += <B::Lanes as Lanes>::N;
                         }
-                        order[j] = item;
-                        n += 1;
+                        let below = (1u32 << k) - 1;
+                        let rank = ((nearer & mask).count_ones()
+                            + (tied & mask & below).count_ones())
+                            as usize;
+                        self.prefetch_child(node.child[k], &leaf_addr);
+                        stack_node[top - rank].write(node.child[k]);
+                        stack_t[top - rank].write(tn[k]);
                     }
-                    for &(t, c) in order[1..n].iter().rev() {
-                        stack_node[sp].write(c);
-                        stack_t[sp].write(t);
-                        sp += 1;
-                    }
-                    current = order[0].1;
+                    sp = top;
+                    // SAFETY: rank 0 was written to `top` just above.
+                    current = unsafe { stack_node[top].assume_init() };
                     continue;
                 }
             }
@@ -379,12 +398,12 @@ impl Bvh {
         start: u32,
         t_max: f32,
         mut leaf: impl FnMut(u32, u32) -> bool,
-        mut prefetch_leaf: impl FnMut(u32),
+        leaf_addr: impl Fn(u32) -> *const u8,
     ) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
-        let mut stack = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SIZE];
+        let mut stack = [std::mem::MaybeUninit::<u32>::uninit(); STACK_SLOTS];
         let mut sp = 0usize;
         let mut current = start;
         loop {
@@ -397,14 +416,19 @@ impl Bvh {
                 let node = &self.nodes[current as usize];
                 let (_, mut mask) = rb.test(node, t_max);
                 if mask != 0 {
-                    self.prefetch_children(node, mask, &mut prefetch_leaf);
-                    current = node.child[mask.trailing_zeros() as usize];
-                    mask &= mask - 1;
+                    // Push every hit child (prefetching it), highest slot first,
+                    // then visit the last one pushed: one loop over the children.
                     while mask != 0 {
-                        stack[sp].write(node.child[mask.trailing_zeros() as usize]);
+                        let k = 31 - mask.leading_zeros();
+                        mask &= !(1 << k);
+                        let c = node.child[k as usize];
+                        self.prefetch_child(c, &leaf_addr);
+                        stack[sp].write(c);
                         sp += 1;
-                        mask &= mask - 1;
                     }
+                    sp -= 1;
+                    // SAFETY: written just above.
+                    current = unsafe { stack[sp].assume_init() };
                     continue;
                 }
             }
