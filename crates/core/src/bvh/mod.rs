@@ -35,8 +35,9 @@ pub const STACK_SIZE: usize = (WIDTH - 1) * (build::MAX_SAH_DEPTH as usize + 34)
 /// writes all its hit children before it takes one of them back off the top.
 const STACK_SLOTS: usize = STACK_SIZE + 1;
 
-/// Bytes that traversal prefetches of a child it is about to visit: a whole
-/// node (256), or a whole triangle block (320).
+/// Bytes that traversal prefetches of a child it pushes: a whole triangle block
+/// (320); for a node (256) it takes one line of the next node too, and for a
+/// top-level leaf some of the entries after its own.
 const PREFETCH_BYTES: usize = 320;
 
 /// Children per node. Eight children halve the depth of a 4-wide tree, so a
@@ -117,7 +118,9 @@ pub(crate) trait BoxTest: Copy {
     /// The lane type that leaf tests use alongside this box test.
     type Lanes: crate::simd::Lanes;
     fn new(ray: &Ray) -> Self;
-    /// Entry distances of the children and the mask of those the ray meets in `[0, t_max]`.
+    /// Entry distances of the children and the mask of those the ray meets in
+    /// `[0, t_max]`. The distance of a lane in the mask is never NaN: the
+    /// closest-hit sort's stack writes rely on it for soundness.
     fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32);
 }
 
@@ -169,9 +172,11 @@ impl<L: Lanes> BoxTest for RayBoxes<L> {
     }
 
     /// Entry distances of the children and the mask of those the ray meets in
-    /// `[0, t_max]`, `L::N` lanes at a time. No closures in here: a closure
-    /// does not inherit the caller's AVX target feature, and its intrinsics
-    /// would then not inline.
+    /// `[0, t_max]`, `L::N` lanes at a time. No closures with intrinsics in
+    /// here: a closure does not inherit the caller's AVX target feature, and
+    /// its intrinsics would then not inline. A hit lane's entry distance is
+    /// never NaN (`le_mask` is false for NaN), which the closest-hit sort
+    /// relies on.
     #[inline(always)]
     fn test(&self, node: &Node, t_max: f32) -> ([f32; WIDTH], u32) {
         let b = &node.bounds;
@@ -318,8 +323,8 @@ impl Bvh {
                 let node = &self.nodes[current as usize];
                 let (tn, mask) = rb.test(node, t_max);
                 if mask != 0 {
-                    // One child is visited at once: no prefetch. Otherwise each
-                    // pushed child is prefetched as it is pushed.
+                    // A lone child is visited at once, unprefetched; with two,
+                    // the far one is prefetched as it is pushed; with more, all.
                     let k0 = mask.trailing_zeros() as usize;
                     let rest = mask & (mask - 1);
                     if rest == 0 {
@@ -343,8 +348,12 @@ impl Bvh {
                     // (a stable sort); the child of rank r goes to stack slot
                     // `sp + n - 1 - r`, so the nearest lands on top and is
                     // popped at once, the others in front-to-back order after it.
+                    // The ranks are 0..n, each once: hit lanes' distances are
+                    // never NaN (`BoxTest::test`'s contract), so `<` and `==` order
+                    // them totally.
                     let n = mask.count_ones() as usize;
                     let top = sp + n - 1;
+                    let mut ranked = 0u32;
                     let mut m = mask;
                     while m != 0 {
                         let k = m.trailing_zeros() as usize;
@@ -363,12 +372,15 @@ impl Bvh {
                         let rank = ((nearer & mask).count_ones()
                             + (tied & mask & below).count_ones())
                             as usize;
+                        ranked |= 1 << rank;
                         self.prefetch_child(node.child[k], &leaf_addr);
                         stack_node[top - rank].write(node.child[k]);
                         stack_t[top - rank].write(tn[k]);
                     }
+                    debug_assert_eq!(ranked, (1u32 << n) - 1, "ranks must cover 0..n");
                     sp = top;
-                    // SAFETY: rank 0 was written to `top` just above.
+                    // SAFETY: the ranks cover 0..n, so slots `sp..=top` were all
+                    // written just above, rank 0 at `top`.
                     current = unsafe { stack_node[top].assume_init() };
                     continue;
                 }
