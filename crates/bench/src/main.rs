@@ -242,7 +242,11 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize, random_
     let pool = pool(threads);
     println!("threads: {threads}, best of {repeat} runs; Mrays/s = rays / wall-clock seconds");
     println!(
-        "{:<18} {:>9} {:>7} {:>9} {:>8} {:>8} {:>6} {:>8} {:>6} {:>8}",
+        "(range: the lowest and highest ours / em-flat ratio of single repetitions, \
+         both timed back to back: how far this machine's noise moves the ratio)"
+    );
+    println!(
+        "{:<18} {:>9} {:>7} {:>9} {:>8} {:>8} {:>6} {:>8} {:>6} {:>8} {:>10}",
         "workload",
         "tris",
         "query",
@@ -252,7 +256,8 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize, random_
         "ratio",
         "em-2lvl",
         "ratio",
-        "agree"
+        "agree",
+        "range"
     );
     for (w, accel, _build) in workloads(only, rays, random_tris) {
         #[cfg(feature = "embree")]
@@ -281,16 +286,23 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize, random_
             }
             let mut best = vec![f64::INFINITY; tracers.len()];
             let mut hits = vec![0u64; tracers.len()];
+            let (mut lo, mut hi) = (f64::INFINITY, 0f64);
             for _ in 0..repeat.max(1) {
+                let mut times = vec![0.0; tracers.len()];
                 for (k, f) in tracers.iter().enumerate() {
                     let (t, h) = time_rays(&pool, set, 1, f.as_ref());
                     best[k] = best[k].min(t);
                     hits[k] = h;
+                    times[k] = t;
+                }
+                if let [ours, flat, ..] = times[..] {
+                    lo = lo.min(flat / ours);
+                    hi = hi.max(flat / ours);
                 }
             }
             let n = set.rays.len() as f64;
             let mrays: Vec<f64> = best.iter().map(|t| n / t / 1e6).collect();
-            let mut cols = vec!["-".to_string(); 5];
+            let mut cols = vec!["-".to_string(); 6];
             if mrays.len() == 3 {
                 cols[0] = format!("{:.2}", mrays[1]);
                 cols[1] = format!("{:.2}x", mrays[0] / mrays[1]);
@@ -301,9 +313,10 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize, random_
                     .map(|&h| (h as f64 - hits[0] as f64).abs())
                     .fold(0.0, f64::max);
                 cols[4] = format!("{:.3}%", 100.0 * (1.0 - disagree / n));
+                cols[5] = format!("{lo:.2}-{hi:.2}");
             }
             println!(
-                "{:<18} {:>9} {:>7} {:>9} {:>8.2} {:>8} {:>6} {:>8} {:>6} {:>8}",
+                "{:<18} {:>9} {:>7} {:>9} {:>8.2} {:>8} {:>6} {:>8} {:>6} {:>8} {:>10}",
                 w.name,
                 tris,
                 query,
@@ -313,7 +326,8 @@ fn trace(threads: usize, repeat: usize, only: Option<&str>, rays: usize, random_
                 cols[1],
                 cols[2],
                 cols[3],
-                cols[4]
+                cols[4],
+                cols[5]
             );
         }
     }
