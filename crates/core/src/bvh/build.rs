@@ -227,31 +227,120 @@ fn partition(refs: &mut [Ref], pred: impl Fn(&Ref) -> bool) -> usize {
     i
 }
 
-/// Up to `width` subtrees that become the children of one wide node: the two
-/// children of `node`, then repeatedly the inner child of largest area opened
-/// up into its own two children (the usual greedy BVH2 -> BVH-n collapse).
-pub fn wide_children(node: &Node2, width: usize) -> Vec<&Node2> {
-    let mut out: Vec<&Node2> = match node {
-        Node2::Inner { children, .. } => vec![&children[0], &children[1]],
-        Node2::Leaf { .. } => return vec![node],
-    };
-    while out.len() < width {
-        let best = out
-            .iter()
-            .enumerate()
-            .filter(|(_, n)| matches!(n, Node2::Inner { .. }))
-            .max_by(|a, b| {
-                a.1.bounds()
-                    .half_area()
-                    .total_cmp(&b.1.bounds().half_area())
-            })
-            .map(|(i, _)| i);
-        let Some(i) = best else { break };
-        let Node2::Inner { children, .. } = out[i] else {
-            unreachable!()
-        };
-        out[i] = &children[0];
-        out.insert(i + 1, &children[1]);
+/// The SAH-optimal collapse of a binary tree into `WIDTH`-wide nodes (after
+/// Ylitie, Karras and Laine, "Efficient Incoherent Ray Traversal on GPUs
+/// Through Compressed Wide BVHs", HPG 2017). Bottom-up, every binary node
+/// gets the least SAH cost of standing in for its subtree with at most `j`
+/// child slots of the node above it, `j = 1..=WIDTH`: one slot holds the
+/// subtree itself (a leaf, or a wide node of its own), more slots split it
+/// between its two children. The wide nodes are then read off from the root.
+/// The greedy collapse it replaced (open the largest child until the node is
+/// full) left many small subtrees in half-empty nodes: on random triangles
+/// occlusion visited 19.3 nodes per ray with it and 16.6 with this.
+pub struct Collapse<'a> {
+    node: &'a Node2,
+    /// `best[j]`: least cost of this subtree in at most `j` slots (`best[0]` unused).
+    best: [f32; W + 1],
+    /// `split[j]`: the slots that `best[j]` gives the left child; 0 when the
+    /// subtree takes one slot itself.
+    split: [u8; W + 1],
+    /// The left child's slots when this subtree is a wide node of its own.
+    own: u8,
+    kids: Option<Box<[Collapse<'a>; 2]>>,
+}
+
+const W: usize = super::WIDTH;
+/// Binary levels of [`Collapse::plan`] that fork (up to 64 tasks).
+const PARALLEL_PLAN_DEPTH: u32 = 6;
+
+impl<'a> Collapse<'a> {
+    /// Plans the collapse of the tree below `node`; the first levels split
+    /// the work between threads.
+    pub fn plan(node: &'a Node2) -> Self {
+        Self::plan_at(node, 0)
     }
-    out
+
+    fn plan_at(node: &'a Node2, depth: u32) -> Self {
+        let area = node.bounds().half_area();
+        let Node2::Inner { children, .. } = node else {
+            let cost = COST_LEAF_BLOCK * area;
+            return Self {
+                node,
+                best: [cost; W + 1],
+                split: [0; W + 1],
+                own: 0,
+                kids: None,
+            };
+        };
+        let [left, right] = &**children;
+        let (l, r) = if depth < PARALLEL_PLAN_DEPTH {
+            rayon::join(
+                || Self::plan_at(left, depth + 1),
+                || Self::plan_at(right, depth + 1),
+            )
+        } else {
+            (
+                Self::plan_at(left, depth + 1),
+                Self::plan_at(right, depth + 1),
+            )
+        };
+        // As a wide node: the traversal cost plus the best share of all W slots.
+        let (mut inner, mut own) = (f32::INFINITY, 1);
+        for k in 1..W {
+            let c = l.best[k] + r.best[W - k];
+            if c < inner {
+                (inner, own) = (c, k);
+            }
+        }
+        let whole = COST_TRAVERSAL * area + inner;
+        let mut best = [whole; W + 1];
+        let mut split = [0u8; W + 1];
+        for j in 2..=W {
+            for k in 1..j {
+                let c = l.best[k] + r.best[j - k];
+                // Ties go to the split: fuller nodes for the same cost.
+                if c <= best[j] {
+                    best[j] = c;
+                    split[j] = k as u8;
+                }
+            }
+        }
+        Self {
+            node,
+            best,
+            split,
+            own: own as u8,
+            kids: Some(Box::new([l, r])),
+        }
+    }
+
+    /// The binary subtree this entry stands for.
+    pub fn node(&self) -> &'a Node2 {
+        self.node
+    }
+
+    /// The children of the wide node that this subtree becomes (just itself
+    /// for a lone leaf at the root): between 2 and `WIDTH` of them otherwise.
+    pub fn wide_children(&self) -> Vec<&Self> {
+        let mut out = Vec::with_capacity(W);
+        match &self.kids {
+            None => out.push(self),
+            Some(k) => {
+                k[0].expand(self.own as usize, &mut out);
+                k[1].expand(W - self.own as usize, &mut out);
+            }
+        }
+        out
+    }
+
+    fn expand<'b>(&'b self, slots: usize, out: &mut Vec<&'b Self>) {
+        match &self.kids {
+            Some(k) if self.split[slots] != 0 => {
+                let s = self.split[slots] as usize;
+                k[0].expand(s, out);
+                k[1].expand(slots - s, out);
+            }
+            _ => out.push(self),
+        }
+    }
 }

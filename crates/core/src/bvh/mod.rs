@@ -2,9 +2,10 @@
 //! acceleration structure.
 //!
 //! Construction: binned SAH over primitive bounds ([`build`]), built in
-//! parallel, then collapsed from binary into 8-wide nodes. Traversal tests a
-//! ray against the eight child boxes of a node at once (one AVX2 pass where the
-//! CPU has it, two SSE halves otherwise, with identical results), prefetches
+//! parallel, then collapsed from binary into 8-wide nodes by the SAH-optimal
+//! collapse ([`build::Collapse`]). Traversal tests a ray against the eight
+//! child boxes of a node at once (one AVX2 pass where the CPU has it, two SSE
+//! halves otherwise, with identical results), prefetches
 //! the children it pushes, and, for closest-hit queries, visits children front
 //! to back (sorted without branches on the distances) and culls stacked nodes
 //! whose entry distance lies beyond the nearest hit found so far.
@@ -18,7 +19,7 @@ use glam::Vec3;
 
 use crate::geometry::{Aabb, ROBUST_FAR, Ray};
 use crate::simd::{F32x4, Lanes};
-use build::{Node2, wide_children};
+use build::{Collapse, Node2};
 
 /// Marks a leaf child. Bits 28..30 hold `count - 1`, bits 0..27 the first index.
 pub const LEAF_BIT: u32 = 1 << 31;
@@ -245,16 +246,15 @@ impl Bvh {
             nodes: vec![Node::empty()],
             bounds: root.bounds(),
         };
-        bvh.flatten(root, 0, sink);
+        bvh.flatten(&Collapse::plan(root), 0, sink);
         bvh
     }
 
-    fn flatten(&mut self, node: &Node2, at: usize, sink: &mut impl LeafSink) {
-        let kids = wide_children(node, WIDTH);
+    fn flatten(&mut self, plan: &Collapse, at: usize, sink: &mut impl LeafSink) {
         let mut out = Node::empty();
         let mut pending = Vec::new();
-        for (slot, kid) in kids.iter().enumerate() {
-            match kid {
+        for (slot, kid) in plan.wide_children().into_iter().enumerate() {
+            match kid.node() {
                 Node2::Leaf {
                     bounds,
                     first,
@@ -267,7 +267,7 @@ impl Bvh {
                     let index = self.nodes.len();
                     self.nodes.push(Node::empty());
                     out.set_child(slot, *bounds, index as u32);
-                    pending.push((*kid, index));
+                    pending.push((kid, index));
                 }
             }
         }
