@@ -227,22 +227,25 @@ fn partition(refs: &mut [Ref], pred: impl Fn(&Ref) -> bool) -> usize {
     i
 }
 
-/// The SAH-optimal collapse of a binary tree into `WIDTH`-wide nodes (after
+/// The collapse of a binary tree into `WIDTH`-wide nodes that minimises the
+/// SAH cost over the choice of which binary nodes become wide nodes (after
 /// Ylitie, Karras and Laine, "Efficient Incoherent Ray Traversal on GPUs
-/// Through Compressed Wide BVHs", HPG 2017). Bottom-up, every binary node
-/// gets the least SAH cost of standing in for its subtree with at most `j`
-/// child slots of the node above it, `j = 1..=WIDTH`: one slot holds the
-/// subtree itself (a leaf, or a wide node of its own), more slots split it
-/// between its two children. The wide nodes are then read off from the root.
-/// The greedy collapse it replaced (open the largest child until the node is
-/// full) left many small subtrees in half-empty nodes: on random triangles
-/// occlusion visited 19.3 nodes per ray with it and 16.6 with this.
+/// Through Compressed Wide BVHs", HPG 2017; the binary leaves are kept as
+/// they are, where the paper may also merge subtrees into leaves).
+/// Bottom-up, every binary node gets the least cost of standing in for its
+/// subtree with at most `j` child slots of the node above it, `j = 1..=WIDTH`:
+/// one slot holds the subtree itself (a leaf, or a wide node of its own), more
+/// slots split it between its two children. The wide nodes are then read off
+/// from the root. Equal costs go to the split (fuller nodes), then to the most
+/// even share of slots, so that degenerate input (boxes of zero area, where
+/// every cost is 0) still gives a shallow tree. The greedy collapse it replaced
+/// (open the largest child until the node is full) left many small subtrees in
+/// half-empty nodes: on random triangles occlusion visited 19.3 nodes per ray
+/// with it and 16.6 with this.
 pub struct Collapse<'a> {
     node: &'a Node2,
-    /// `best[j]`: least cost of this subtree in at most `j` slots (`best[0]` unused).
-    best: [f32; W + 1],
-    /// `split[j]`: the slots that `best[j]` gives the left child; 0 when the
-    /// subtree takes one slot itself.
+    /// `split[j]`: the slots that the plan for at most `j` slots gives the left
+    /// child; 0 when the subtree takes one slot itself.
     split: [u8; W + 1],
     /// The left child's slots when this subtree is a wide node of its own.
     own: u8,
@@ -253,27 +256,36 @@ const W: usize = super::WIDTH;
 /// Binary levels of [`Collapse::plan`] that fork (up to 64 tasks).
 const PARALLEL_PLAN_DEPTH: u32 = 6;
 
+/// The better of two ways to share `j` slots (`k` to the left): lower cost,
+/// then the share nearer an even one.
+fn better(c: f32, k: usize, than: (f32, usize), j: usize) -> bool {
+    let uneven = |k: usize| (2 * k).abs_diff(j);
+    c < than.0 || (c == than.0 && uneven(k) < uneven(than.1))
+}
+
 impl<'a> Collapse<'a> {
     /// Plans the collapse of the tree below `node`; the first levels split
     /// the work between threads.
     pub fn plan(node: &'a Node2) -> Self {
-        Self::plan_at(node, 0)
+        Self::plan_at(node, 0).0
     }
 
-    fn plan_at(node: &'a Node2, depth: u32) -> Self {
+    /// The plan below `node` and its least costs in at most `j` slots (`[0]` unused).
+    fn plan_at(node: &'a Node2, depth: u32) -> (Self, [f32; W + 1]) {
+        // A box too large for `f32` costs the most there is, never NaN.
         let area = node.bounds().half_area();
+        let area = if area.is_finite() { area } else { f32::MAX };
         let Node2::Inner { children, .. } = node else {
-            let cost = COST_LEAF_BLOCK * area;
-            return Self {
+            let plan = Self {
                 node,
-                best: [cost; W + 1],
                 split: [0; W + 1],
                 own: 0,
                 kids: None,
             };
+            return (plan, [COST_LEAF_BLOCK * area; W + 1]);
         };
         let [left, right] = &**children;
-        let (l, r) = if depth < PARALLEL_PLAN_DEPTH {
+        let ((l, lb), (r, rb)) = if depth < PARALLEL_PLAN_DEPTH {
             rayon::join(
                 || Self::plan_at(left, depth + 1),
                 || Self::plan_at(right, depth + 1),
@@ -285,35 +297,38 @@ impl<'a> Collapse<'a> {
             )
         };
         // As a wide node: the traversal cost plus the best share of all W slots.
-        let (mut inner, mut own) = (f32::INFINITY, 1);
+        let mut own = (f32::INFINITY, 0);
         for k in 1..W {
-            let c = l.best[k] + r.best[W - k];
-            if c < inner {
-                (inner, own) = (c, k);
+            let c = lb[k] + rb[W - k];
+            if own.1 == 0 || better(c, k, own, W) {
+                own = (c, k);
             }
         }
-        let whole = COST_TRAVERSAL * area + inner;
+        let whole = COST_TRAVERSAL * area + own.0;
         let mut best = [whole; W + 1];
         let mut split = [0u8; W + 1];
         for j in 2..=W {
+            // Equal to keeping the subtree whole still splits it: fuller nodes.
+            let mut pick = (f32::INFINITY, 0);
             for k in 1..j {
-                let c = l.best[k] + r.best[j - k];
-                // Ties go to the split: fuller nodes for the same cost.
-                if c <= best[j] {
-                    best[j] = c;
-                    split[j] = k as u8;
+                let c = lb[k] + rb[j - k];
+                if pick.1 == 0 || better(c, k, pick, j) {
+                    pick = (c, k);
                 }
             }
+            if pick.0 <= whole {
+                best[j] = pick.0;
+                split[j] = pick.1 as u8;
+            }
         }
-        Self {
+        let plan = Self {
             node,
-            best,
             split,
-            own: own as u8,
+            own: own.1 as u8,
             kids: Some(Box::new([l, r])),
-        }
+        };
+        (plan, best)
     }
-
     /// The binary subtree this entry stands for.
     pub fn node(&self) -> &'a Node2 {
         self.node
@@ -342,5 +357,126 @@ impl<'a> Collapse<'a> {
             }
             _ => out.push(self),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// SAH cost of `plan` as a wide node, read off the wide tree it builds.
+    fn wide_cost(plan: &Collapse) -> f64 {
+        let area = |n: &Node2| n.bounds().half_area() as f64;
+        let mut c = COST_TRAVERSAL as f64 * area(plan.node());
+        for kid in plan.wide_children() {
+            c += match kid.node() {
+                Node2::Leaf { .. } => COST_LEAF_BLOCK as f64 * area(kid.node()),
+                Node2::Inner { .. } => wide_cost(kid),
+            };
+        }
+        c
+    }
+
+    /// SAH cost of the greedy collapse (open the largest child until full).
+    fn greedy_cost(node: &Node2) -> f64 {
+        let area = |n: &Node2| n.bounds().half_area() as f64;
+        let Node2::Inner { children, .. } = node else {
+            unreachable!()
+        };
+        let mut kids: Vec<&Node2> = vec![&children[0], &children[1]];
+        while kids.len() < W {
+            let Some(i) = (0..kids.len())
+                .filter(|&i| matches!(kids[i], Node2::Inner { .. }))
+                .max_by(|&a, &b| area(kids[a]).total_cmp(&area(kids[b])))
+            else {
+                break;
+            };
+            let Node2::Inner { children, .. } = kids[i] else {
+                unreachable!()
+            };
+            kids[i] = &children[0];
+            kids.insert(i + 1, &children[1]);
+        }
+        let mut c = COST_TRAVERSAL as f64 * area(node);
+        for k in kids {
+            c += match k {
+                Node2::Leaf { .. } => COST_LEAF_BLOCK as f64 * area(k),
+                Node2::Inner { .. } => greedy_cost(k),
+            };
+        }
+        c
+    }
+
+    /// Leaves reached from `plan`, and the depth of its wide tree.
+    fn leaves_and_depth(plan: &Collapse) -> (usize, usize) {
+        let kids = plan.wide_children();
+        assert!((2..=W).contains(&kids.len()), "{} children", kids.len());
+        let (mut leaves, mut depth) = (0, 1);
+        for kid in kids {
+            match kid.node() {
+                Node2::Leaf { .. } => leaves += 1,
+                Node2::Inner { .. } => {
+                    let (l, d) = leaves_and_depth(kid);
+                    leaves += l;
+                    depth = depth.max(d + 1);
+                }
+            }
+        }
+        (leaves, depth)
+    }
+
+    fn count_leaves(n: &Node2) -> usize {
+        match n {
+            Node2::Leaf { .. } => 1,
+            Node2::Inner { children, .. } => {
+                count_leaves(&children[0]) + count_leaves(&children[1])
+            }
+        }
+    }
+
+    #[test]
+    fn collapse_keeps_every_leaf_and_costs_no_more_than_greedy() {
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for n in [9, 100, 3000] {
+            let boxes: Vec<Aabb> = (0..n)
+                .map(|_| {
+                    let c = Vec3::new(next(), next(), next());
+                    let e = Vec3::new(next(), next(), next()) * 0.05;
+                    Aabb::new(c - e, c + e)
+                })
+                .collect();
+            for kind in [LeafKind::Blocks, LeafKind::Single] {
+                let (root, _) = build_binary(&boxes, kind);
+                let root = root.unwrap();
+                let plan = Collapse::plan(&root);
+                let (leaves, _) = leaves_and_depth(&plan);
+                assert_eq!(leaves, count_leaves(&root));
+                // The greedy collapse is one of the plans the optimum chose among.
+                let (dp, greedy) = (wide_cost(&plan), greedy_cost(&root));
+                assert!(
+                    dp <= greedy * (1.0 + 1e-5),
+                    "{n} {kind:?}: {dp} > greedy {greedy}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn collapse_of_zero_area_boxes_stays_shallow() {
+        // Every box is one point: every cost is 0 and every choice ties.
+        let boxes = vec![Aabb::new(Vec3::ONE, Vec3::ONE); 4096];
+        let (root, _) = build_binary(&boxes, LeafKind::Single);
+        let root = root.unwrap();
+        let plan = Collapse::plan(&root);
+        let (leaves, depth) = leaves_and_depth(&plan);
+        assert_eq!(leaves, 4096);
+        // 4096 leaves fill four levels of 8; even shares give about that.
+        assert!(depth <= 6, "wide tree {depth} levels deep");
     }
 }

@@ -2,8 +2,8 @@
 //! acceleration structure.
 //!
 //! Construction: binned SAH over primitive bounds ([`build`]), built in
-//! parallel, then collapsed from binary into 8-wide nodes by the SAH-optimal
-//! collapse ([`build::Collapse`]). Traversal tests a ray against the eight
+//! parallel, then collapsed from binary into 8-wide nodes, choosing the wide
+//! nodes for the least SAH cost ([`build::Collapse`]). Traversal tests a ray against the eight
 //! child boxes of a node at once (one AVX2 pass where the CPU has it, two SSE
 //! halves otherwise, with identical results), prefetches
 //! the children it pushes, and, for closest-hit queries, visits children front
