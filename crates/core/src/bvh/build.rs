@@ -436,13 +436,8 @@ mod tests {
 
     #[test]
     fn collapse_keeps_every_leaf_and_costs_no_more_than_greedy() {
-        let mut seed = 12345u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::rng::SplitMix64::new(12345);
+        let mut next = || rng.f32();
         for n in [9, 100, 3000] {
             let boxes: Vec<Aabb> = (0..n)
                 .map(|_| {
