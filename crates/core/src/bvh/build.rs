@@ -5,8 +5,13 @@ use glam::Vec3;
 
 use crate::geometry::Aabb;
 
-/// Number of SAH bins per axis.
+/// SAH bins per axis for triangle blocks.
 const BINS: usize = 32;
+/// SAH bins per axis for the top level's single items, where a node holds
+/// more than [`BINS`] of them: a few thousand boxes of very different sizes,
+/// cheap to bin finely (`street`: 14.2 -> 12.6 top-level node visits per
+/// shadow segment against 32 bins everywhere).
+const BINS_SINGLE: usize = 256;
 /// Subtrees with fewer primitives than this are built on the calling thread.
 const PARALLEL_THRESHOLD: usize = 4096;
 /// Largest leaf of a triangle BVH: one primitive block (8 triangles, one AVX test).
@@ -99,10 +104,26 @@ struct Split {
     axis: usize,
     /// Bins `< bin` go left.
     bin: usize,
+    /// Bins on the axis.
+    bins: usize,
     cost: f32,
 }
 
 fn find_split(refs: &[Ref], centroid_bounds: &Aabb, max_leaf: usize) -> Option<Split> {
+    // Fine bins only where there are more items than coarse ones: the sweep
+    // over empty bins would cost more than it finds.
+    if max_leaf == 1 && refs.len() > BINS {
+        find_split_in::<BINS_SINGLE>(refs, centroid_bounds, max_leaf)
+    } else {
+        find_split_in::<BINS>(refs, centroid_bounds, max_leaf)
+    }
+}
+
+fn find_split_in<const BINS: usize>(
+    refs: &[Ref],
+    centroid_bounds: &Aabb,
+    max_leaf: usize,
+) -> Option<Split> {
     let extent = centroid_bounds.extent();
     let mut best: Option<Split> = None;
     for axis in 0..3 {
@@ -138,7 +159,12 @@ fn find_split(refs: &[Ref], centroid_bounds: &Aabb, max_leaf: usize) -> Option<S
             let cost = acc.half_area() * blocks(n, max_leaf)
                 + right_area[b] * blocks(right_count[b], max_leaf);
             if best.as_ref().is_none_or(|s| cost < s.cost) {
-                best = Some(Split { axis, bin: b, cost });
+                best = Some(Split {
+                    axis,
+                    bin: b,
+                    bins: BINS,
+                    cost,
+                });
             }
         }
     }
@@ -174,9 +200,9 @@ fn build_node(refs: &mut [Ref], first: u32, depth: u32, max_leaf: usize) -> Node
             }
             let axis = s.axis;
             let lo = centroid_bounds.min[axis];
-            let scale = BINS as f32 / centroid_bounds.extent()[axis];
+            let scale = s.bins as f32 / centroid_bounds.extent()[axis];
             partition(refs, |r| {
-                ((((r.centroid[axis] - lo) * scale) as usize).min(BINS - 1)) < s.bin
+                ((((r.centroid[axis] - lo) * scale) as usize).min(s.bins - 1)) < s.bin
             })
         }
         None => {
