@@ -88,7 +88,7 @@ pub fn random_triangles(n: usize, size: f32, seed: u64) -> Scene {
 
 /// The name of [`random_workload`]`(n_tris, _)`.
 pub fn random_name(n_tris: usize) -> String {
-    if n_tris % 1000 == 0 {
+    if n_tris >= 1000 && n_tris % 1000 == 0 {
         format!("random {}k tris", n_tris / 1000)
     } else {
         format!("random {n_tris} tris")

@@ -115,6 +115,8 @@ pub struct TriBlock {
 }
 
 const _: () = assert!(std::mem::size_of::<TriBlock>() == 320);
+// Traversal prefetches this many bytes of a leaf it pushes: the whole block.
+const _: () = assert!(std::mem::size_of::<TriBlock>() <= crate::bvh::PREFETCH_BYTES);
 
 /// Lane-wise outcome of a block test, before any division.
 struct BlockTest {

@@ -9,7 +9,7 @@ use crate::geometry::Aabb;
 const BINS: usize = 32;
 /// SAH bins per axis for the top level's single items, where a node holds
 /// more than [`BINS`] of them: a few thousand boxes of very different sizes,
-/// cheap to bin finely (`street`: 14.2 -> 12.6 top-level node visits per
+/// cheap to bin finely (`street`: 14.2 -> 12.8 top-level node visits per
 /// shadow segment against 32 bins everywhere).
 const BINS_SINGLE: usize = 256;
 /// Subtrees with fewer primitives than this are built on the calling thread.
@@ -322,39 +322,36 @@ impl<'a> Collapse<'a> {
                 Self::plan_at(right, depth + 1),
             )
         };
-        // As a wide node: the traversal cost plus the best share of all W slots.
-        let mut own = (f32::INFINITY, 0);
-        for k in 1..W {
-            let c = lb[k] + rb[W - k];
-            if own.1 == 0 || better(c, k, own, W) {
-                own = (c, k);
+        // The best share of `j` slots between the two children, `j = 2..=W`.
+        let mut share = [(f32::INFINITY, 0usize); W + 1];
+        for (j, pick) in share.iter_mut().enumerate().skip(2) {
+            for k in 1..j {
+                let c = lb[k] + rb[j - k];
+                if pick.1 == 0 || better(c, k, *pick, j) {
+                    *pick = (c, k);
+                }
             }
         }
-        let whole = COST_TRAVERSAL * area + own.0;
+        // As a wide node of its own: the traversal cost plus all W slots shared.
+        let whole = COST_TRAVERSAL * area + share[W].0;
         let mut best = [whole; W + 1];
         let mut split = [0u8; W + 1];
         for j in 2..=W {
             // Equal to keeping the subtree whole still splits it: fuller nodes.
-            let mut pick = (f32::INFINITY, 0);
-            for k in 1..j {
-                let c = lb[k] + rb[j - k];
-                if pick.1 == 0 || better(c, k, pick, j) {
-                    pick = (c, k);
-                }
-            }
-            if pick.0 <= whole {
-                best[j] = pick.0;
-                split[j] = pick.1 as u8;
+            if share[j].0 <= whole {
+                best[j] = share[j].0;
+                split[j] = share[j].1 as u8;
             }
         }
         let plan = Self {
             node,
             split,
-            own: own.1 as u8,
+            own: share[W].1 as u8,
             kids: Some(Box::new([l, r])),
         };
         (plan, best)
     }
+
     /// The binary subtree this entry stands for.
     pub fn node(&self) -> &'a Node2 {
         self.node

@@ -3,9 +3,9 @@
 //!
 //! Construction: binned SAH over primitive bounds ([`build`]), built in
 //! parallel, then collapsed from binary into 8-wide nodes, choosing the wide
-//! nodes for the least SAH cost ([`build::Collapse`]). Traversal tests a ray against the eight
-//! child boxes of a node at once (one AVX2 pass where the CPU has it, two SSE
-//! halves otherwise, with identical results), prefetches
+//! nodes for the least SAH cost ([`build::Collapse`]). Traversal tests a ray
+//! against the eight child boxes of a node at once (one AVX2 pass where the
+//! CPU has it, two SSE halves otherwise, with identical results), prefetches
 //! the children it pushes, and, for closest-hit queries, visits children front
 //! to back (sorted without branches on the distances) and culls stacked nodes
 //! whose entry distance lies beyond the nearest hit found so far.
@@ -39,7 +39,8 @@ const STACK_SLOTS: usize = STACK_SIZE + 1;
 /// Bytes that traversal prefetches of a child it pushes: a whole triangle block
 /// (320); for a node (256) it takes one line of the next node too, and for a
 /// top-level leaf some of the entries after its own.
-const PREFETCH_BYTES: usize = 320;
+pub(crate) const PREFETCH_BYTES: usize = 320;
+const _: () = assert!(std::mem::size_of::<Node>() <= PREFETCH_BYTES);
 
 /// Children per node. Eight children halve the depth of a 4-wide tree, so a
 /// ray visits about half as many nodes; each node's boxes are tested four lanes
