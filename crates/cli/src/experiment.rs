@@ -278,6 +278,7 @@ impl LightPlan {
         let at = |u: f32, v: f32| Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position: self.centre + self.e1 * u + self.e2 * v,
             color: self.color,
             intensity: self.intensity / n as f32,
@@ -479,6 +480,10 @@ fn cost_model(args: CostModelArgs) -> Result<(), CliError> {
     }
     let pool = crate::thread_pool(args.threads)?;
     let mut scene = args.load.load(&args.scene)?.scene;
+    // The paper's cost model is the paper's mesh's, unless asked otherwise.
+    if scene.light_mesh.adaptive.is_none() && args.mesh.mesh_adaptive.is_none() {
+        scene.light_mesh.adaptive = Some(false);
+    }
     args.mesh.apply(&mut scene).map_err(input)?;
     scene
         .validate()

@@ -109,8 +109,9 @@ struct ShadeArgs {
     /// Reference method: stratified samples per light and shading point (a square number).
     #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
     light_samples: u32,
-    /// Radius of the sphere lights: for --method reference (default: the scene's
-    /// soft_light_radius); with lmm/lmm1 and no mesh flag, the mesh radius r = 0.3 R.
+    /// Radius of every light's sphere (default: each light's own, else the scene's
+    /// soft_light_radius, else the median object size / 16); 0 = true points, sharp
+    /// shadows. With --mesh-adaptive off and no mesh flag, the mesh radius r = 0.3 R.
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
     light_radius: Option<f32>,
     #[command(flatten)]
@@ -123,9 +124,11 @@ impl ShadeArgs {
     fn apply(&self, scene: &mut Scene, name: &str) -> Result<RenderSettings, CliError> {
         self.mesh.apply(scene).map_err(input)?;
         if let Some(r) = set_light_radius(scene, self.light_radius)? {
-            // LMM and LMM1 imitate sphere lights of that radius, unless a
-            // mesh flag says otherwise.
+            // The paper's LMM and LMM1 imitate sphere lights of that radius
+            // with one mesh radius, unless a mesh flag says otherwise (the
+            // adaptive mesh follows the lights' radii by itself).
             if self.method.uses_mesh()
+                && scene.light_mesh.adaptive == Some(false)
                 && self.mesh.mesh_step.is_none()
                 && self.mesh.penumbra.is_none()
             {
@@ -280,6 +283,26 @@ pub struct MeshArgs {
     /// Penumbra width instead of a step: r = width / 2, h = r / kI.
     #[arg(long, value_name = "WIDTH", allow_negative_numbers = true)]
     pub penumbra: Option<f32>,
+    /// on (default): penumbrae as wide as the lights' spheres cast them, from
+    /// a pyramid of lattices h, 2h, 4h, ...; off: the paper's method, a box
+    /// average over r = h * kI everywhere.
+    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
+    pub mesh_adaptive: Option<bool>,
+    /// Lattices per level of the adaptive mesh (default: enough for the
+    /// largest light's widest penumbra).
+    #[arg(long, value_name = "N")]
+    pub mesh_levels: Option<u32>,
+    /// Weights of the adaptive mesh's light points: smooth (default) or box.
+    #[arg(long, value_name = "smooth|box")]
+    pub mesh_weights: Option<lightmesh_core::lightmesh::MeshWeights>,
+}
+
+fn parse_on_off(s: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("'{s}' is not on or off")),
+    }
 }
 
 impl MeshArgs {
@@ -290,12 +313,14 @@ impl MeshArgs {
             step: self.mesh_step,
             k: self.mesh_k,
             penumbra: self.penumbra,
+            levels: self.mesh_levels,
             ..Default::default()
         };
         alone.validate().map_err(|e| {
             let flag = match e.path.as_str() {
                 "light_mesh.step" => "--mesh-step",
                 "light_mesh.k" => "--mesh-k",
+                "light_mesh.levels" => "--mesh-levels",
                 _ => "--penumbra",
             };
             format!("{flag}: {}", e.message)
@@ -311,6 +336,15 @@ impl MeshArgs {
         }
         if self.mesh_k.is_some() {
             m.k = self.mesh_k;
+        }
+        if self.mesh_adaptive.is_some() {
+            m.adaptive = self.mesh_adaptive;
+        }
+        if self.mesh_levels.is_some() {
+            m.levels = self.mesh_levels;
+        }
+        if self.mesh_weights.is_some() {
+            m.weights = self.mesh_weights;
         }
         Ok(())
     }
@@ -528,6 +562,25 @@ struct MeshStats {
     updated_share: f64,
     /// CPU seconds summed over threads; masks exact, the rest sampled.
     cpu_time_s: MeshTimes,
+    /// The adaptive mesh's decisions (absent for the paper's mesh).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    adaptive: Option<AdaptiveSummary>,
+}
+
+/// What the adaptive mesh did, per (shading point, light) pair.
+#[derive(Serialize)]
+struct AdaptiveSummary {
+    /// Lattices per level (steps h, 2h, ...) and the kernel weights.
+    lattices_per_level: usize,
+    weights: String,
+    /// Light points computed on each lattice of the pyramids (0 = finest).
+    computed_by_lattice: Vec<u64>,
+    /// Bytes of blocker distances stored with the masks.
+    distance_bytes: u64,
+    /// The decisions: see `lightmesh_core::integrator::AdaptiveStats`.
+    decisions: lightmesh_core::integrator::AdaptiveStats,
+    /// Mean penumbra radius of the pairs near a shadow edge.
+    mean_penumbra_radius: f64,
 }
 
 #[derive(Serialize)]
@@ -594,15 +647,21 @@ fn resolution(
     Ok((w, h))
 }
 
-/// `--light-radius`: checked and made the scene's sphere-light radius.
+/// `--light-radius`: checked and made the radius of every light (and the
+/// scene's default).
 fn set_light_radius(scene: &mut Scene, radius: Option<f32>) -> Result<Option<f32>, CliError> {
     if let Some(r) = radius {
-        if !(r.is_finite() && r > 0.0) {
+        if !(r.is_finite() && r >= 0.0) {
             return Err(input(format!(
-                "--light-radius: {r} is not a positive finite radius"
+                "--light-radius: {r} is not a finite radius >= 0"
             )));
         }
         scene.soft_light_radius = Some(r);
+        for l in &mut scene.lights {
+            if !l.is_directional() {
+                l.radius = Some(r);
+            }
+        }
     }
     Ok(radius)
 }
@@ -793,6 +852,34 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> MeshStats {
             masks: s.time.masks,
             shading: s.time.shading,
         },
+        adaptive: mesh.is_adaptive().then(|| {
+            let depth = mesh.levels().first().map_or(1, |l| mesh.pyramid(l).len());
+            let mut by = vec![0u64; depth];
+            let lattice_of: Vec<usize> = {
+                let mut v = vec![0; mesh.lattices().len()];
+                for l in mesh.levels() {
+                    for (j, &li) in mesh.pyramid(l).iter().enumerate() {
+                        v[li] = j;
+                    }
+                }
+                v
+            };
+            for (li, _, _) in mesh.computed_points() {
+                let j = lattice_of[li];
+                if j >= by.len() {
+                    by.resize(j + 1, 0);
+                }
+                by[j] += 1;
+            }
+            AdaptiveSummary {
+                lattices_per_level: depth,
+                weights: mesh.weights().to_string(),
+                computed_by_lattice: by,
+                distance_bytes: s.mesh.distance_bytes,
+                decisions: s.adaptive,
+                mean_penumbra_radius: s.adaptive.mean_radius(),
+            }
+        }),
     }
 }
 
@@ -855,6 +942,40 @@ fn print_summary(s: &Stats) {
             "  cpu time: masks {:.3} s, gather {:.3} s, step 3 {:.3} s, shading {:.3} s (summed over threads; all but masks sampled)",
             c.masks, c.gather, c.step3, c.shading
         );
+        if let Some(a) = &m.adaptive {
+            let d = &a.decisions;
+            let pairs = (d.hard + d.agreed + d.partial).max(1) as f64;
+            let pct = |x: u64| 100.0 * x as f64 / pairs;
+            let kernels: Vec<String> = d.kernels[..a.lattices_per_level]
+                .iter()
+                .map(|k| k.to_string())
+                .collect();
+            let points: Vec<String> = a
+                .computed_by_lattice
+                .iter()
+                .map(|k| k.to_string())
+                .collect();
+            println!(
+                "  adaptive: {} lattice(s) per level, {} weights; light points by lattice [{}], {} bytes of blocker distances",
+                a.lattices_per_level,
+                a.weights,
+                points.join(", "),
+                a.distance_bytes
+            );
+            println!(
+                "  (point, light) pairs: {:.1}% agreed, {:.1}% hard (formula 1), {:.1}% near an edge (mean penumbra radius {:.4}; kernels by lattice [{}], {} empty; narrow: {} decided by the finest lattice, {} traced with {} segments; {} without a blocker in the cone)",
+                pct(d.agreed),
+                pct(d.hard),
+                pct(d.partial),
+                a.mean_penumbra_radius,
+                kernels.join(", "),
+                d.kernel_empty,
+                d.narrow_agreed,
+                d.narrow_traced,
+                d.narrow_segments,
+                d.no_blocker_in_cone
+            );
+        }
     }
     println!("wrote {}", s.output);
 }

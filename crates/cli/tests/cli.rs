@@ -475,8 +475,20 @@ fn light_mesh_methods_report_the_papers_statistics() {
     for method in ["rrta", "lmm1", "lmm"] {
         let out = format!("{method}.png");
         let stats = format!("{method}.json");
+        // The paper's method (the adaptive mesh has its own test).
         let o = dir.run(&[
-            "render", "base", "--width", "64", "--method", method, "-o", &out, "--stats", &stats,
+            "render",
+            "base",
+            "--width",
+            "64",
+            "--method",
+            method,
+            "--mesh-adaptive",
+            "off",
+            "-o",
+            &out,
+            "--stats",
+            &stats,
         ]);
         assert_success(&o);
         let s = dir.json(&stats);
@@ -670,18 +682,23 @@ fn light_mesh_images_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
-fn reference_method_needs_a_radius_and_takes_one_from_the_flag() {
+fn reference_method_takes_the_radius_from_the_flag_or_a_default() {
     let dir = TempDir::new("reference");
     dir.write("scene.toml", SCENE_TOML);
+    // No radius anywhere: the default (median object size / 16).
     let o = dir.run(&[
         "render",
         "scene.toml",
         "--method",
         "reference",
+        "--light-samples",
+        "4",
+        "--width",
+        "16",
         "-o",
         "a.png",
     ]);
-    assert_input_error(&o, &["soft_light_radius", "--light-radius"]);
+    assert_success(&o);
     let o = dir.run(&[
         "render",
         "scene.toml",
@@ -786,6 +803,7 @@ fn diff_reports_metrics_and_writes_a_heatmap() {
 #[test]
 fn a_light_radius_picks_the_light_mesh() {
     let dir = TempDir::new("radius-mesh");
+    // The paper's mesh imitates sphere lights with one radius, r = 0.3 R.
     let o = dir.run(&[
         "render",
         "base",
@@ -793,6 +811,8 @@ fn a_light_radius_picks_the_light_mesh() {
         "16",
         "--method",
         "lmm1",
+        "--mesh-adaptive",
+        "off",
         "--light-radius",
         "0.5",
         "--stats",
@@ -807,6 +827,33 @@ fn a_light_radius_picks_the_light_mesh() {
         (level["radius"].as_f64().unwrap() - 0.15).abs() < 1e-6,
         "{level}"
     );
+    assert!(s["light_mesh"]["adaptive"].is_null());
+    // The adaptive mesh's finest step is the light radius / 4, and its
+    // pyramid reaches the widest penumbra.
+    for (radius, step, lattices) in [("0.5", 0.125, 2), ("1", 0.25, 2)] {
+        let o = dir.run(&[
+            "render",
+            "base",
+            "--width",
+            "16",
+            "--method",
+            "lmm1",
+            "--light-radius",
+            radius,
+            "--stats",
+            "s.json",
+            "-o",
+            "a.png",
+        ]);
+        assert_success(&o);
+        let s = dir.json("s.json");
+        let mesh = &s["light_mesh"];
+        assert!(
+            (mesh["levels"][0]["step"].as_f64().unwrap() - step).abs() < 1e-6,
+            "{mesh}"
+        );
+        assert_eq!(mesh["adaptive"]["lattices_per_level"], lattices, "{mesh}");
+    }
     // An explicit mesh flag wins.
     let o = dir.run(&[
         "render",

@@ -99,6 +99,61 @@ pub struct LightMeshSettings {
     /// The box the outer level covers; default: the scene's bounds.
     pub bounds: Option<Aabb>,
     pub regions: Vec<MeshRegion>,
+    /// Penumbrae from the lights' sizes (the default, `None` or
+    /// `Some(true)`): each level is a pyramid of lattices `h, 2h, 4h, ...`
+    /// whose masks also keep, per blocked light, how far the blocker is, and
+    /// each light's penumbra at a shading point is as wide as a sphere
+    /// light of its radius casts there (`crate::integrator`'s adaptive LMM).
+    /// `Some(false)`: the paper's method, one lattice per level and
+    /// formula (2)'s box average over the radius `r = h kI`.
+    pub adaptive: Option<bool>,
+    /// Lattices per level of the adaptive mesh (`h` to `2^(levels-1) h`),
+    /// 1 to [`MAX_LEVELS`]; default: enough for the largest light's widest
+    /// penumbra ([`LightMesh::for_scene`]).
+    pub levels: Option<u32>,
+    /// How the adaptive mesh weighs its light points (default
+    /// [`MeshWeights::Smooth`]).
+    pub weights: Option<MeshWeights>,
+}
+
+/// Most lattices per level of an adaptive mesh.
+pub const MAX_LEVELS: u32 = 8;
+
+/// The weight of a light point in the adaptive mesh's average, by its
+/// distance `d` from the centre of a kernel of radius `rho`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum MeshWeights {
+    /// `(1 - d^2 / rho^2)^2`: no band where a point enters or leaves.
+    #[default]
+    Smooth,
+    /// 1 inside, as formula (2) weighs its candidates.
+    Box,
+}
+
+impl MeshWeights {
+    pub fn name(self) -> &'static str {
+        match self {
+            MeshWeights::Smooth => "smooth",
+            MeshWeights::Box => "box",
+        }
+    }
+}
+
+impl std::str::FromStr for MeshWeights {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "smooth" => Ok(MeshWeights::Smooth),
+            "box" => Ok(MeshWeights::Box),
+            _ => Err(format!("unknown mesh weights '{s}' (smooth or box)")),
+        }
+    }
+}
+
+impl std::fmt::Display for MeshWeights {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// A box of the scene with its own mesh density. `step`, `k` and `penumbra`
@@ -175,6 +230,14 @@ impl LightMeshSettings {
         if let Some(b) = &self.bounds {
             check_box("light_mesh.bounds", b)?;
         }
+        if let Some(n) = self.levels {
+            if !(1..=MAX_LEVELS).contains(&n) {
+                return Err(err(
+                    "light_mesh.levels",
+                    format!("{n} lattices per level is not in 1..={MAX_LEVELS}"),
+                ));
+            }
+        }
         for (i, r) in self.regions.iter().enumerate() {
             let p = |f: &str| format!("light_mesh.regions[{i}].{f}");
             check_box(&p("bounds"), &r.bounds)?;
@@ -238,12 +301,24 @@ impl Level {
         params: LevelParams,
         path: &str,
     ) -> Result<Self, ValidationError> {
+        Self::padded(name, bounds, params, params.k, path)
+    }
+
+    /// [`Level::new`] with room for spheres of `reach` steps around points
+    /// on the box's faces.
+    fn padded(
+        name: String,
+        bounds: Aabb,
+        params: LevelParams,
+        reach: f32,
+        path: &str,
+    ) -> Result<Self, ValidationError> {
         let h = params.step as f64;
         // Lattice points sit at `bounds.min + (j + 1/2) h`: half a step off the
         // box's faces, where the scene's own planes often lie. `pad` more
         // points on each side cover the interpolation sphere of points on the
         // box's faces.
-        let pad = params.k.ceil() as f64 + 1.0;
+        let pad = reach.ceil() as f64 + 1.0;
         let ext = bounds.extent().as_dvec3();
         let mut dims = [0u32; 3];
         for (a, d) in dims.iter_mut().enumerate() {
@@ -304,6 +379,12 @@ impl Level {
             * (u.abs().max_element()
                 + self.origin.abs().max_element() * self.inv_step
                 + radius * self.inv_step)
+    }
+
+    /// What tells this lattice from every other lattice of every mesh.
+    #[inline]
+    pub(crate) fn key(&self) -> (u64, usize) {
+        self.key
     }
 
     /// Lattice points along each axis.
@@ -421,6 +502,12 @@ impl Neighbourhood {
         &self.flags
     }
 
+    /// Position of point `s`.
+    #[inline]
+    pub(crate) fn point(&self, s: usize) -> Vec3 {
+        Vec3::new(self.xs[s], self.ys[s], self.zs[s])
+    }
+
     /// The second half of [`LightMesh::gather_near`]: the kept points as
     /// candidates, in order.
     pub(crate) fn push_kept(&self, out: &mut Vec<Candidate>) {
@@ -458,6 +545,9 @@ pub struct MeshCounters {
     pub bytes: u64,
     /// Of `bytes`, the stored masks' words.
     pub mask_bytes: u64,
+    /// Of `bytes`, the blocker distances stored with the masks (adaptive
+    /// mesh only).
+    pub distance_bytes: u64,
 }
 
 /// What changed between the frame a mesh was filled for and the next one
@@ -604,9 +694,19 @@ impl SweptBox {
 
 /// The light mesh: levels, their sparse storage, and the lights it masks.
 pub struct LightMesh {
-    /// Regions first, smallest first (later first among equal volumes); the
-    /// outer level last.
+    /// Every lattice: first the levels, regions first, smallest first (later
+    /// first among equal volumes), the outer level last; then the coarser
+    /// lattices of the adaptive mesh's pyramids.
     levels: Vec<Level>,
+    /// How many of `levels` are levels (the rest are coarser lattices).
+    primary: usize,
+    /// Per level, its pyramid: indices into `levels` of its lattices with
+    /// steps `h, 2h, 4h, ...` (just itself for the paper's mesh).
+    pyramids: Vec<Vec<usize>>,
+    /// Whether the masks carry blocker distances ([`LightMesh::blocker`]).
+    distances: bool,
+    /// The adaptive mesh's kernel weights.
+    weights: MeshWeights,
     /// Whether the last level is the outer one (not for a scene without
     /// geometry and no box given).
     has_outer: bool,
@@ -616,6 +716,113 @@ pub struct LightMesh {
     store: Store,
     computed: AtomicU64,
     segments: AtomicU64,
+}
+
+/// `scene.light_mesh` with what it leaves out and the scene decides filled
+/// in: the step `h` (of the outer level, which regions inherit) and, for the
+/// adaptive mesh, the lattices per level.
+///
+/// - The paper's mesh: `h` is the median object size over
+///   [`DEFAULT_STEPS_PER_OBJECT`].
+/// - The adaptive mesh: `h` is the smallest light radius over
+///   [`DEFAULT_STEPS_PER_LIGHT_RADIUS`], but at least the median object
+///   size over [`FINEST_STEPS_PER_OBJECT`] (a tiny lamp's penumbrae are
+///   traced by rays, not resolved by a vast mesh); with no light of any
+///   size, as the paper's. The pyramids are deep enough that their coarsest
+///   kernels ([`kernel_steps`]) hold the widest penumbra of the largest light
+///   (a blocker half way to it: the kernel radius `KERNEL_SCALE R`) from the
+///   finest step of any level.
+///
+/// Either way `h` is never finer than the lattice can hold over the outer
+/// box (a few tiny objects in a vast scene).
+pub fn resolved_settings(scene: &Scene) -> LightMeshSettings {
+    resolve_settings(scene, &scene.light_mesh)
+}
+
+/// [`resolved_settings`] of `settings` in place of the scene's.
+pub fn resolve_settings(scene: &Scene, settings: &LightMeshSettings) -> LightMeshSettings {
+    let mut settings = settings.clone();
+    let adaptive = settings.adaptive.unwrap_or(true);
+    let k = settings.k.unwrap_or(DEFAULT_K);
+    let radii: Vec<f32> = scene
+        .light_radii()
+        .into_iter()
+        .filter(|&r| r > 0.0)
+        .collect();
+    let r_min = radii.iter().copied().reduce(f32::min);
+    let r_max = radii.iter().copied().reduce(f32::max);
+    if settings.step.is_none() && settings.penumbra.is_none() {
+        let extent = settings
+            .bounds
+            .unwrap_or_else(|| scene.bounds())
+            .extent()
+            .max_element();
+        let reach = if adaptive { KERNEL_REACH * k } else { k };
+        let finest = extent / (MAX_AXIS_POINTS as f32 - 2.0 * (reach.ceil() + 1.0) - 4.0) * 1.01;
+        let typical = typical_object_size(scene);
+        settings.step = match (adaptive, r_min, typical) {
+            (true, Some(r), d) => Some(
+                (r / DEFAULT_STEPS_PER_LIGHT_RADIUS)
+                    .max(d.map_or(0.0, |d| d / FINEST_STEPS_PER_OBJECT))
+                    .max(finest),
+            ),
+            (_, _, Some(d)) => Some((d / DEFAULT_STEPS_PER_OBJECT).max(finest)),
+            _ => None,
+        };
+    }
+    if adaptive && settings.levels.is_none() {
+        // The finest step of any level.
+        let step_of = |step: Option<f32>, penumbra: Option<f32>, k: f32| {
+            step.or(penumbra.map(|w| w / (2.0 * k)))
+        };
+        let outer = step_of(settings.step, settings.penumbra, k);
+        let finest = settings
+            .regions
+            .iter()
+            .filter_map(|r| step_of(r.step, r.penumbra, r.k.unwrap_or(k)).or(outer))
+            .chain(outer)
+            .reduce(f32::min);
+        if let (Some(h), Some(r)) = (finest, r_max) {
+            // Lattice j holds kernels up to `2 kernel_steps(k) 2^j h`.
+            let widest = KERNEL_SCALE * r / (2.0 * kernel_steps(k) * h);
+            let n = 1.0 + widest.max(1.0).log2().ceil();
+            settings.levels = Some((n as u32).clamp(1, MAX_LEVELS));
+        }
+    }
+    settings
+}
+
+/// With no step given, the adaptive mesh's `h` is the smallest light radius
+/// over this: its finest kernels ([`kernel_steps`]) then hold the penumbrae
+/// of blockers a tenth of the way to the light and beyond.
+pub const DEFAULT_STEPS_PER_LIGHT_RADIUS: f32 = 4.0;
+/// The adaptive mesh's default `h` is at least the median object size over
+/// this.
+pub const FINEST_STEPS_PER_OBJECT: f32 = 64.0;
+/// An adaptive kernel of radius `rho` reaches `rho` from its centre, which
+/// is at most `KERNEL_SHIFT_MAX rho` from the shading point.
+pub const KERNEL_SHIFT_MAX: f32 = 3.0;
+/// Kernel radius over penumbra radius for the default (smooth) weights: the
+/// kernel whose shadow edge has the spread of a sphere light's (see
+/// `crate::integrator`'s adaptive LMM).
+pub const KERNEL_SCALE: f32 = 1.5;
+/// How far, in `kI h`, the lattices of an adaptive level must reach past
+/// its box: the largest kernel of a lattice, `2 kernel_steps(kI) h`,
+/// shifted by up to [`KERNEL_SHIFT_MAX`] times its radius.
+pub const KERNEL_REACH: f32 = (1.0 + KERNEL_SHIFT_MAX) * 2.0 * KERNEL_STEPS_PER_K;
+/// An adaptive kernel of radius `rho` uses the coarsest lattice whose step
+/// `h` has `rho >= kernel_steps(kI) h`, so it averages about
+/// `4/3 pi kernel_steps^3` light points or more (33 for the default kI),
+/// at most 8 times that: with fewer, the average of a blotchy shadow (a
+/// canopy's) is itself blotchy (`docs/PERFORMANCE.md`, "Penumbrae from the
+/// lights' sizes").
+pub const KERNEL_STEPS_PER_K: f32 = 1.0;
+
+/// The smallest kernel radius, in steps, of a lattice: [`KERNEL_STEPS_PER_K`]
+/// times `kI`.
+#[inline]
+pub fn kernel_steps(k: f32) -> f32 {
+    KERNEL_STEPS_PER_K * k
 }
 
 /// Median world bounding-box diagonal of `scene`'s objects (`None` when
@@ -695,6 +902,50 @@ fn light_visible<A: Accelerator>(
     }
 }
 
+/// Relative precision of the blocker distances of [`LightMesh::blocker`]:
+/// a share `u` of the segment is kept as the byte `255 + 16 log2 u`
+/// (`2^(1/16)`, 4.4 %, apart), from `u = 2^-15.9` up.
+pub const BLOCKER_PRECISION: f32 = 0.044;
+
+/// The byte of [`LightMesh::blocker`] for the share `u` of a segment, in
+/// `1..=255` (0 is "seen").
+#[inline]
+fn encode_blocker(u: f32) -> u8 {
+    let q = 255.0 + 16.0 * u.max(1e-30).log2();
+    // NaN (a segment of no length) goes to the far end.
+    if q.is_nan() {
+        255
+    } else {
+        q.round().clamp(1.0, 255.0) as u8
+    }
+}
+
+#[inline]
+fn decode_blocker(q: u8) -> Option<f32> {
+    static TABLE: std::sync::OnceLock<[f32; 256]> = std::sync::OnceLock::new();
+    let t = TABLE.get_or_init(|| std::array::from_fn(|q| ((q as f32 - 255.0) / 16.0).exp2()));
+    (q != 0).then(|| t[q as usize])
+}
+
+/// The blocker byte of a blocked segment from `x` to `light`: where the
+/// nearest hit lies on it, as a share of its length ([`encode_blocker`]).
+/// The closest hit, not the occlusion test's first, so that the byte is a
+/// function of the segment alone (the occlusion test's answer depends on
+/// its hints).
+fn blocker_distance<A: Accelerator>(light: (Vec3, bool), x: Vec3, accel: &A) -> u8 {
+    let (l, directional) = light;
+    if directional {
+        // Parallel light has no size: its distance is never read.
+        return 255;
+    }
+    let v = l - x;
+    let len = v.length();
+    let t = accel
+        .intersect(&Ray::new(x, v / len), len)
+        .map_or(len, |h| h.t);
+    encode_blocker(t / len)
+}
+
 thread_local! {
     /// Per light, what last blocked a mask segment traced on this thread
     /// ([`Accelerator::occluded_hinted`]): a worker traces the light points
@@ -751,6 +1002,21 @@ impl LightMesh {
         lights: &[Light],
     ) -> Result<Self, ValidationError> {
         settings.validate()?;
+        let adaptive = settings.adaptive.unwrap_or(true);
+        let depth = if adaptive {
+            settings.levels.unwrap_or(1) as usize
+        } else {
+            1
+        };
+        // An adaptive level's lattices hold the kernels of points on its
+        // box's faces (shifted towards the light): `KERNEL_REACH` steps.
+        let lattice = |name: String, bounds: Aabb, params: LevelParams, path: &str| {
+            if adaptive {
+                Level::padded(name, bounds, params, KERNEL_REACH * params.k, path)
+            } else {
+                Level::new(name, bounds, params, path)
+            }
+        };
         let outer_box = settings.bounds.unwrap_or(scene_bounds);
         let k = settings.k.unwrap_or(DEFAULT_K);
         let auto_step = {
@@ -781,7 +1047,7 @@ impl LightMesh {
                 (None, Some(_)) => format!("light_mesh.regions[{i}].penumbra"),
                 (None, None) => format!("light_mesh.regions[{i}].bounds"),
             };
-            levels.push(Level::new(r.name.clone(), r.bounds, params, &path)?);
+            levels.push(lattice(r.name.clone(), r.bounds, params, &path)?);
         }
         // Smallest first; `sort_by` is stable, so reverse first to put the
         // later of two equal volumes first.
@@ -794,7 +1060,7 @@ impl LightMesh {
             } else {
                 "light_mesh.step"
             };
-            let mut outer_level = Level::new("outer".into(), outer_box, outer, path)?;
+            let mut outer_level = lattice("outer".into(), outer_box, outer, path)?;
             // Shading points a hair outside the scene's bounds (rounding of the
             // hit point) still belong to the outer level.
             if settings.bounds.is_none() {
@@ -803,13 +1069,43 @@ impl LightMesh {
             }
             levels.push(outer_level);
         }
+        // The pyramids: each level's coarser lattices, over the same box.
+        let primary = levels.len();
+        let mut pyramids = Vec::with_capacity(primary);
+        for li in 0..primary {
+            let mut pyramid = vec![li];
+            for j in 1..depth {
+                let base = &levels[li];
+                let step = base.params.step * (1u32 << j) as f32;
+                let params = LevelParams {
+                    step,
+                    k: base.params.k,
+                    radius: step * base.params.k,
+                };
+                let name = format!("{} ({}h)", base.name, 1u32 << j);
+                let (bounds, path) = (base.bounds, format!("light_mesh.levels ({name})"));
+                pyramid.push(levels.len());
+                levels.push(lattice(name, bounds, params, &path)?);
+            }
+            pyramids.push(pyramid);
+        }
         set_keys(&mut levels);
-        let store = Store::new(lights.len());
+        // Per light a byte of blocker distance, eight to a word.
+        let extra = if adaptive {
+            lights.len().div_ceil(8)
+        } else {
+            0
+        };
+        let store = Store::new(lights.len(), extra);
         for l in &mut levels {
             store.plant(&mut l.tree);
         }
         Ok(Self {
             levels,
+            primary,
+            pyramids,
+            distances: adaptive,
+            weights: settings.weights.unwrap_or_default(),
             has_outer,
             lights: lights.iter().map(light_key).collect(),
             store,
@@ -821,24 +1117,62 @@ impl LightMesh {
     /// The mesh of `scene.light_mesh` over `scene`'s geometry and lights.
     /// Without a step or penumbra, `h` is the median of the objects' world
     /// bounding-box diagonals over [`DEFAULT_STEPS_PER_OBJECT`].
+    ///
+    /// The adaptive mesh (the default) takes what it is not given from the
+    /// lights' radii ([`resolved_settings`]).
     pub fn for_scene(scene: &Scene) -> Result<Self, ValidationError> {
-        let mut settings = scene.light_mesh.clone();
-        let bounds = scene.bounds();
-        if settings.step.is_none() && settings.penumbra.is_none() {
-            let k = settings.k.unwrap_or(DEFAULT_K);
-            // Never finer than the lattice can hold over the outer box (a
-            // few tiny objects in a vast scene).
-            let extent = settings.bounds.unwrap_or(bounds).extent().max_element();
-            let finest = extent / (MAX_AXIS_POINTS as f32 - 2.0 * (k.ceil() + 1.0) - 4.0) * 1.01;
-            settings.step =
-                typical_object_size(scene).map(|d| (d / DEFAULT_STEPS_PER_OBJECT).max(finest));
-        }
-        Self::new(&settings, bounds, &scene.lights)
+        Self::for_scene_with(scene, &scene.light_mesh)
+    }
+
+    /// [`LightMesh::for_scene`] with `settings` in place of the scene's.
+    pub fn for_scene_with(
+        scene: &Scene,
+        settings: &LightMeshSettings,
+    ) -> Result<Self, ValidationError> {
+        Self::new(
+            &resolve_settings(scene, settings),
+            scene.bounds(),
+            &scene.lights,
+        )
+    }
+
+    /// The paper's mesh for `scene` ([`LightMeshSettings::adaptive`] off),
+    /// whatever its settings say: what the GPU's LMM1 renders.
+    pub fn paper_for_scene(scene: &Scene) -> Result<Self, ValidationError> {
+        let settings = LightMeshSettings {
+            adaptive: Some(false),
+            ..scene.light_mesh.clone()
+        };
+        Self::for_scene_with(scene, &settings)
     }
 
     /// The levels, regions first (smallest first), the outer level last.
     pub fn levels(&self) -> &[Level] {
+        &self.levels[..self.primary]
+    }
+
+    /// Every lattice: the levels, then the adaptive pyramids' coarser
+    /// lattices ([`LightMesh::pyramid`]). [`LightMesh::computed_points`]
+    /// and [`SweptPoint::level`] index into these.
+    pub fn lattices(&self) -> &[Level] {
         &self.levels
+    }
+
+    /// The lattices of `level`'s pyramid, finest (`level` itself) first,
+    /// each step twice the last: indices into [`LightMesh::lattices`].
+    pub fn pyramid(&self, level: &Level) -> &[usize] {
+        &self.pyramids[level.key.1]
+    }
+
+    /// How the adaptive mesh weighs its light points.
+    pub fn weights(&self) -> MeshWeights {
+        self.weights
+    }
+
+    /// Whether this is the adaptive mesh ([`LightMeshSettings::adaptive`]):
+    /// pyramids of lattices, and blocker distances in the masks.
+    pub fn is_adaptive(&self) -> bool {
+        self.distances
     }
 
     /// The outer level's parameters (`None` for an empty scene).
@@ -848,12 +1182,12 @@ impl LightMesh {
 
     /// The outer level (`None` for a scene without geometry and no box).
     pub fn outer_level(&self) -> Option<&Level> {
-        self.levels.last().filter(|_| self.has_outer)
+        self.levels().last().filter(|_| self.has_outer)
     }
 
     /// The regions' levels, smallest first.
     pub fn regions(&self) -> &[Level] {
-        &self.levels[..self.levels.len() - self.has_outer as usize]
+        &self.levels[..self.primary - self.has_outer as usize]
     }
 
     /// Number of lights the masks cover.
@@ -863,13 +1197,13 @@ impl LightMesh {
 
     /// Words per mask: `ceil(nL / 64)`.
     pub fn words(&self) -> usize {
-        self.store.words
+        self.store.mask_words
     }
 
     /// The level that applies at `p`: the smallest region containing it, else
     /// the outer level; `None` outside the mesh.
     pub fn level_at(&self, p: Vec3) -> Option<&Level> {
-        self.levels.iter().find(|l| l.bounds.contains(p))
+        self.levels().iter().find(|l| l.bounds.contains(p))
     }
 
     /// Steps 1 and 2 at shading point `p` with geometric normal `n_geom`:
@@ -977,6 +1311,30 @@ impl LightMesh {
                 }
             }
         }
+    }
+
+    /// Calls `f(cell, x, d2)` for every lattice point `x` of `level` with
+    /// `d2 = |x - c|^2 < rho^2`, in lattice order (the same test as
+    /// [`LightMesh::gather`]'s, without the side).
+    #[inline]
+    pub(crate) fn ball(
+        &self,
+        level: &Level,
+        c: Vec3,
+        rho: f32,
+        mut f: impl FnMut([u32; 3], Vec3, f32),
+    ) {
+        let r2 = rho * rho;
+        self.lattice_rows(level, c, rho, |y, z, x0, x1| {
+            for x in x0..=x1 {
+                let cell = [x, y, z];
+                let xp = level.point(cell);
+                let d2 = (xp - c).length_squared();
+                if d2 < r2 {
+                    f(cell, xp, d2);
+                }
+            }
+        });
     }
 
     /// [`LightMesh::gather`] through `nb`: the same candidates (in lattice
@@ -1178,7 +1536,7 @@ impl LightMesh {
             }
         }
         let reset = Reset(cell);
-        let mask = self.evaluate(level.point(c), accel);
+        let mask = self.trace_value(level.point(c), accel);
         let value = self.store.put(brick, j, &mask);
         std::mem::forget(reset);
         cell.publish(value);
@@ -1189,10 +1547,23 @@ impl LightMesh {
     /// The words of mask `id`: bit `i % 64` of word `i / 64` is `N^x(i)`.
     #[inline]
     pub fn mask(&self, id: u32) -> impl Iterator<Item = u64> + '_ {
-        self.store
-            .mask(id)
+        self.store.mask(id)[..self.store.mask_words]
             .iter()
             .map(|w| w.load(Ordering::Relaxed))
+    }
+
+    /// Where the segment from the light point of mask `id` to light `i` is
+    /// blocked, as a share of its length (the nearest blocker's distance
+    /// from the point over the point's distance to the light, to within
+    /// [`BLOCKER_PRECISION`]): `None` where the light is seen, or the mesh
+    /// keeps no distances (the paper's mesh, directional lights).
+    #[inline]
+    pub fn blocker(&self, id: u32, i: usize) -> Option<f32> {
+        if !self.distances {
+            return None;
+        }
+        let w = self.store.mask(id)[self.store.mask_words + i / 8].load(Ordering::Relaxed);
+        decode_blocker((w >> (8 * (i % 8))) as u8)
     }
 
     /// Word `word` of mask `id`: bits `64 word ..` of `N^x`.
@@ -1202,14 +1573,47 @@ impl LightMesh {
     }
 
     /// `N^x(i) = V(i, x)` for every light: one shadow segment from the free
-    /// point `x` to each light.
+    /// point `x` to each light; [`LightMesh::words`] words.
     pub fn evaluate<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
-        let mut mask = vec![0u64; self.store.words];
+        let mut mask = self.trace_value(x, accel);
+        mask.truncate(self.store.mask_words);
+        mask
+    }
+
+    /// The blocker distances of [`LightMesh::evaluate`]`(x)`: per light,
+    /// what [`LightMesh::blocker`] gives for the mask stored at `x` (`None`
+    /// where the light is seen, and for the paper's mesh).
+    pub fn evaluate_blockers<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<Option<f32>> {
+        let value = self.trace_value(x, accel);
+        (0..self.lights.len())
+            .map(|i| self.value_blocker(&value, i))
+            .collect()
+    }
+
+    /// [`LightMesh::blocker`] of light `i` in a stored value.
+    fn value_blocker(&self, value: &[u64], i: usize) -> Option<f32> {
+        if !self.distances {
+            return None;
+        }
+        decode_blocker((value[self.store.mask_words + i / 8] >> (8 * (i % 8))) as u8)
+    }
+
+    /// Every blocker distance of mask `id` ([`LightMesh::blocker`] of each
+    /// light).
+    pub fn blockers(&self, id: u32) -> Vec<Option<f32>> {
+        (0..self.lights.len())
+            .map(|i| self.blocker(id, i))
+            .collect()
+    }
+
+    /// What a light point stores: its mask and, for the adaptive mesh, the
+    /// blocker distance of each blocked light ([`LightMesh::blocker`]), a
+    /// byte per light.
+    fn trace_value<A: Accelerator>(&self, x: Vec3, accel: &A) -> Vec<u64> {
+        let mut mask = vec![0u64; self.store.value_words];
         with_hints(self.lights.len(), |hints| {
             for (i, (&light, hint)) in self.lights.iter().zip(hints).enumerate() {
-                if light_visible(light, x, accel, hint) {
-                    mask[i / 64] |= 1 << (i % 64);
-                }
+                self.trace_bit(&mut mask, i, light, x, accel, hint);
             }
         });
         self.segments
@@ -1217,8 +1621,39 @@ impl LightMesh {
         mask
     }
 
+    /// Bit `i` of `value` (a mask and, for the adaptive mesh, its
+    /// distances) for `light` (light `i`'s [`light_key`]) at `x`: traced and
+    /// set or cleared, with the blocker's distance byte.
+    #[inline]
+    fn trace_bit<A: Accelerator>(
+        &self,
+        value: &mut [u64],
+        i: usize,
+        light: (Vec3, bool),
+        x: Vec3,
+        accel: &A,
+        hint: &mut ShadowHint,
+    ) {
+        let visible = light_visible(light, x, accel, hint);
+        let bit = 1u64 << (i % 64);
+        if visible {
+            value[i / 64] |= bit;
+        } else {
+            value[i / 64] &= !bit;
+        }
+        if self.distances {
+            let q = if visible {
+                0
+            } else {
+                blocker_distance(light, x, accel)
+            };
+            let (w, shift) = (self.store.mask_words + i / 8, 8 * (i % 8));
+            value[w] = (value[w] & !(0xff << shift)) | (q as u64) << shift;
+        }
+    }
+
     /// Every light point whose mask has been computed: (index into
-    /// [`LightMesh::levels`], lattice coordinates, mask id). For tests and
+    /// [`LightMesh::lattices`], lattice coordinates, mask id). For tests and
     /// tools; it walks the whole storage.
     pub fn computed_points(&self) -> Vec<(usize, [u32; 3], u32)> {
         let mut all = Vec::new();
@@ -1241,7 +1676,8 @@ impl LightMesh {
             nodes: c.nodes as u64,
             blocks: c.blocks as u64,
             bytes: (c.bytes + size_of::<Self>()) as u64,
-            mask_bytes: (c.masks * self.store.words * 8) as u64,
+            mask_bytes: (c.masks * self.store.mask_words * 8) as u64,
+            distance_bytes: (c.masks * (self.store.value_words - self.store.mask_words) * 8) as u64,
         }
     }
 }
@@ -1494,19 +1930,28 @@ impl LightMesh {
 
         let mut levels: Vec<Level> = self.levels.iter().map(Level::empty_copy).collect();
         set_keys(&mut levels);
-        let store = Store::new(change.lights.len());
+        let store = Store::new(
+            change.lights.len(),
+            self.store.value_words - self.store.mask_words,
+        );
         for l in &mut levels {
             store.plant(&mut l.tree);
         }
         let next = LightMesh {
             levels,
+            primary: self.primary,
+            pyramids: self.pyramids.clone(),
+            distances: self.distances,
+            weights: self.weights,
             has_outer: self.has_outer,
             lights: plan.keys,
             store,
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
         };
-        let words = self.store.words;
+        // A point's crossing bits are a mask's words; its value, the mask and
+        // its distances.
+        let (words, value_words) = (self.store.mask_words, self.store.value_words);
         let limit = (RETRACE_MAX_SHARE as f64 * self.lights.len() as f64) as u32;
         let moved_bits = &plan.moved_bits;
         let keys = &next.lights;
@@ -1525,7 +1970,7 @@ impl LightMesh {
         let (kept, masks_retraced, bits_retraced) = bricks
             .par_iter()
             .map_init(
-                || vec![0u64; words],
+                || vec![0u64; value_words],
                 |mask, r| {
                     let pts = &points[r.clone()];
                     let cross = &crossing[r.start * words..r.end * words];
@@ -1538,8 +1983,8 @@ impl LightMesh {
                         if n > limit {
                             continue;
                         }
-                        for (w, v) in mask.iter_mut().zip(self.mask(p.id)) {
-                            *w = v;
+                        for (w, v) in mask.iter_mut().zip(self.store.mask(p.id)) {
+                            *w = v.load(Ordering::Relaxed);
                         }
                         // Retrace the moved lights' bits and the crossed ones.
                         with_hints(keys.len(), |hints| {
@@ -1549,11 +1994,7 @@ impl LightMesh {
                                     let b = todo.trailing_zeros() as usize;
                                     todo &= todo - 1;
                                     let i = wi * 64 + b;
-                                    if light_visible(keys[i], p.x, accel, &mut hints[i]) {
-                                        mask[wi] |= 1 << b;
-                                    } else {
-                                        mask[wi] &= !(1 << b);
-                                    }
+                                    next.trace_bit(mask, i, keys[i], p.x, accel, &mut hints[i]);
                                 }
                             }
                         });
@@ -1597,7 +2038,7 @@ impl LightMesh {
     pub fn swept_bits(&self, change: &FrameChange) -> Result<Vec<SweptPoint>, ValidationError> {
         let plan = self.carry_plan(change)?;
         let (points, crossing) = self.crossings(&plan.test);
-        let w = self.store.words;
+        let w = self.store.mask_words;
         Ok(points
             .iter()
             .zip(crossing.chunks_exact(w))
@@ -1628,7 +2069,7 @@ impl LightMesh {
             boxes.extend(SweptBox::new(b, i)?);
         }
         let keys: Vec<(Vec3, bool)> = change.lights.iter().map(light_key).collect();
-        let words = self.store.words;
+        let words = self.store.mask_words;
         // The lights that moved (their bits are retraced) and those that did
         // not (their segments are tested against the swept boxes).
         let mut moved = 0;
@@ -1851,8 +2292,16 @@ mod tests {
     struct HalfSpace;
 
     impl Accelerator for HalfSpace {
-        fn intersect(&self, _: &Ray, _: f32) -> Option<crate::accel::Hit> {
-            unreachable!("masks only trace occlusion")
+        /// Where an occluded segment is blocked (for the adaptive mesh's
+        /// distances): a share of it that the segment decides.
+        fn intersect(&self, ray: &Ray, t_max: f32) -> Option<crate::accel::Hit> {
+            self.occluded(ray, t_max).then(|| crate::accel::Hit {
+                t: t_max * (0.1 + 0.8 * (ray.o.x * 17.0).sin().abs()),
+                instance: 0,
+                prim: 0,
+                b1: 0.0,
+                b2: 0.0,
+            })
         }
         fn occluded(&self, ray: &Ray, _: f32) -> bool {
             ((ray.o.x * 371.0 + ray.o.y * 113.0 + ray.o.z * 57.0) + ray.d.z * 31.0).sin() > 0.0
@@ -1868,6 +2317,7 @@ mod tests {
             .map(|i| Light {
                 kind: LightKind::Point,
                 range: None,
+                radius: None,
                 position: Vec3::new((i as f32).sin() * 3.0, 2.0, (i as f32).cos() * 3.0),
                 color: Vec3::ONE,
                 intensity: 1.0,
@@ -1952,6 +2402,7 @@ mod tests {
         let lights = vec![Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position: Vec3::new(0.0, 5.0, 0.0),
             color: Vec3::ONE,
             intensity: 1.0,

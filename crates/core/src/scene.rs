@@ -70,6 +70,12 @@ pub struct Light {
     /// nothing, with the smooth window `clamp(1 - (d / range)^4, 0, 1)` of
     /// `KHR_lights_punctual`. `None`: unlimited (the paper's point light).
     pub range: Option<f32>,
+    /// Radius of the sphere a point or spot light really is: the soft-shadow
+    /// methods (the adaptive light mesh, the reference) give it penumbrae
+    /// of the width such a sphere casts; 0 is a true point, with sharp
+    /// shadows in every method. `None`: the scene's default
+    /// ([`Scene::light_radius`]). Directional lights have no radius.
+    pub radius: Option<f32>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -102,6 +108,7 @@ impl Light {
             intensity,
             kind: LightKind::Point,
             range: None,
+            radius: None,
         }
     }
 
@@ -258,6 +265,10 @@ pub const MAX_IMAGE_SIDE: u32 = 32_768;
 pub const MAX_PIXELS: u64 = 1 << 27;
 /// Largest `max_depth`.
 pub const MAX_DEPTH: u32 = 64;
+/// A light without a radius in a scene without `soft_light_radius` is a
+/// sphere of the median object size (bounding-box diagonal) over this: a
+/// lamp of about 0.1 m among objects of 1.5 m, whatever the scene's units.
+pub const DEFAULT_LIGHT_RADIUS_DIVISOR: f32 = 16.0;
 /// Most vertices or triangles in one mesh, and most objects in a scene: what
 /// the BVH's 28-bit leaf references can address.
 pub const MAX_MESH_ELEMENTS: usize = 1 << 28;
@@ -550,6 +561,14 @@ impl Scene {
                     ));
                 }
             }
+            if let Some(r) = l.radius {
+                if !(r.is_finite() && r >= 0.0) {
+                    return Err(err(
+                        format!("lights[{i}].radius"),
+                        format!("{r} is not a finite radius >= 0"),
+                    ));
+                }
+            }
             match l.kind {
                 LightKind::Point => {}
                 LightKind::Spot {
@@ -586,6 +605,37 @@ impl Scene {
             };
             b.union(local.transformed(&o.world_from_object))
         })
+    }
+
+    /// The radius of light `i` ([`Light::radius`]): its own, else the
+    /// scene's `soft_light_radius`, else the median size of the objects
+    /// over [`DEFAULT_LIGHT_RADIUS_DIVISOR`] (1 without objects). 0 for a
+    /// directional light. [`Scene::light_radii`] gives them all at once.
+    pub fn light_radius(&self, i: usize) -> f32 {
+        self.radii_with(|| crate::lightmesh::typical_object_size(self).unwrap_or(1.0))[i]
+    }
+
+    /// [`Scene::light_radius`] of every light.
+    pub fn light_radii(&self) -> Vec<f32> {
+        let size = std::cell::OnceCell::new();
+        self.radii_with(|| {
+            *size.get_or_init(|| crate::lightmesh::typical_object_size(self).unwrap_or(1.0))
+        })
+    }
+
+    fn radii_with(&self, typical: impl Fn() -> f32) -> Vec<f32> {
+        self.lights
+            .iter()
+            .map(|l| {
+                if l.is_directional() {
+                    0.0
+                } else {
+                    l.radius
+                        .or(self.soft_light_radius)
+                        .unwrap_or_else(|| typical() / DEFAULT_LIGHT_RADIUS_DIVISOR)
+                }
+            })
+            .collect()
     }
 
     /// Total triangle count over all objects (instances counted each time).

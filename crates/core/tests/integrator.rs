@@ -107,6 +107,7 @@ fn lambert_follows_inverse_square_and_cosine_falloff() {
     let lamp = Light {
         kind: LightKind::Point,
         range: None,
+        radius: None,
         position: Vec3::new(0.0, 2.0, 0.0),
         color: Vec3::new(1.0, 0.5, 0.25),
         intensity: 30.0,

@@ -126,10 +126,13 @@ fn one_light() -> Vec<Light> {
     vec![light(Vec3::new(0.0, LIGHT_Y, 0.0), 50.0)]
 }
 
+/// The paper's mesh (these tests check its statistics and formula (2); the
+/// adaptive mesh's are in `adaptive.rs`).
 fn mesh_settings(step: f32, k: f32) -> LightMeshSettings {
     LightMeshSettings {
         step: Some(step),
         k: Some(k),
+        adaptive: Some(false),
         ..Default::default()
     }
 }

@@ -182,22 +182,30 @@ fn the_image_does_not_depend_on_the_thread_count() {
 }
 
 #[test]
-fn needs_a_light_radius_and_square_sample_counts() {
+fn takes_each_lights_radius_or_the_default_and_needs_square_sample_counts() {
+    let method = Method::Reference { samples: 16 };
+    // No radius anywhere: the median object size over the default divisor.
     let s = floating_sphere(None);
-    let accel = SceneAccel::build(&s);
-    let settings = RenderSettings {
+    let typical = lightmesh_core::lightmesh::typical_object_size(&s).unwrap();
+    let default = typical / lightmesh_core::scene::DEFAULT_LIGHT_RADIUS_DIVISOR;
+    assert_eq!(s.light_radii(), vec![default]);
+    let by_default = render_method(&s, method);
+    assert!(by_default.pixels == render_method(&floating_sphere(Some(default)), method).pixels);
+    // A light's own radius wins over the scene's.
+    let mut own = floating_sphere(Some(0.1));
+    own.lights[0].radius = Some(default);
+    assert!(by_default.pixels == render_method(&own, method).pixels);
+    // Radius 0: a point light, RRTA's image exactly.
+    let mut point = floating_sphere(Some(0.5));
+    point.lights[0].radius = Some(0.0);
+    assert!(render_method(&point, method).pixels == render_method(&point, Method::Rrta).pixels);
+    let bad = RenderSettings {
         width: 8,
         height: 8,
         spp: 1,
-        method: Method::Reference { samples: 16 },
-    };
-    let e = render(&s, &accel, &settings, &AtomicUsize::new(0)).unwrap_err();
-    assert_eq!(e.path, "soft_light_radius");
-    let s = floating_sphere(Some(0.5));
-    let settings = RenderSettings {
         method: Method::Reference { samples: 10 },
-        ..settings
     };
-    let e = render(&s, &accel, &settings, &AtomicUsize::new(0)).unwrap_err();
+    let accel = SceneAccel::build(&point);
+    let e = render(&point, &accel, &bad, &AtomicUsize::new(0)).unwrap_err();
     assert_eq!(e.path, "light-samples");
 }

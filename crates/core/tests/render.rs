@@ -96,6 +96,7 @@ fn busy_scene(soup_size: usize) -> Scene {
         Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position: Vec3::new(4.0, 7.0, 5.0),
             color: Vec3::new(1.0, 0.95, 0.85),
             intensity: 160.0,
@@ -103,6 +104,7 @@ fn busy_scene(soup_size: usize) -> Scene {
         Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position: Vec3::new(-6.0, 5.0, 3.0),
             color: Vec3::new(0.55, 0.65, 1.0),
             intensity: 70.0,
@@ -110,6 +112,7 @@ fn busy_scene(soup_size: usize) -> Scene {
         Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position: Vec3::new(2.0, 6.0, -3.0),
             color: Vec3::new(1.0, 0.75, 0.5),
             intensity: 70.0,

@@ -950,7 +950,8 @@ impl GpuRenderer {
         if self.geometry.geometry.signature != Signature::of(scene) {
             self.geometry = GeometryBuffers::new(&self.device, scene, &self.limits)?;
         }
-        let mesh = LightMesh::for_scene(scene)?;
+        // The paper's LMM1 (the adaptive mesh is not on the GPU yet).
+        let mesh = LightMesh::paper_for_scene(scene)?;
         let (levels, table_entries) = level_records(&mesh);
         let res = self.settings.cube_resolution;
         let (lights, views) = light_views(scene, res, width, height);

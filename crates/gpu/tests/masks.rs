@@ -82,7 +82,7 @@ fn compare(name: &str, scene: &Scene, res: u32) -> Option<Agreement> {
     assert!(points.len() as u64 <= timings.stats.light_points);
     assert_eq!(timings.stats.overflow, 0);
     let accel = SceneAccel::build(&scene);
-    let mesh = LightMesh::for_scene(&scene).unwrap();
+    let mesh = LightMesh::paper_for_scene(&scene).unwrap();
     let levels = mesh.levels();
 
     // Every light point the CPU's LMM1 looks up at this resolution lies in

@@ -172,6 +172,7 @@ fn light(position: [f64; 3], color: [f32; 3], intensity: f32) -> Light {
     Light {
         kind: LightKind::Point,
         range: None,
+        radius: None,
         position: DVec3::from_array(position).as_vec3(),
         color: Vec3::from_array(color),
         intensity,

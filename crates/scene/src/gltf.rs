@@ -2172,6 +2172,7 @@ impl Builder {
             intensity,
             kind,
             range,
+            radius: None,
         });
         Ok(())
     }

@@ -187,6 +187,10 @@ pub struct LightDesc {
     pub range: Option<Spanned<f64>>,
     pub inner_cone_deg: Option<Spanned<f64>>,
     pub outer_cone_deg: Option<Spanned<f64>>,
+    /// Radius of the sphere a point or spot light is (default: the
+    /// scene's `soft_light_radius`, else the default of
+    /// `lightmesh_core::scene::Scene::light_radius`); 0 is a true point.
+    pub radius: Option<Spanned<f64>>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
@@ -224,6 +228,8 @@ pub struct LightGridDesc {
     pub count: Spanned<[u32; 3]>,
     pub color: Option<Spanned<Vec3OrScalar>>,
     pub intensity: Spanned<f64>,
+    /// Radius of every light of the grid, as `[[lights]]`'s `radius`.
+    pub radius: Option<Spanned<f64>>,
 }
 
 /// `[animation]`: keyframe tracks, played at `fps` (default 24) for
@@ -323,6 +329,9 @@ pub struct ImportDesc {
     pub transform: Option<Spanned<TransformDesc>>,
     pub lights: Option<bool>,
     pub light_units: Option<Spanned<String>>,
+    /// Radius of every light of the file (glTF and OBJ lights have no
+    /// size), as `[[lights]]`'s `radius`.
+    pub light_radius: Option<Spanned<f64>>,
     pub material: Option<Spanned<String>>,
     #[serde(default)]
     pub materials: BTreeMap<String, Spanned<String>>,
@@ -364,6 +373,13 @@ pub struct LightMeshDesc {
     pub bounds: Option<Spanned<BoundsDesc>>,
     #[serde(default)]
     pub regions: Vec<Spanned<MeshRegionDesc>>,
+    /// `false`: the paper's method (a box average of radius `r = h kI`
+    /// everywhere) instead of penumbrae from the lights' sizes.
+    pub adaptive: Option<bool>,
+    /// Lattices per level of the adaptive mesh (`h, 2h, 4h, ...`).
+    pub levels: Option<Spanned<i64>>,
+    /// The adaptive mesh's weights: `"smooth"` (default) or `"box"`.
+    pub weights: Option<Spanned<String>>,
 }
 
 /// An axis-aligned box, `{ min = [x, y, z], max = [x, y, z] }`; `min` may not
@@ -461,6 +477,32 @@ impl LightMeshDesc {
                 })
                 .transpose()?,
             regions,
+            adaptive: self.adaptive,
+            levels: match &self.levels {
+                Some(n) => {
+                    let max = lightmesh_core::lightmesh::MAX_LEVELS;
+                    match u32::try_from(*n.get_ref()) {
+                        Ok(v) if (1..=max).contains(&v) => Some(v),
+                        _ => {
+                            return Err(Invalid::new(
+                                p("levels"),
+                                format!("{} lattices per level is not in 1..={max}", n.get_ref()),
+                            )
+                            .at(n.span()));
+                        }
+                    }
+                }
+                None => None,
+            },
+            weights: self
+                .weights
+                .as_ref()
+                .map(|w| {
+                    w.get_ref()
+                        .parse()
+                        .map_err(|e: String| Invalid::new(p("weights"), e).at(w.span()))
+                })
+                .transpose()?,
         })
     }
 
@@ -1405,6 +1447,11 @@ fn light(i: usize, l: &Spanned<LightDesc>) -> R<Light> {
         }
         None => None,
     };
+    let radius = match &l.radius {
+        Some(r) if kind_is_directional(&kind) => return Err(refuses("radius", r.span())),
+        Some(r) => Some(light_radius(r, || p("radius"))?),
+        None => None,
+    };
     Ok(Light {
         position,
         color: l
@@ -1415,7 +1462,13 @@ fn light(i: usize, l: &Spanned<LightDesc>) -> R<Light> {
         intensity: non_negative(&l.intensity, || p("intensity"))? as f32,
         kind,
         range,
+        radius,
     })
+}
+
+/// A light's `radius`: finite and >= 0, within `f32`.
+fn light_radius(r: &Spanned<f64>, path: impl FnOnce() -> String) -> R<f32> {
+    Ok(non_negative(r, path)? as f32)
 }
 
 fn kind_is_directional(k: &LightKind) -> bool {
@@ -1446,16 +1499,20 @@ fn light_grid(i: usize, g: &Spanned<LightGridDesc>, lights: &mut Vec<Light>) -> 
         .map_or(Ok(DVec3::ONE), |c| color(c, || p("color")))?
         .as_vec3();
     let intensity = non_negative(&g.intensity, || p("intensity"))? as f32;
+    let radius = g
+        .radius
+        .as_ref()
+        .map(|r| light_radius(r, || p("radius")))
+        .transpose()?;
     let n = DVec3::new(count[0] as f64, count[1] as f64, count[2] as f64);
     for z in 0..count[2] {
         for y in 0..count[1] {
             for x in 0..count[0] {
                 let t = (DVec3::new(x as f64, y as f64, z as f64) + 0.5) / n;
-                lights.push(Light::point(
-                    (min + (max - min) * t).as_vec3(),
-                    color,
-                    intensity,
-                ));
+                lights.push(Light {
+                    radius,
+                    ..Light::point((min + (max - min) * t).as_vec3(), color, intensity)
+                });
             }
         }
     }
@@ -1812,16 +1869,30 @@ impl SceneFile {
             )
             .at(span.clone()));
         }
+        let radius = d
+            .light_radius
+            .as_ref()
+            .map(|r| light_radius(r, || p("light_radius")))
+            .transpose()?;
         let remap =
             |imported: &Material| all.or_else(|| by_name.get(&imported.name).map(|(id, _)| *id));
-        Ok(Ok(crate::import::place(
+        let first_light = scene.lights.len();
+        let placed = crate::import::place(
             part,
             &path.display().to_string(),
             to_affine(transform),
             d.lights.unwrap_or(true),
             remap,
             scene,
-        )))
+        );
+        if let Some(r) = radius {
+            for l in &mut scene.lights[first_light..] {
+                if !l.is_directional() {
+                    l.radius = Some(r);
+                }
+            }
+        }
+        Ok(Ok(placed))
     }
 
     /// The scene of this file alone (no imports), validated.

@@ -392,6 +392,7 @@ fn convert(doc: ReferenceScene) -> Result<Scene, Invalid> {
         lights.push(Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position: vec3(|| format!("lights[{i}].position"), l.position)?,
             color: vec3(|| format!("lights[{i}].color"), l.color)?,
             intensity: num(|| format!("lights[{i}].intensity"), l.intensity)?,

@@ -44,6 +44,8 @@ const LAMP_HEAD_BOTTOM: f64 = 5.88;
 const LAMP_LIGHT_GAP: f64 = 0.08;
 const LAMP_INTENSITY: f32 = 55.0;
 const LAMP_COLOR: [f32; 3] = [1.0, 0.8, 0.55];
+/// Radius of a lamp's light: a bulb that fits the gap under the head.
+const LAMP_RADIUS: f32 = 0.07;
 /// Trees at |x| = TREE_X, every TREE_STEP metres.
 const TREE_X: f64 = 8.7;
 const TREE_STEP: f64 = 12.0;
@@ -602,6 +604,7 @@ fn lamps(p: &mut Parts, n: usize) {
         p.lights.push(Light {
             kind: LightKind::Point,
             range: None,
+            radius: Some(LAMP_RADIUS),
             position: m.transform_point3(lamp_light()).as_vec3(),
             color: Vec3::from_array(LAMP_COLOR),
             intensity: LAMP_INTENSITY,

@@ -297,6 +297,7 @@ k = 3
                     penumbra: Some(0.1),
                 },
             ],
+            ..Default::default()
         }
     );
 }

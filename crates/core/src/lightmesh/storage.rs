@@ -260,8 +260,10 @@ impl Cell<'_> {
 /// Storage of one light mesh: the heap and its counters.
 pub(super) struct Store {
     heap: Heap,
-    /// Words per mask.
-    pub(super) words: usize,
+    /// Words per stored value: a mask and what comes with it.
+    pub(super) value_words: usize,
+    /// Of these, the mask's: `ceil(nL / 64)`.
+    pub(super) mask_words: usize,
     brick_words: usize,
     nodes: AtomicUsize,
     bricks: AtomicUsize,
@@ -282,11 +284,15 @@ pub(super) struct StoreCounts {
 }
 
 impl Store {
-    pub(super) fn new(lights: usize) -> Self {
-        let words = lights.div_ceil(64).max(1);
+    /// Storage for masks of `lights` bits, each followed by `extra` words
+    /// (equal values are shared within a brick, extra words included).
+    pub(super) fn new(lights: usize, extra: usize) -> Self {
+        let mask_words = lights.div_ceil(64).max(1);
+        let words = mask_words + extra;
         Self {
             heap: Heap::new(),
-            words,
+            value_words: words,
+            mask_words,
             brick_words: BRICK_HEAD + INLINE * words,
             nodes: AtomicUsize::new(0),
             bricks: AtomicUsize::new(0),
@@ -419,7 +425,7 @@ impl Store {
     #[inline]
     fn slot(&self, brick: u32, s: usize, create: bool) -> u32 {
         if s < INLINE {
-            return brick + (BRICK_HEAD + s * self.words) as u32;
+            return brick + (BRICK_HEAD + s * self.value_words) as u32;
         }
         self.block_slot(brick, s - INLINE, create)
     }
@@ -432,12 +438,12 @@ impl Store {
         let (mut at, mut half) = (brick + BRICK_HEAD as u32 - 1, 1);
         for cap in BLOCK_CAPS {
             let block = if create {
-                self.link(at, half, 1 + cap * self.words, &self.blocks)
+                self.link(at, half, 1 + cap * self.value_words, &self.blocks)
             } else {
                 self.linked(at, half)
             };
             if s < cap {
-                return block + (1 + s * self.words) as u32;
+                return block + (1 + s * self.value_words) as u32;
             }
             s -= cap;
             (at, half) = (block, 0);
@@ -473,10 +479,11 @@ impl Store {
         self.slot(brick, s, false)
     }
 
-    /// The words of the mask with handle `h`.
+    /// The words of the value with handle `h`: the mask, then its extra
+    /// words.
     #[inline]
     pub(super) fn mask(&self, h: u32) -> &[AtomicU64] {
-        self.heap.words(h, self.words)
+        self.heap.words(h, self.value_words)
     }
 
     /// Stores `mask` for cell `j` of `brick`: in the slot of a published cell
@@ -492,7 +499,7 @@ impl Store {
                 // Each cell appends at most once.
                 assert!(s < CELLS, "a brick palette outgrew its cells");
                 let at = self.slot(brick, s, true);
-                for (w, &m) in self.heap.words(at, self.words).iter().zip(mask) {
+                for (w, &m) in self.heap.words(at, self.value_words).iter().zip(mask) {
                     w.store(m, Ordering::Relaxed);
                 }
                 self.masks.fetch_add(1, Ordering::Relaxed);
@@ -610,7 +617,7 @@ mod tests {
     /// escaped slots and every overflow block round-trip.
     #[test]
     fn palettes_hold_every_cell_and_share_equal_masks() {
-        let store = Store::new(130);
+        let store = Store::new(130, 0);
         let mut tree = Tree::new(64);
         store.plant(&mut tree);
         let mask = |i: u64| vec![i.wrapping_mul(0x9e37_79b9), i % 7, i];

@@ -129,6 +129,7 @@ pub fn light(position: Vec3, intensity: f32) -> Light {
     Light {
         kind: LightKind::Point,
         range: None,
+        radius: None,
         position,
         color: Vec3::ONE,
         intensity,

@@ -42,7 +42,7 @@ pub fn cpu_image(scene: &Scene, width: u32, height: u32, method: Method) -> Film
     let accel = SceneAccel::build(scene);
     let mesh = method
         .uses_mesh()
-        .then(|| LightMesh::for_scene(scene).unwrap());
+        .then(|| LightMesh::paper_for_scene(scene).unwrap());
     let settings = RenderSettings {
         width,
         height,

@@ -18,6 +18,9 @@ use crate::lightmesh::{Candidate, Finger, LightMesh, MeshCounters, Neighbourhood
 use crate::scene::{Light, LightKind, Material, Scene, ValidationError, validate_resolution};
 use crate::simd::Lanes;
 
+mod adaptive;
+pub use adaptive::AdaptiveStats;
+
 /// How direct light is computed at a shading point.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Method {
@@ -30,7 +33,7 @@ pub enum Method {
     /// points): a cheaper preview that can leak light through thin walls.
     Lmm1,
     /// Ground truth for soft shadows: each point light becomes a sphere of
-    /// radius `Scene::soft_light_radius` and direct light is the integral of
+    /// its radius ([`Scene::light_radius`]) and direct light is the integral of
     /// `shared/scenes/README.md` ("Soft-shadow ground truth"), estimated with
     /// `samples` stratified directions per light and shading point.
     Reference { samples: u32 },
@@ -794,6 +797,8 @@ pub struct LmmStats {
     /// that last point's: its groups were updated (the candidates that left
     /// taken out, those that came added).
     pub updated: u64,
+    /// What the adaptive mesh decided, light by light.
+    pub adaptive: AdaptiveStats,
     pub time: LmmTimes,
     /// The mesh's counters after the render (N_LM, storage).
     pub mesh: MeshCounters,
@@ -825,6 +830,7 @@ impl LmmStats {
         self.step3_tests += o.step3_tests;
         self.reused += o.reused;
         self.updated += o.updated;
+        self.adaptive.merge(&o.adaptive);
     }
 
     fn mean(&self, v: u64) -> f64 {
@@ -1024,8 +1030,15 @@ pub struct Worker {
     /// Seed of the current camera sample (the reference method's samples
     /// depend on it and on the depth and light only, not on the thread).
     pub seed: u64,
+    /// The camera sample's place `[sx, sy]` in its pixel's `n x n` grid,
+    /// and `n`: the adaptive mesh's sphere samples of a pixel's camera
+    /// samples interleave, so that together they stratify the sphere
+    /// `n` times finer.
+    pub stratum: [u32; 3],
     /// Where this worker's last mask lookup went in the mesh's tree.
     finger: Finger,
+    /// The adaptive mesh's scratch space.
+    adaptive: adaptive::Scratch,
     /// The current shading point's candidates grouped by mask (LMM; LMM1
     /// keeps them in `near`).
     groups: Groups,
@@ -1041,6 +1054,14 @@ pub struct Worker {
 }
 
 impl Worker {
+    /// Seed of the sphere-light samples of light `li` at the current shading
+    /// point: a function of the camera sample, the depth and the light.
+    fn sample_seed(&self, li: usize) -> u64 {
+        self.seed
+            ^ (li as u64).wrapping_mul(0xA24B_AED4_963E_E407)
+            ^ (self.depth as u64 + 1).wrapping_mul(0x9FB2_1C65_1E98_DF25)
+    }
+
     fn absorb(&mut self, o: &Worker) {
         self.counts = self.counts + o.counts;
         self.lmm.merge(&o.lmm);
@@ -1075,18 +1096,16 @@ pub struct Whitted<'a, A: Accelerator> {
     /// The light mesh, for LMM and LMM1.
     pub mesh: Option<&'a LightMesh>,
     lights: LightArrays,
+    /// [`Scene::light_radii`].
+    radii: Vec<f32>,
+    /// [`adaptive::hard_lights`] of `radii`.
+    hard: Vec<u64>,
 }
 
 impl<'a, A: Accelerator> Whitted<'a, A> {
     /// RRTA.
     pub fn new(scene: &'a Scene, accel: &'a A) -> Self {
-        Self {
-            scene,
-            accel,
-            method: Method::Rrta,
-            mesh: None,
-            lights: LightArrays::new(&scene.lights),
-        }
+        Self::with_method(scene, accel, Method::Rrta, None)
     }
 
     /// `method` over `mesh`; LMM and LMM1 need a mesh built for this scene's
@@ -1102,12 +1121,15 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             "{method} needs a light mesh over the scene's {} lights",
             scene.lights.len()
         );
+        let radii = scene.light_radii();
         Self {
             scene,
             accel,
             method,
             mesh,
             lights: LightArrays::new(&scene.lights),
+            hard: adaptive::hard_lights(&radii),
+            radii,
         }
     }
 
@@ -1183,7 +1205,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     }
 
     /// The soft-shadow ground truth at `sp`: for each light, a sphere of
-    /// radius `R` (`Scene::soft_light_radius`) with radiance
+    /// its radius `R` ([`Scene::light_radius`]) with radiance
     /// `Le = I c / (pi R^2)`, and
     ///
     /// ```text
@@ -1196,66 +1218,33 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     /// treated as a point light.
     pub fn direct_reference(&self, sp: &ShadingPoint, samples: u32, w: &mut Worker) -> Vec3 {
         let m = &self.scene.materials[sp.material as usize];
-        let radius = self.scene.soft_light_radius.unwrap_or(0.0);
         let s = (samples as f64).sqrt().round().max(1.0) as u32;
-        let inv_s = 1.0 / s as f32;
         let mut sum = Vec3::ZERO;
         for (li, light) in self.scene.lights.iter().enumerate() {
-            let to_c = light.position - sp.p;
-            let d2 = to_c.length_squared();
-            if d2 <= radius * radius || radius <= 0.0 || light.is_directional() {
+            let radius = self.radii[li];
+            let Some(cone) = SphereCone::new(sp, light, radius) else {
                 let mut hint = ShadowHint::default();
                 let q = light_term(m, sp, light);
                 if self.visible(sp, light, q, &mut w.counts, &mut hint) != 0.0 {
                     sum += q;
                 }
                 continue;
-            }
-            let d = d2.sqrt();
-            let axis = to_c / d;
-            // 1 - cos(theta_max), without cancellation for small spheres.
-            let sin2 = radius * radius / d2;
-            let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt());
-            let solid_angle = 2.0 * PI * one_minus_cos;
+            };
             let le = light.color * (light.intensity / (PI * radius * radius));
-            let (t1, t2) = orthonormal_basis(axis);
-            let mut rng = crate::rng::SplitMix64::new(
-                w.seed
-                    ^ (li as u64).wrapping_mul(0xA24B_AED4_963E_E407)
-                    ^ (w.depth as u64 + 1).wrapping_mul(0x9FB2_1C65_1E98_DF25),
-            );
             let mut acc = Vec3::ZERO;
-            for sy in 0..s {
-                for sx in 0..s {
-                    let u = (sx as f32 + rng.f32()) * inv_s;
-                    let v = (sy as f32 + rng.f32()) * inv_s;
-                    let cos_t = 1.0 - u * one_minus_cos;
-                    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-                    let phi = 2.0 * PI * v;
-                    let dir = (t1 * (sin_t * phi.cos()) + t2 * (sin_t * phi.sin()) + axis * cos_t)
-                        .normalize();
-                    if sp.n_geom.dot(dir) <= 0.0 {
-                        continue;
-                    }
-                    let f = reflectance(m, sp, dir) * falloff(light, dir, d2);
-                    if f == Vec3::ZERO {
-                        continue;
-                    }
-                    // The segment ends where the direction enters the sphere.
-                    let b = dir.dot(to_c);
-                    let t_sphere = b - (b * b - (d2 - radius * radius)).max(0.0).sqrt();
-                    let origin =
-                        crate::geometry::offset_ray_origin(sp.p, sp.n_geom, dir, sp.offset_scale);
-                    let t_max = t_sphere - (origin - sp.p).dot(dir);
-                    w.counts.shadow += 1;
-                    if !self.accel.occluded(&Ray::new(origin, dir), t_max) {
-                        acc += f;
-                    }
+            cone.samples(sp, s, w.sample_seed(li), |dir, ray, t_max| {
+                let f = reflectance(m, sp, dir) * falloff(light, dir, cone.d2);
+                if f == Vec3::ZERO {
+                    return;
                 }
-            }
+                w.counts.shadow += 1;
+                if !self.accel.occluded(&ray, t_max) {
+                    acc += f;
+                }
+            });
             // (1/N) sum f Le / pdf, pdf = 1 / solid_angle; f carries albedo
             // and ks, the 1/pi of both terms is applied here.
-            sum += acc * le * (solid_angle / (PI * (s * s) as f32));
+            sum += acc * le * (cone.solid_angle / (PI * (s * s) as f32));
         }
         sum
     }
@@ -1444,6 +1433,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.depth = depth as usize;
         let sp = self.shading_point(ray, &hit);
         let mut l = match (self.method, self.mesh) {
+            (Method::Lmm | Method::Lmm1, Some(mesh)) if mesh.is_adaptive() => {
+                self.direct_adaptive(mesh, &sp, w)
+            }
             (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, &sp, w),
             (Method::Reference { samples }, _) => self.direct_reference(&sp, samples, w),
             _ => self.direct_in(&sp, w),
@@ -1463,6 +1455,92 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let l = self.radiance_in(ray, depth, &mut w);
         *counts = *counts + w.counts;
         l
+    }
+}
+
+/// The cone of directions in which a sphere light is seen from a shading
+/// point, and its stratified samples (the reference method's, and the
+/// adaptive mesh's for penumbrae narrower than it resolves).
+pub(crate) struct SphereCone {
+    /// Squared distance to the light's centre.
+    pub d2: f32,
+    to_c: Vec3,
+    axis: Vec3,
+    radius: f32,
+    one_minus_cos: f32,
+    pub solid_angle: f32,
+}
+
+impl SphereCone {
+    /// `None` for a light with no size (radius 0, directional) or whose
+    /// sphere holds the shading point: a point light there.
+    pub fn new(sp: &ShadingPoint, light: &Light, radius: f32) -> Option<Self> {
+        let to_c = light.position - sp.p;
+        let d2 = to_c.length_squared();
+        if d2 <= radius * radius || radius <= 0.0 || light.is_directional() {
+            return None;
+        }
+        let d = d2.sqrt();
+        // 1 - cos(theta_max), without cancellation for small spheres.
+        let sin2 = radius * radius / d2;
+        let one_minus_cos = sin2 / (1.0 + (1.0 - sin2).max(0.0).sqrt());
+        Some(Self {
+            d2,
+            to_c,
+            axis: to_c / d,
+            radius,
+            one_minus_cos,
+            solid_angle: 2.0 * PI * one_minus_cos,
+        })
+    }
+
+    /// Calls `f(direction, segment, t_max)` for each of `s x s` stratified
+    /// directions, uniform in the cone's solid angle, that leave the surface
+    /// on its seen side; the segment ends where the direction enters the
+    /// sphere. The directions depend on `seed` alone.
+    pub fn samples(&self, sp: &ShadingPoint, s: u32, seed: u64, f: impl FnMut(Vec3, Ray, f32)) {
+        self.interleaved(sp, s, [0, 0, 1], seed, f)
+    }
+
+    /// [`SphereCone::samples`] in the cells `(a n + sx, b n + sy)`, `a, b <
+    /// s`, of an `s n x s n` grid (`stratum = [sx, sy, n]`): the `n x n`
+    /// calls of a pixel's camera samples together cover every cell once.
+    pub fn interleaved(
+        &self,
+        sp: &ShadingPoint,
+        s: u32,
+        stratum: [u32; 3],
+        seed: u64,
+        mut f: impl FnMut(Vec3, Ray, f32),
+    ) {
+        let [ox, oy, n] = stratum;
+        let n = n.max(1);
+        let inv_s = 1.0 / (s * n) as f32;
+        let (t1, t2) = orthonormal_basis(self.axis);
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        for sy in 0..s {
+            for sx in 0..s {
+                let u = ((sx * n + ox) as f32 + rng.f32()) * inv_s;
+                let v = ((sy * n + oy) as f32 + rng.f32()) * inv_s;
+                let cos_t = 1.0 - u * self.one_minus_cos;
+                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                let phi = 2.0 * PI * v;
+                let dir = (t1 * (sin_t * phi.cos()) + t2 * (sin_t * phi.sin()) + self.axis * cos_t)
+                    .normalize();
+                if sp.n_geom.dot(dir) <= 0.0 {
+                    continue;
+                }
+                let b = dir.dot(self.to_c);
+                let t_sphere = b
+                    - (b * b - (self.d2 - self.radius * self.radius))
+                        .max(0.0)
+                        .sqrt();
+                let origin =
+                    crate::geometry::offset_ray_origin(sp.p, sp.n_geom, dir, sp.offset_scale);
+                let t_max = t_sphere - (origin - sp.p).dot(dir);
+                f(dir, Ray::new(origin, dir), t_max);
+            }
+        }
     }
 }
 
@@ -1524,16 +1602,6 @@ pub fn render_with<A: Accelerator>(
             ),
         });
     }
-    if matches!(settings.method, Method::Reference { .. })
-        && !scene.soft_light_radius.is_some_and(|r| r > 0.0)
-    {
-        return Err(ValidationError {
-            path: "soft_light_radius".into(),
-            message: "the reference method needs a light radius above 0 (the scene's \
-                      soft_light_radius, or --light-radius)"
-                .into(),
-        });
-    }
     let before = mesh.map(|m| m.counters()).unwrap_or_default();
     let n = settings.spp_side()?;
     let mut camera = scene.camera.clone();
@@ -1566,6 +1634,7 @@ pub fn render_with<A: Accelerator>(
                                 let b = (sy as f32 + 0.5) * inv_n;
                                 let ray = frame.ray(i as u32, j, a, b);
                                 w.seed = sample_seed(i as u32, j, sy * n + sx);
+                                w.stratum = [sx, sy, n];
                                 w.counts.camera += 1;
                                 sum += tracer.radiance_in(&ray, 0, &mut w);
                             }
@@ -1621,6 +1690,7 @@ mod tests {
                     _ => LightKind::Point,
                 },
                 range: (case % 3 == 0 && i % 4 == 0).then_some(4.0),
+                radius: None,
                 // Some lights at the shading point itself (d = 0).
                 position: if i % 13 == 5 { Vec3::ZERO } else { v(5.0) },
                 color: v(1.0).abs(),
@@ -1759,6 +1829,7 @@ mod tests {
         let point = |position: Vec3, intensity: f32| Light {
             kind: LightKind::Point,
             range: None,
+            radius: None,
             position,
             color: Vec3::ONE,
             intensity,

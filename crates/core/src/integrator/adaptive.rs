@@ -1,0 +1,767 @@
+//! The adaptive light mesh: penumbrae as wide as the lights' spheres cast
+//! them, from the blocker distances the masks keep.
+//!
+//! For a sphere light of radius `R` at distance `d_L` from a shading point
+//! `P`, an occluder at distance `d_b` from `P` casts a penumbra whose half
+//! width, measured across the light's direction, is
+//! `r = R d_b / (d_L - d_b)`: seen from `P` moved by `u` across the light's
+//! direction, the occluder's edge moves over the light's disk by
+//! `u (d_L - d_b) / d_b`. So the share of the sphere `P` sees is the share of
+//! the disk of radius `r` around `P` (across the light's direction) from
+//! which the light's *centre* is seen: the average of the point light's
+//! visibility `V(i, x)`, which the masks hold, over that disk. The light
+//! mesh estimates it, light by light:
+//!
+//! 1. **Detection.** Steps 1-2 at the finest lattice of `P`'s level and at
+//!    its coarsest (`h` and `2^(n-1) h`, radius `kI` steps each): a light that
+//!    every candidate of both sees is seen (weight 1), one that none sees is
+//!    hidden (0), as in formula (2). Only the others, the lights whose
+//!    shadow edge is near, get the next steps.
+//! 2. **Blocker search** (as PCSS, Fernando 2005): among the candidates of
+//!    the finest detection that disagrees, the blocked ones whose blocker
+//!    lies in the cone from `P` to the light's sphere (offset `u` across the
+//!    light, blocker at `t` from `P`: `|u| < R t / (d_L - t)`) give
+//!    `d_b`, their mean blocker distance from `P`, and so `r`.
+//! 3. **Filter.** The kernel of radius `rho = KERNEL_SCALE r` on the
+//!    coarsest lattice with at least [`kernel_steps`] steps to `rho`:
+//!    the light points of a ball of radius `rho`, weighted by
+//!    [`MeshWeights`], give the share of them that see the light (LMM keeps
+//!    only those `P` sees, step 3). The ball's centre is moved towards the
+//!    light until it clears `P`'s tangent plane (by `rho / cos`, at most
+//!    [`KERNEL_SHIFT_MAX`]` rho`): a point `x` above `P` along the light sees
+//!    it as `P` does, as long as nothing lies between them, while a ball
+//!    centred on `P` and cut by the plane would see the shadow's side
+//!    that leans over `P` more than the other. Across the light's
+//!    direction a ball of radius `rho` and weights `(1 - d^2/rho^2)^2`
+//!    spread a straight shadow edge as much as a disk of radius
+//!    `rho / KERNEL_SCALE` does (the same second moment, 1/4 of the disk's
+//!    radius squared): that is where `KERNEL_SCALE` = 1.5 comes from (for
+//!    box weights, `sqrt(5) / 2`).
+//! 4. **Narrow penumbrae.** A kernel smaller than the finest lattice holds
+//!    (a contact shadow, where `d_b` goes to 0) is traced instead: the
+//!    reference method's stratified samples of the sphere, a few per shading
+//!    point ([`NARROW_SAMPLES`]). So contact shadows are as sharp as the
+//!    light makes them, at the cost of rays only along such edges.
+//!
+//! Lights of radius 0 (and directional lights) get formula (1): the same
+//! image as RRTA. Everything depends on the shading point and the masks
+//! alone, so the image is the same for any thread count.
+
+use std::time::Instant;
+
+use glam::Vec3;
+
+use super::{
+    Kept, RecentNeighbourhoods, ShadingPoint, SphereCone, Whitted, Worker, light_sum, light_term,
+    weighted_sum_scalar,
+};
+use crate::accel::Accelerator;
+use crate::lightmesh::{
+    Finger, KERNEL_SCALE, KERNEL_SHIFT_MAX, Level, LightMesh, MAX_LEVELS, MeshWeights, kernel_steps,
+};
+use crate::simd::Lanes;
+
+/// Sphere-light samples (a square number) per shading point for a penumbra
+/// narrower than the finest lattice resolves.
+pub const NARROW_SAMPLES: u32 = 4;
+
+/// Kernel radius over penumbra radius for `weights`: the kernel that
+/// spreads a shadow edge as a sphere light does (see the module's docs).
+pub fn kernel_scale(weights: MeshWeights) -> f32 {
+    match weights {
+        MeshWeights::Smooth => KERNEL_SCALE,
+        // A uniform ball's spread across a plane is 1/5 of its radius
+        // squared, a uniform disk's 1/4.
+        MeshWeights::Box => 1.118_034,
+    }
+}
+
+/// What the adaptive mesh decided, light by light, over a render.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct AdaptiveStats {
+    /// (shading point, light) pairs lit by formula (1): lights of radius 0,
+    /// directional lights, points without candidates.
+    pub hard: u64,
+    /// Pairs whose detection candidates all agreed (seen or hidden).
+    pub agreed: u64,
+    /// Pairs near a shadow edge: the blocker search ran.
+    pub partial: u64,
+    /// Of those, pairs whose search found no blocker in the light's cone
+    /// and used every blocked candidate instead.
+    pub no_blocker_in_cone: u64,
+    /// Partial pairs whose kernel was smaller than the finest lattice's:
+    /// the finest detection decided (it agreed), or sphere samples did.
+    pub narrow_agreed: u64,
+    pub narrow_traced: u64,
+    /// Shadow segments of those samples.
+    pub narrow_segments: u64,
+    /// Partial pairs filtered on lattice `j` of the pyramid (0 = finest).
+    pub kernels: [u64; MAX_LEVELS as usize],
+    /// Kernels whose light points were looked up afresh (the others took
+    /// them from a kernel of the same light nearby), and those points.
+    pub kernel_fills: u64,
+    pub kernel_fill_points: u64,
+    /// Step-3 segments (LMM): one from `P` to each kernel's centre.
+    pub kernel_step3: u64,
+    /// Kernels left with no weight (every point hidden from `P`): formula (1).
+    pub kernel_empty: u64,
+    /// Sum over partial pairs of the penumbra radius `r` they estimated.
+    pub radius_sum: f64,
+}
+
+impl AdaptiveStats {
+    pub(super) fn merge(&mut self, o: &AdaptiveStats) {
+        self.hard += o.hard;
+        self.agreed += o.agreed;
+        self.partial += o.partial;
+        self.no_blocker_in_cone += o.no_blocker_in_cone;
+        self.narrow_agreed += o.narrow_agreed;
+        self.narrow_traced += o.narrow_traced;
+        self.narrow_segments += o.narrow_segments;
+        for (a, b) in self.kernels.iter_mut().zip(o.kernels) {
+            *a += b;
+        }
+        self.kernel_fills += o.kernel_fills;
+        self.kernel_fill_points += o.kernel_fill_points;
+        self.kernel_step3 += o.kernel_step3;
+        self.kernel_empty += o.kernel_empty;
+        self.radius_sum += o.radius_sum;
+    }
+
+    /// Mean penumbra radius over the partial pairs.
+    pub fn mean_radius(&self) -> f64 {
+        self.radius_sum / self.partial.max(1) as f64
+    }
+}
+
+/// A detection: which neighbourhood of the worker's it went through, how
+/// many candidates it kept, and the AND and OR of their masks.
+#[derive(Default)]
+struct Detection {
+    slot: usize,
+    m: u32,
+    all: Vec<u64>,
+    any: Vec<u64>,
+}
+
+impl Detection {
+    /// Bit `i` of the AND and of the OR.
+    #[inline]
+    fn state(&self, i: usize) -> (bool, bool) {
+        let b = 1u64 << (i % 64);
+        (self.all[i / 64] & b != 0, self.any[i / 64] & b != 0)
+    }
+}
+
+/// The worker's scratch space for the adaptive mesh.
+#[derive(Default)]
+pub(super) struct Scratch {
+    det: [Detection; 2],
+    /// Per light (padded to the light arrays), its weight.
+    light_w: Vec<f32>,
+    /// Recent kernels' light points ([`KERNEL_CACHES`] of them once full).
+    kernels: Vec<KernelCache>,
+    tick: u64,
+}
+
+/// Kernels whose light points a worker keeps: the lights near a shadow edge
+/// at neighbouring shading points, on their lattices, at each depth.
+const KERNEL_CACHES: usize = 48;
+
+/// The light points of one lattice within `reach` of `centre` and whether
+/// each sees one light: what the kernels of that light at nearby shading
+/// points need (their balls lie inside), looked up once. The points are in
+/// lattice order, so a kernel that takes its points from here adds them in
+/// the order a walk of the lattice would, to the same bits.
+#[derive(Default)]
+struct KernelCache {
+    /// (lattice key, light, depth).
+    key: Option<((u64, usize), usize, usize)>,
+    centre: Vec3,
+    reach: f32,
+    /// The points, padded with NaN to whole vectors of [`KERNEL_LANES`].
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    /// 1 where the point sees the light, else 0.
+    seen: Vec<f32>,
+    used: u64,
+}
+
+/// The widest vector [`kernel_sums`] uses (AVX).
+const KERNEL_LANES: usize = 8;
+
+/// The kernel's sums over a cache's points, `sum w` and `sum w seen`, with
+/// `w` the weight of points within `sqrt(r2)` of `c` on the seen side of
+/// `P`'s plane (`(x - p) . n >= 0`), 0 elsewhere (and for the NaN padding).
+/// Point `j` goes into partial sum `j % 8` whatever the lanes, the partial
+/// sums are added in one order: the 4- and 8-lane paths give the same bits.
+#[inline(always)]
+fn kernel_sums<L: Lanes>(
+    cache: &KernelCache,
+    c: Vec3,
+    p: Vec3,
+    n: Vec3,
+    r2: f32,
+    smooth: bool,
+) -> (f32, f32) {
+    let v = |x: f32| L::splat(x);
+    let (zero, one, r2v, inv) = (v(0.0), v(1.0), v(r2), v(1.0 / r2));
+    let mut sw = [zero; 2];
+    let mut sv = [zero; 2];
+    for j in (0..cache.xs.len()).step_by(L::N) {
+        let (x, y, z) = (
+            L::load(&cache.xs[j..]),
+            L::load(&cache.ys[j..]),
+            L::load(&cache.zs[j..]),
+        );
+        let (dx, dy, dz) = (x.sub(v(c.x)), y.sub(v(c.y)), z.sub(v(c.z)));
+        let d2 = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz));
+        let side = x
+            .sub(v(p.x))
+            .mul(v(n.x))
+            .add(y.sub(v(p.y)).mul(v(n.y)))
+            .add(z.sub(v(p.z)).mul(v(n.z)));
+        let wt = if smooth {
+            let a = one.sub(d2.mul(inv));
+            a.mul(a)
+        } else {
+            one
+        };
+        let wt = r2v.gt(d2).select(wt, zero);
+        let wt = zero.gt(side).select(zero, wt);
+        let half = (j % KERNEL_LANES) / L::N;
+        sw[half] = sw[half].add(wt);
+        sv[half] = sv[half].add(wt.mul(L::load(&cache.seen[j..])));
+    }
+    let total = |acc: &[L; 2]| {
+        let mut a = [0.0f32; KERNEL_LANES];
+        for (half, x) in acc.iter().take(KERNEL_LANES / L::N).enumerate() {
+            x.store(&mut a[half * L::N..]);
+        }
+        super::add_partial_sums(a)
+    };
+    (total(&sw), total(&sv))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn kernel_sums_avx2(
+    cache: &KernelCache,
+    c: Vec3,
+    p: Vec3,
+    n: Vec3,
+    r2: f32,
+    smooth: bool,
+) -> (f32, f32) {
+    kernel_sums::<crate::simd::F32x8>(cache, c, p, n, r2, smooth)
+}
+
+fn kernel_sums_any(
+    cache: &KernelCache,
+    c: Vec3,
+    p: Vec3,
+    n: Vec3,
+    r2: f32,
+    smooth: bool,
+) -> (f32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::has_avx2() {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return unsafe { kernel_sums_avx2(cache, c, p, n, r2, smooth) };
+    }
+    kernel_sums::<crate::simd::F32x4>(cache, c, p, n, r2, smooth)
+}
+
+impl KernelCache {
+    /// Whether it holds the ball of radius `rho` around `c` (with a margin
+    /// for the rounding of the distances it was filled by).
+    #[inline]
+    fn holds(&self, c: Vec3, rho: f32) -> bool {
+        (c - self.centre).length() + rho <= self.reach * (1.0 - 1e-4) - 1e-6 * c.abs().max_element()
+    }
+}
+
+impl<'a, A: Accelerator> Whitted<'a, A> {
+    /// Direct light at `sp` from the adaptive mesh (see the module's docs).
+    pub(super) fn direct_adaptive(
+        &self,
+        mesh: &LightMesh,
+        sp: &ShadingPoint,
+        w: &mut Worker,
+    ) -> Vec3 {
+        w.lmm.shading_points += 1;
+        let Some(level) = mesh.level_at(sp.p) else {
+            w.lmm.outside += 1;
+            w.lmm.fallback += 1;
+            return self.direct_in(sp, w);
+        };
+        let pyramid = mesh.pyramid(level);
+        let lattices = mesh.lattices();
+        let fine = &lattices[pyramid[0]];
+        let coarse = &lattices[*pyramid.last().expect("a pyramid holds its level")];
+        let d = w.depth.min(3);
+        if w.near.len() < 2 * (d + 1) {
+            w.near.resize_with(2 * (d + 1), Default::default);
+        }
+        let words = mesh.words();
+        w.tick = w.tick.wrapping_add(1);
+        let timed = w.tick % super::TIME_EVERY == 0;
+        let t0 = timed.then(Instant::now);
+        let mask_ns0 = w.mask_ns;
+        let n1 = {
+            let Worker {
+                near,
+                finger,
+                adaptive,
+                mask_ns,
+                ..
+            } = &mut *w;
+            let (a, b) = near.split_at_mut(2 * d + 1);
+            let [df, dc] = &mut adaptive.det;
+            let (n1, ns) = self.detect(mesh, fine, sp, &mut a[2 * d], finger, df);
+            *mask_ns += ns;
+            if pyramid.len() > 1 {
+                let (_, ns) = self.detect(mesh, coarse, sp, &mut b[0], finger, dc);
+                *mask_ns += ns;
+            } else {
+                dc.slot = df.slot;
+                dc.m = df.m;
+                dc.all.clone_from(&df.all);
+                dc.any.clone_from(&df.any);
+            }
+            n1
+        };
+        let (m_f, m_c) = (w.adaptive.det[0].m, w.adaptive.det[1].m);
+        w.lmm.step1 += n1 as u64;
+        w.lmm.step2 += m_f as u64;
+        w.lmm.used += m_f as u64;
+        if m_f == 0 && m_c == 0 {
+            // Step 6: formula (1).
+            w.lmm.fallback += 1;
+            return self.direct_in(sp, w);
+        }
+        // A detection without candidates says what the other says.
+        if m_f == 0 {
+            let [df, dc] = &mut w.adaptive.det;
+            df.all.clone_from(&dc.all);
+            df.any.clone_from(&dc.any);
+        } else if m_c == 0 {
+            let [df, dc] = &mut w.adaptive.det;
+            dc.all.clone_from(&df.all);
+            dc.any.clone_from(&df.any);
+        }
+
+        let t1 = timed.then(Instant::now);
+        let mat = &self.scene.materials[sp.material as usize];
+        let lights = &self.scene.lights;
+        let padded = self.lights.x.len();
+        let mut light_w = std::mem::take(&mut w.adaptive.light_w);
+        light_w.clear();
+        light_w.resize(padded, 0.0);
+        let mut seen = 0usize;
+        for word in 0..words {
+            let [df, dc] = &w.adaptive.det;
+            let (af, of, ac, oc) = (df.all[word], df.any[word], dc.all[word], dc.any[word]);
+            let base = word * 64;
+            let count = (lights.len() - base).min(64);
+            let valid = if count == 64 { !0 } else { (1u64 << count) - 1 };
+            let hard = self.hard_bits(word) & valid;
+            let lit = af & ac & !hard & valid;
+            let dark = !of & !oc & !hard & valid;
+            let rest = valid & !(lit | dark);
+            w.lmm.adaptive.agreed += (lit | dark).count_ones() as u64;
+            let mut bits = lit;
+            while bits != 0 {
+                light_w[base + bits.trailing_zeros() as usize] = 1.0;
+                bits &= bits - 1;
+            }
+            seen += lit.count_ones() as usize;
+            let mut bits = rest;
+            while bits != 0 {
+                let i = base + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let light = &lights[i];
+                let q = light_term(mat, sp, light);
+                if q == Vec3::ZERO {
+                    continue;
+                }
+                let v = if hard & (1 << (i - base)) != 0 {
+                    w.lmm.adaptive.hard += 1;
+                    self.hard_visibility(sp, i, q, w)
+                } else {
+                    self.soft_visibility(mesh, level, pyramid, sp, i, w)
+                };
+                light_w[i] = v;
+                seen += (v != 0.0) as usize;
+            }
+        }
+        let t2 = timed.then(Instant::now);
+        let sum = if seen * 4 >= lights.len() {
+            // `Q` in lanes, of the blocks of 8 lights with a weight.
+            light_sum(
+                mat,
+                sp,
+                &self.lights,
+                &light_w,
+                #[inline(always)]
+                |b| light_w[b * 8..b * 8 + 8].iter().any(|&x| x != 0.0),
+            )
+        } else {
+            let lit = (0..lights.len()).filter(|&i| light_w[i] != 0.0);
+            weighted_sum_scalar(lit.map(|i| (i, light_term(mat, sp, &lights[i]), light_w[i])))
+        };
+        w.adaptive.light_w = light_w;
+        if let (Some(t0), Some(t1), Some(t2)) = (t0, t1, t2) {
+            // Detection, the lights near an edge (blocker search, kernels,
+            // sphere samples), formula (2)'s sum; mask tracing apart.
+            let t3 = Instant::now();
+            let masks = w.mask_ns - mask_ns0;
+            w.timed_points += 1;
+            w.timed_ns[0] += (t1 - t0).as_nanos() as u64;
+            w.timed_ns[1] += ((t2 - t1).as_nanos() as u64).saturating_sub(masks);
+            w.timed_ns[2] += (t3 - t2).as_nanos() as u64;
+        }
+        sum
+    }
+
+    /// Lights of word `word` that get formula (1): radius 0, directional.
+    #[inline]
+    fn hard_bits(&self, word: usize) -> u64 {
+        self.hard[word]
+    }
+
+    /// `V(i, P)` by one shadow segment, as formula (1) has it.
+    fn hard_visibility(&self, sp: &ShadingPoint, i: usize, q: Vec3, w: &mut Worker) -> f32 {
+        let lights = &self.scene.lights;
+        if w.hints.len() < lights.len() {
+            w.hints.resize(lights.len(), Default::default());
+        }
+        let Worker { counts, hints, .. } = w;
+        self.visible(sp, &lights[i], q, counts, &mut hints[i])
+    }
+
+    /// Steps 1-2 at `lattice` through `near` (the neighbourhood that covers
+    /// `sp`, else the oldest, refilled): the AND and OR of the kept
+    /// candidates' masks into `det` (reused from the last point lit through
+    /// the neighbourhood when the candidates are the same). Returns the
+    /// count after step 1 and the nanoseconds spent tracing masks.
+    fn detect(
+        &self,
+        mesh: &LightMesh,
+        lattice: &Level,
+        sp: &ShadingPoint,
+        near: &mut RecentNeighbourhoods,
+        finger: &mut Finger,
+        det: &mut Detection,
+    ) -> (u32, u64) {
+        let k = match near.slots.iter().position(|nb| nb.covers(lattice, sp.p)) {
+            Some(k) => k,
+            None => {
+                near.next = (near.next + 1) % near.slots.len();
+                near.kept[near.next].valid = false;
+                near.next
+            }
+        };
+        let nb = &mut near.slots[k];
+        let n1 = mesh.select_near(nb, lattice, sp.p, sp.n_geom);
+        let words = mesh.words();
+        det.slot = k;
+        let kept: &mut Kept = &mut near.kept[k];
+        if kept.valid && kept.flags == nb.kept() {
+            let g = &kept.groups;
+            det.m = g.m;
+            det.all.clear();
+            det.any.clear();
+            det.all.extend(g.all_any.iter().map(|p| p.0));
+            det.any.extend(g.all_any.iter().map(|p| p.1));
+            return (n1, 0);
+        }
+        det.all.clear();
+        det.all.resize(words, !0);
+        det.any.clear();
+        det.any.resize(words, 0);
+        let (mut m, mut mask_ns) = (0, 0);
+        for g in 0..nb.kept().len() {
+            let mut bits = nb.kept()[g];
+            while bits != 0 {
+                let s = g * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let (held, ns) = mesh.held(nb, lattice, s, self.accel, finger);
+                mask_ns += ns;
+                for (wi, &h) in held.iter().enumerate() {
+                    det.all[wi] &= h;
+                    det.any[wi] |= h;
+                }
+                m += 1;
+            }
+        }
+        det.m = m;
+        if m == 0 {
+            det.all.fill(0);
+        }
+        kept.flags.clear();
+        kept.flags.extend_from_slice(nb.kept());
+        kept.groups.m = m;
+        kept.groups.all_any.clear();
+        kept.groups
+            .all_any
+            .extend(det.all.iter().zip(&det.any).map(|(&a, &o)| (a, o)));
+        kept.valid = true;
+        (n1, mask_ns)
+    }
+
+    /// The share of light `i`'s sphere that `sp` sees, for a light whose
+    /// detection candidates disagree: blocker search, then the kernel or the
+    /// sphere's samples (see the module's docs).
+    fn soft_visibility(
+        &self,
+        mesh: &LightMesh,
+        level: &Level,
+        pyramid: &[usize],
+        sp: &ShadingPoint,
+        i: usize,
+        w: &mut Worker,
+    ) -> f32 {
+        let light = &self.scene.lights[i];
+        let radius = self.radii[i];
+        let to_l = light.position - sp.p;
+        let d_l = to_l.length();
+        let omega = to_l / d_l;
+        w.lmm.adaptive.partial += 1;
+
+        // The finest detection that disagrees, or the finest if the two
+        // disagree with each other.
+        let [df, dc] = &w.adaptive.det;
+        let (f_all, f_any) = df.state(i);
+        let (c_all, c_any) = dc.state(i);
+        let fine_partial = df.m > 0 && f_all != f_any;
+        let src = if fine_partial || (df.m > 0 && (f_all, f_any) != (c_all, c_any)) {
+            0
+        } else {
+            1
+        };
+        let lattices = mesh.lattices();
+        let det_lattice = &lattices[if src == 0 {
+            pyramid[0]
+        } else {
+            *pyramid.last().expect("a pyramid holds its level")
+        }];
+        let slot = w.adaptive.det[src].slot;
+        let d = w.depth.min(3);
+        let nb = &w.near[2 * d + src].slots[slot];
+
+        // Step 2 of the search: the blocked candidates' blocker distances
+        // from P, those in the light's cone apart.
+        let slack = 0.5 * det_lattice.params.step;
+        let reach = kernel_scale(self.mesh_weights(mesh)) * radius;
+        let (mut in_cone, mut n_in, mut all_t, mut n_all) = (0.0f32, 0u32, 0.0f32, 0u32);
+        let (word, bit) = (i / 64, 1u64 << (i % 64));
+        let words = mesh.words();
+        for (g, &flags) in nb.kept().iter().enumerate() {
+            let mut bits = flags;
+            while bits != 0 {
+                let s = g * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                // The masks the detection held, then the store for the
+                // blocked ones' distances.
+                if nb.masks[s * words + word] & bit != 0 {
+                    continue;
+                }
+                let Some(share) = mesh.blocker(nb.ids[s], i) else {
+                    continue;
+                };
+                let x = nb.point(s);
+                let v = x - sp.p;
+                let along = v.dot(omega);
+                let t = (share * (light.position - x).length() + along).max(0.0);
+                all_t += t;
+                n_all += 1;
+                // In the cone: `across <= reach t / (d_L - t) + slack`.
+                let across = (v - omega * along).length();
+                if (across - slack) * (d_l - t) <= reach * t {
+                    in_cone += t;
+                    n_in += 1;
+                }
+            }
+        }
+        let d_b = if n_in > 0 {
+            in_cone / n_in as f32
+        } else if df.m > 0 && !fine_partial {
+            // The blockers the search found are too near to reach P's cone,
+            // and the finest detection agrees: P is where it says.
+            w.lmm.adaptive.no_blocker_in_cone += 1;
+            return if f_all { 1.0 } else { 0.0 };
+        } else if n_all > 0 {
+            w.lmm.adaptive.no_blocker_in_cone += 1;
+            all_t / n_all as f32
+        } else {
+            // Every candidate of the search sees the light: nothing of its
+            // sphere is hidden that the mesh can tell.
+            return 1.0;
+        };
+        // Blockers at most half way to the light: beyond, the penumbra would
+        // outgrow the pyramid (and, at the light, every bound).
+        let d_b = d_b.min(0.5 * d_l);
+        let r = radius * d_b / (d_l - d_b);
+        w.lmm.adaptive.radius_sum += r as f64;
+        let weights = self.mesh_weights(mesh);
+        let rho = kernel_scale(weights) * r;
+        let finest = kernel_steps(level.params.k) * level.params.step;
+        if rho < finest {
+            if df.m > 0 && !fine_partial {
+                // No shadow edge within the finest detection, and the
+                // penumbra is narrower still.
+                w.lmm.adaptive.narrow_agreed += 1;
+                return if f_all { 1.0 } else { 0.0 };
+            }
+            w.lmm.adaptive.narrow_traced += 1;
+            return self.sphere_visibility(sp, i, w);
+        }
+        let j = ((rho / finest).log2().floor() as usize).min(pyramid.len() - 1);
+        w.lmm.adaptive.kernels[j] += 1;
+        let lattice = &lattices[pyramid[j]];
+        match self.kernel(mesh, lattice, sp, omega, rho, i, weights, w) {
+            Some(v) => v,
+            None => {
+                w.lmm.adaptive.kernel_empty += 1;
+                self.sphere_visibility(sp, i, w)
+            }
+        }
+    }
+
+    fn mesh_weights(&self, mesh: &LightMesh) -> MeshWeights {
+        mesh.weights()
+    }
+}
+
+/// Bit `i % 64` of word `i / 64` for each light `i` of radius 0 (directional
+/// lights too): the lights the adaptive mesh lights by formula (1).
+pub(super) fn hard_lights(radii: &[f32]) -> Vec<u64> {
+    let mut bits = vec![0u64; radii.len().div_ceil(64).max(1)];
+    for (i, &r) in radii.iter().enumerate() {
+        if r <= 0.0 {
+            bits[i / 64] |= 1 << (i % 64);
+        }
+    }
+    bits
+}
+
+impl<'a, A: Accelerator> Whitted<'a, A> {
+    /// The kernel of radius `rho` on `lattice` for light `i` (towards
+    /// `omega`): the weighted share of its light points that see the light;
+    /// `None` if none has weight, or (LMM) if `P` does not see the kernel's
+    /// centre: step 3 by one segment per kernel.
+    fn kernel(
+        &self,
+        mesh: &LightMesh,
+        lattice: &Level,
+        sp: &ShadingPoint,
+        omega: Vec3,
+        rho: f32,
+        i: usize,
+        weights: MeshWeights,
+        w: &mut Worker,
+    ) -> Option<f32> {
+        let cos = omega.dot(sp.n_geom).max(1e-6);
+        let centre = sp.p + omega * (rho / cos).min(KERNEL_SHIFT_MAX * rho);
+        if self.method == super::Method::Lmm {
+            w.lmm.adaptive.kernel_step3 += 1;
+            w.lmm.step3_tests += 1;
+            w.counts.visibility += 1;
+            let (seg, t_max) = sp.spawn_segment(centre);
+            if self.accel.occluded(&seg, t_max) {
+                return None;
+            }
+        }
+        let r2 = rho * rho;
+        let key = (lattice.key(), i, w.depth.min(3));
+        let scratch = &mut w.adaptive;
+        scratch.tick += 1;
+        let k = match scratch
+            .kernels
+            .iter()
+            .position(|c| c.key == Some(key) && c.holds(centre, rho))
+        {
+            Some(k) => k,
+            None => {
+                // Refill the cache of this kernel, else a new one, else the
+                // one used longest ago.
+                let k = match scratch.kernels.iter().position(|c| c.key == Some(key)) {
+                    Some(k) => k,
+                    None if scratch.kernels.len() < KERNEL_CACHES => {
+                        scratch.kernels.push(KernelCache::default());
+                        scratch.kernels.len() - 1
+                    }
+                    None => {
+                        let (k, _) = scratch
+                            .kernels
+                            .iter()
+                            .enumerate()
+                            .min_by_key(|(_, c)| c.used)
+                            .expect("caches exist");
+                        k
+                    }
+                };
+                let c = &mut scratch.kernels[k];
+                c.key = Some(key);
+                c.centre = centre;
+                c.reach = rho * 1.1 + 0.5 * lattice.params.step;
+                for v in [&mut c.xs, &mut c.ys, &mut c.zs, &mut c.seen] {
+                    v.clear();
+                }
+                let (word, bit) = (i / 64, 1u64 << (i % 64));
+                let mut mask_ns = 0;
+                let finger = &mut w.finger;
+                mesh.ball(lattice, centre, c.reach, |cell, x, _| {
+                    let (id, ns) = mesh.lookup(lattice, cell, self.accel, finger);
+                    mask_ns += ns;
+                    c.xs.push(x.x);
+                    c.ys.push(x.y);
+                    c.zs.push(x.z);
+                    c.seen
+                        .push((mesh.mask_word(id, word) & bit != 0) as u32 as f32);
+                });
+                let looked_up = c.xs.len() as u64;
+                let padded = c.xs.len().next_multiple_of(KERNEL_LANES);
+                for v in [&mut c.xs, &mut c.ys, &mut c.zs] {
+                    v.resize(padded, f32::NAN);
+                }
+                c.seen.resize(padded, 0.0);
+                w.mask_ns += mask_ns;
+                w.lmm.adaptive.kernel_fills += 1;
+                w.lmm.adaptive.kernel_fill_points += looked_up;
+                k
+            }
+        };
+        let c = &mut w.adaptive.kernels[k];
+        c.used = w.adaptive.tick;
+        let smooth = weights == MeshWeights::Smooth;
+        let (sum_w, sum_v) = kernel_sums_any(c, centre, sp.p, sp.n_geom, r2, smooth);
+        (sum_w > 0.0).then(|| sum_v / sum_w)
+    }
+
+    /// The share of light `i`'s sphere seen from `sp`, by
+    /// [`NARROW_SAMPLES`] of the reference method's stratified samples.
+    fn sphere_visibility(&self, sp: &ShadingPoint, i: usize, w: &mut Worker) -> f32 {
+        let light = &self.scene.lights[i];
+        let Some(cone) = SphereCone::new(sp, light, self.radii[i]) else {
+            let q = light_term(&self.scene.materials[sp.material as usize], sp, light);
+            return self.hard_visibility(sp, i, q, w);
+        };
+        let s = (NARROW_SAMPLES as f32).sqrt().round() as u32;
+        let (mut seen, mut segments) = (0u32, 0u64);
+        // Only camera rays' points interleave: a mirror's points of one
+        // pixel's samples lie far apart.
+        let stratum = if w.depth == 0 { w.stratum } else { [0, 0, 1] };
+        cone.interleaved(sp, s, stratum, w.sample_seed(i), |_, ray, t_max| {
+            segments += 1;
+            if !self.accel.occluded(&ray, t_max) {
+                seen += 1;
+            }
+        });
+        w.counts.shadow += segments;
+        w.lmm.adaptive.narrow_segments += segments;
+        seen as f32 / (s * s) as f32
+    }
+}
