@@ -35,7 +35,9 @@ pub struct CompareArgs {
     /// Samples per light and shading point of the reference (a square number).
     #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
     light_samples: u32,
-    /// Sphere-light radius of the reference (default: the scene's soft_light_radius).
+    /// Radius of every light's sphere, for the reference and the adaptive light mesh
+    /// alike (default: each light's own, else the scene's soft_light_radius, else the
+    /// median object size / 16).
     #[arg(long, allow_negative_numbers = true)]
     light_radius: Option<f32>,
     #[command(flatten)]
@@ -183,12 +185,6 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
     let mut scene = args.load.load(&args.scene)?.scene;
     args.mesh.apply(&mut scene).map_err(input)?;
     crate::set_light_radius(&mut scene, args.light_radius)?;
-    if !scene.soft_light_radius.is_some_and(|r| r > 0.0) {
-        return Err(input(format!(
-            "{}: the reference needs a light radius (the scene's soft_light_radius, or --light-radius)",
-            args.scene
-        )));
-    }
     let (width, height) = resolution(&scene, args.width, args.height)?;
     scene.camera.width = width;
     scene.camera.height = height;

@@ -963,17 +963,19 @@ fn print_summary(s: &Stats) {
                 a.distance_bytes
             );
             println!(
-                "  (point, light) pairs: {:.1}% agreed, {:.1}% hard (formula 1), {:.1}% near an edge (mean penumbra radius {:.4}; kernels by lattice [{}], {} empty; narrow: {} decided by the finest lattice, {} traced with {} segments; {} without a blocker in the cone)",
+                "  (point, light) pairs: {:.1}% agreed, {:.1}% hard (formula 1), {:.1}% near an edge (mean penumbra radius {:.4}); of these: {} unblocked, {} blockers out of the cone, {} narrow and decided by the finest lattice, {} narrow and traced ({} segments), kernels by lattice [{}] ({} empty); {} estimates from every blocked candidate",
                 pct(d.agreed),
                 pct(d.hard),
                 pct(d.partial),
                 a.mean_penumbra_radius,
-                kernels.join(", "),
-                d.kernel_empty,
+                d.unblocked,
+                d.out_of_cone,
                 d.narrow_agreed,
                 d.narrow_traced,
                 d.narrow_segments,
-                d.no_blocker_in_cone
+                kernels.join(", "),
+                d.kernel_empty,
+                d.estimated_from_all
             );
         }
     }

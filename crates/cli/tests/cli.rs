@@ -939,11 +939,19 @@ fn compare_writes_a_report_whose_images_all_exist() {
     assert!(html.contains("<tr><th>lmm</th>") && html.contains("<tr><th>reference</th>"));
     assert!(!html.contains("<tr><th>rrta</th>"));
 
+    // A scene that gives no radius: its lights have the default one.
     dir.write("plain.toml", SCENE_TOML);
-    assert_input_error(
-        &dir.run(&["compare", "plain.toml", "-o", "r3"]),
-        &["light radius"],
-    );
+    assert_success(&dir.run(&[
+        "compare",
+        "plain.toml",
+        "--width",
+        "16",
+        "--light-samples",
+        "4",
+        "-o",
+        "r3",
+    ]));
+    assert!(dir.path("r3").join("index.html").exists());
     assert_input_error(
         &dir.run(&["compare", "base", "--methods", "lmm9", "-o", "r4"]),
         &["--methods", "lmm9"],
@@ -1068,4 +1076,78 @@ fn compare_sweeps_mesh_parameters() {
         let o = dir.run(&["compare", "base", "-o", "r", "--sweep", sweep]);
         assert_input_error(&o, &["--sweep", part]);
     }
+}
+
+#[test]
+fn the_adaptive_mesh_reports_its_decisions_and_its_flags_are_checked() {
+    let dir = TempDir::new("adaptive");
+    let o = dir.run(&[
+        "render", "base", "--width", "64", "--method", "lmm", "--stats", "s.json", "-o", "a.png",
+    ]);
+    assert_success(&o);
+    assert!(
+        stdout(&o).contains("adaptive: 2 lattice(s) per level"),
+        "{}",
+        stdout(&o)
+    );
+    let s = dir.json("s.json");
+    let a = &s["light_mesh"]["adaptive"];
+    let d = &a["decisions"];
+    let n = |k: &str| d[k].as_u64().unwrap_or_else(|| panic!("{k} in {a}"));
+    assert!(n("agreed") > 0 && n("partial") > 0, "{a}");
+    // Every pair near an edge ends one way.
+    let kernels: u64 = d["kernels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        n("unblocked") + n("out_of_cone") + n("narrow_agreed") + n("narrow_traced") + kernels,
+        n("partial"),
+        "{a}"
+    );
+    assert!(a["distance_bytes"].as_u64().unwrap() > 0, "{a}");
+    assert!(a["mean_penumbra_radius"].as_f64().unwrap() > 0.0, "{a}");
+    let by: Vec<u64> = a["computed_by_lattice"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(by.len(), 2);
+    assert_eq!(
+        by.iter().sum::<u64>(),
+        s["light_mesh"]["computed_points"].as_u64().unwrap()
+    );
+    for (args, flag) in [
+        (&["--mesh-levels", "0"][..], "--mesh-levels"),
+        (&["--mesh-levels", "9"][..], "--mesh-levels"),
+        (&["--mesh-adaptive", "maybe"][..], "--mesh-adaptive"),
+        (&["--mesh-weights", "gauss"][..], "--mesh-weights"),
+    ] {
+        let mut all = vec![
+            "render", "base", "--width", "8", "--method", "lmm", "-o", "b.png",
+        ];
+        all.extend_from_slice(args);
+        let o = dir.run(&all);
+        assert!(!o.status.success(), "{args:?}");
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains(flag), "{args:?}: {}", stderr(&o));
+    }
+    // Box weights and one lattice per level are accepted.
+    assert_success(&dir.run(&[
+        "render",
+        "base",
+        "--width",
+        "16",
+        "--method",
+        "lmm1",
+        "--mesh-weights",
+        "box",
+        "--mesh-levels",
+        "1",
+        "-o",
+        "c.png",
+    ]));
 }

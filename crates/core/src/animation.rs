@@ -503,6 +503,12 @@ impl<'a> Sequence<'a> {
                 probe.light_mesh = mesh_settings.clone();
                 mesh_settings.step = LightMesh::for_scene(&probe)?.outer().map(|p| p.step);
             }
+            // The adaptive mesh's pyramid depth from the first frame's
+            // lights, for every frame.
+            if mesh_settings.levels.is_none() {
+                mesh_settings.levels =
+                    crate::lightmesh::resolve_settings(base, &mesh_settings).levels;
+            }
         }
         Ok(Self {
             base,

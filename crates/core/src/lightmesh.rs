@@ -533,6 +533,9 @@ pub struct MeshCounters {
     pub computed: u64,
     /// Shadow segments traced from light points to lights.
     pub segments: u64,
+    /// Blocker distances traced (adaptive mesh): one closest hit per
+    /// blocked bit of a computed mask.
+    pub distances: u64,
     /// Masks stored: the computed ones, each distinct mask once per brick.
     pub stored_masks: u64,
     pub bricks: u64,
@@ -716,6 +719,7 @@ pub struct LightMesh {
     store: Store,
     computed: AtomicU64,
     segments: AtomicU64,
+    distances_traced: AtomicU64,
 }
 
 /// `scene.light_mesh` with what it leaves out and the scene decides filled
@@ -1111,6 +1115,7 @@ impl LightMesh {
             store,
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
+            distances_traced: AtomicU64::new(0),
         })
     }
 
@@ -1645,6 +1650,7 @@ impl LightMesh {
             let q = if visible {
                 0
             } else {
+                self.distances_traced.fetch_add(1, Ordering::Relaxed);
                 blocker_distance(light, x, accel)
             };
             let (w, shift) = (self.store.mask_words + i / 8, 8 * (i % 8));
@@ -1671,6 +1677,7 @@ impl LightMesh {
         MeshCounters {
             computed: self.computed.load(Ordering::Relaxed),
             segments: self.segments.load(Ordering::Relaxed),
+            distances: self.distances_traced.load(Ordering::Relaxed),
             stored_masks: c.masks as u64,
             bricks: c.bricks as u64,
             nodes: c.nodes as u64,
@@ -1948,6 +1955,7 @@ impl LightMesh {
             store,
             computed: AtomicU64::new(0),
             segments: AtomicU64::new(0),
+            distances_traced: AtomicU64::new(0),
         };
         // A point's crossing bits are a mask's words; its value, the mask and
         // its distances.

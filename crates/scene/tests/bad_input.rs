@@ -626,6 +626,38 @@ fn other_semantic_errors() {
             "lights[0].intensity: -3 is negative",
         ),
         (
+            toml_with("[[lights]]\nposition = [0, 1, 0]\nintensity = 3\nradius = -0.1\n"),
+            "scenes/bad.toml:9:10: lights[0].radius: -0.1 is negative",
+        ),
+        (
+            toml_with("[[lights]]\nposition = [0, 1, 0]\nintensity = 3\nradius = nan\n"),
+            "scenes/bad.toml:9:10: lights[0].radius: NaN is not a finite number",
+        ),
+        (
+            toml_with(
+                "[[lights]]\ntype = \"directional\"\ndirection = [0, -1, 0]\nintensity = 3\nradius = 0.1\n",
+            ),
+            "lights[0].radius",
+        ),
+        (
+            toml_with(
+                "[[light_grids]]\nmin = [0, 5, 0]\nmax = [1, 5, 1]\ncount = [2, 1, 2]\nintensity = 1\nradius = -1\n",
+            ),
+            "light_grids[0].radius: -1 is negative",
+        ),
+        (
+            format!("{CAMERA}[light_mesh]\nlevels = 0\n"),
+            "scenes/bad.toml:5:10: light_mesh.levels: 0 lattices per level is not in 1..=8",
+        ),
+        (
+            format!("{CAMERA}[light_mesh]\nweights = \"gaussian\"\n"),
+            "light_mesh.weights: unknown mesh weights 'gaussian' (smooth or box)",
+        ),
+        (
+            format!("{CAMERA}[light_mesh]\nadaptive = 1\n"),
+            "light_mesh.adaptive",
+        ),
+        (
             toml_with("[[lights]]\nposition = [0, 1, 0]\ncolor = [1, -1, 1]\nintensity = 3\n"),
             "lights[0].color: [1, -1, 1] has a negative component",
         ),

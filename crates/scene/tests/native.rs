@@ -350,3 +350,36 @@ fn showcase_has_a_light_mesh_with_a_region() {
     assert_eq!(mesh.levels()[0].name, "pillars");
     assert_eq!(mesh.levels()[0].params.k, 2.0);
 }
+
+#[test]
+fn light_mesh_reads_the_adaptive_keys() {
+    let s = parse_toml(
+        r#"
+[camera]
+position = [0, 1, 5]
+look_at = [0, 0, 0]
+
+[light_mesh]
+adaptive = false
+levels = 3
+weights = "box"
+"#,
+        "mesh.toml",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.light_mesh.adaptive, Some(false));
+    assert_eq!(s.light_mesh.levels, Some(3));
+    assert_eq!(
+        s.light_mesh.weights,
+        Some(lightmesh_core::lightmesh::MeshWeights::Box)
+    );
+    let plain = parse_toml(
+        "[camera]\nposition = [0, 1, 5]\nlook_at = [0, 0, 0]\n",
+        "p.toml",
+    )
+    .unwrap();
+    assert_eq!(
+        plain.light_mesh.adaptive, None,
+        "adaptive unless said otherwise"
+    );
+}

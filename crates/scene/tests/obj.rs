@@ -428,3 +428,57 @@ intensity = 1
     assert!(e.contains("no imported camera named \"main\""), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn lights_take_radii_from_their_own_key_their_grid_their_import_or_the_scene() {
+    let dir = temp("radii");
+    std::fs::copy(
+        common::shared_dir().join("assets/base-blender.glb"),
+        dir.join("base.glb"),
+    )
+    .unwrap();
+    let scene = write(
+        &dir,
+        "radii.toml",
+        r#"
+soft_light_radius = 0.25
+
+[[lights]]
+position = [0, 5, 0]
+intensity = 10
+radius = 0.3
+
+[[lights]]
+position = [1, 5, 0]
+intensity = 10
+
+[[lights]]
+position = [2, 5, 0]
+intensity = 10
+radius = 0
+
+[[light_grids]]
+min = [-1, 6, -1]
+max = [1, 6, 1]
+count = [2, 1, 1]
+intensity = 1
+radius = 0.1
+
+[[imports]]
+file = "base.glb"
+light_radius = 0.2
+"#,
+    );
+    let s = load_with(&scene, &LoadOptions::default()).unwrap().scene;
+    assert!(s.lights.len() > 5, "the export's lights are imported");
+    let radii = s.light_radii();
+    assert_eq!(&radii[..5], &[0.3, 0.25, 0.0, 0.1, 0.1]);
+    assert!(radii[5..].iter().all(|&r| r == 0.2), "{radii:?}");
+    // The import without `light_radius`: the scene's default.
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("light_radius = 0.2\n", "");
+    let scene = write(&dir, "default.toml", &text);
+    let s = load_with(&scene, &LoadOptions::default()).unwrap().scene;
+    assert!(s.light_radii()[5..].iter().all(|&r| r == 0.25));
+}

@@ -84,13 +84,21 @@ pub struct AdaptiveStats {
     pub hard: u64,
     /// Pairs whose detection candidates all agreed (seen or hidden).
     pub agreed: u64,
-    /// Pairs near a shadow edge: the blocker search ran.
+    /// Pairs near a shadow edge: the blocker search ran. Each ends in one
+    /// of `unblocked`, `out_of_cone`, `narrow_agreed`, `narrow_traced` and
+    /// `kernels`.
     pub partial: u64,
-    /// Of those, pairs whose search found no blocker in the light's cone
-    /// and used every blocked candidate instead.
-    pub no_blocker_in_cone: u64,
-    /// Partial pairs whose kernel was smaller than the finest lattice's:
-    /// the finest detection decided (it agreed), or sphere samples did.
+    /// The search found no blocked candidate: seen.
+    pub unblocked: u64,
+    /// No blocker of the search lies in the light's cone from `P`, and the
+    /// finest detection agrees: what it says.
+    pub out_of_cone: u64,
+    /// No blocker in the cone but the finest detection disagrees: the
+    /// estimate took every blocked candidate (the blocker estimates that
+    /// failed), then went on.
+    pub estimated_from_all: u64,
+    /// The kernel would be smaller than the finest lattice's: the finest
+    /// detection decided (it agreed), or sphere samples did.
     pub narrow_agreed: u64,
     pub narrow_traced: u64,
     /// Shadow segments of those samples.
@@ -114,7 +122,9 @@ impl AdaptiveStats {
         self.hard += o.hard;
         self.agreed += o.agreed;
         self.partial += o.partial;
-        self.no_blocker_in_cone += o.no_blocker_in_cone;
+        self.unblocked += o.unblocked;
+        self.out_of_cone += o.out_of_cone;
+        self.estimated_from_all += o.estimated_from_all;
         self.narrow_agreed += o.narrow_agreed;
         self.narrow_traced += o.narrow_traced;
         self.narrow_segments += o.narrow_segments;
@@ -590,14 +600,15 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         } else if df.m > 0 && !fine_partial {
             // The blockers the search found are too near to reach P's cone,
             // and the finest detection agrees: P is where it says.
-            w.lmm.adaptive.no_blocker_in_cone += 1;
+            w.lmm.adaptive.out_of_cone += 1;
             return if f_all { 1.0 } else { 0.0 };
         } else if n_all > 0 {
-            w.lmm.adaptive.no_blocker_in_cone += 1;
+            w.lmm.adaptive.estimated_from_all += 1;
             all_t / n_all as f32
         } else {
             // Every candidate of the search sees the light: nothing of its
             // sphere is hidden that the mesh can tell.
+            w.lmm.adaptive.unblocked += 1;
             return 1.0;
         };
         // Blockers at most half way to the light: beyond, the penumbra would

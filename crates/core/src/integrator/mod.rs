@@ -1424,6 +1424,19 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         }
     }
 
+    /// Direct light at `sp` by the tracer's method (at the worker's depth
+    /// and camera sample: [`Worker::seed`], [`Worker::stratum`]).
+    pub fn direct_light(&self, sp: &ShadingPoint, w: &mut Worker) -> Vec3 {
+        match (self.method, self.mesh) {
+            (Method::Lmm | Method::Lmm1, Some(mesh)) if mesh.is_adaptive() => {
+                self.direct_adaptive(mesh, sp, w)
+            }
+            (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, sp, w),
+            (Method::Reference { samples }, _) => self.direct_reference(sp, samples, w),
+            _ => self.direct_in(sp, w),
+        }
+    }
+
     /// Radiance along `ray` at recursion level `depth` (0 = camera ray).
     pub fn radiance_in(&self, ray: &Ray, depth: u32, w: &mut Worker) -> Vec3 {
         let Some(hit) = self.accel.intersect(ray, f32::INFINITY) else {
@@ -1432,14 +1445,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.counts.shading_points += 1;
         w.depth = depth as usize;
         let sp = self.shading_point(ray, &hit);
-        let mut l = match (self.method, self.mesh) {
-            (Method::Lmm | Method::Lmm1, Some(mesh)) if mesh.is_adaptive() => {
-                self.direct_adaptive(mesh, &sp, w)
-            }
-            (Method::Lmm | Method::Lmm1, Some(mesh)) => self.direct_lmm(mesh, &sp, w),
-            (Method::Reference { samples }, _) => self.direct_reference(&sp, samples, w),
-            _ => self.direct_in(&sp, w),
-        };
+        let mut l = self.direct_light(&sp, w);
         let kr = self.scene.materials[sp.material as usize].kr;
         if kr > 0.0 && depth + 1 < self.scene.max_depth {
             w.counts.reflection += 1;
