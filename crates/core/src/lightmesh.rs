@@ -434,6 +434,9 @@ pub struct Neighbourhood {
     /// Their masks' words, [`LightMesh::words`] per point (valid where the
     /// id is).
     pub(crate) masks: Vec<u64>,
+    /// Their blocker distance bytes (adaptive mesh), eight to a word,
+    /// [`LightMesh::blocker_words`] per point (valid where the id is).
+    blockers: Vec<u64>,
     flags: Vec<u64>,
 }
 
@@ -500,6 +503,17 @@ impl Neighbourhood {
     /// neighbourhood mean the same candidates.
     pub(crate) fn kept(&self) -> &[u64] {
         &self.flags
+    }
+
+    /// [`LightMesh::blocker`] of light `i` at point `s`, whose mask `held`
+    /// looked up.
+    #[inline]
+    pub(crate) fn blocker(&self, s: usize, i: usize) -> Option<f32> {
+        let bw = self.blockers.len() / self.ids.len().max(1);
+        if bw == 0 {
+            return None;
+        }
+        decode_blocker((self.blockers[s * bw + i / 8] >> (8 * (i % 8))) as u8)
     }
 
     /// Position of point `s`.
@@ -730,9 +744,10 @@ pub struct LightMesh {
 ///   [`DEFAULT_STEPS_PER_OBJECT`].
 /// - The adaptive mesh: `h` is the smallest light radius over
 ///   [`DEFAULT_STEPS_PER_LIGHT_RADIUS`], but at least the median object
-///   size over [`FINEST_STEPS_PER_OBJECT`] (a tiny lamp's penumbrae are
-///   traced by rays, not resolved by a vast mesh); with no light of any
-///   size, as the paper's. The pyramids are deep enough that their coarsest
+///   size over [`FINEST_STEPS_PER_OBJECT`] (a safety net for lamps of a
+///   millimetre: camera rays' points never use lattices finer than the
+///   spacing of the camera samples on the surface anyway); with no light of
+///   any size, as the paper's. The pyramids are deep enough that their coarsest
 ///   kernels ([`kernel_steps`]) hold the widest penumbra of the largest light
 ///   (a blocker half way to it: the kernel radius `KERNEL_SCALE R`) from the
 ///   finest step of any level.
@@ -797,12 +812,14 @@ pub fn resolve_settings(scene: &Scene, settings: &LightMeshSettings) -> LightMes
 }
 
 /// With no step given, the adaptive mesh's `h` is the smallest light radius
-/// over this: its finest kernels ([`kernel_steps`]) then hold the penumbrae
-/// of blockers a tenth of the way to the light and beyond.
+/// over this: its finest kernels ([`kernel_steps`], `2 h` for the default
+/// kI) then hold the penumbrae of blockers a quarter of the way to the
+/// light and beyond (`r = R d_b / (d_L - d_b) >= 2 h / KERNEL_SCALE = R / 3`);
+/// narrower ones are traced by sphere samples.
 pub const DEFAULT_STEPS_PER_LIGHT_RADIUS: f32 = 4.0;
 /// The adaptive mesh's default `h` is at least the median object size over
 /// this.
-pub const FINEST_STEPS_PER_OBJECT: f32 = 64.0;
+pub const FINEST_STEPS_PER_OBJECT: f32 = 1024.0;
 /// An adaptive kernel of radius `rho` reaches `rho` from its centre, which
 /// is at most `KERNEL_SHIFT_MAX rho` from the shading point.
 pub const KERNEL_SHIFT_MAX: f32 = 3.0;
@@ -1205,6 +1222,12 @@ impl LightMesh {
         self.store.mask_words
     }
 
+    /// Words of blocker distances per light point: `ceil(nL / 8)` for the
+    /// adaptive mesh, else 0.
+    pub fn blocker_words(&self) -> usize {
+        self.store.value_words - self.store.mask_words
+    }
+
     /// The level that applies at `p`: the smallest region containing it, else
     /// the outer level; `None` outside the mesh.
     pub fn level_at(&self, p: Vec3) -> Option<&Level> {
@@ -1426,6 +1449,8 @@ impl LightMesh {
             nb.ids.resize(n, NO_SLOT);
             nb.masks.clear();
             nb.masks.resize(n * self.words(), 0);
+            nb.blockers.clear();
+            nb.blockers.resize(n * self.blocker_words(), 0);
         }
         let r2 = level.params.radius * level.params.radius;
         nb.flags.clear();
@@ -1506,17 +1531,23 @@ impl LightMesh {
         finger: &mut Finger,
     ) -> (&'n [u64], u64) {
         let words = self.words();
-        let held = &mut nb.masks[s * words..(s + 1) * words];
         let mut ns = 0;
         if nb.ids[s] == NO_SLOT {
             let id;
             (id, ns) = self.lookup(level, nb.cells[s], accel, finger);
             nb.ids[s] = id;
-            for (h, v) in held.iter_mut().zip(self.mask(id)) {
-                *h = v;
+            let value = self.store.mask(id);
+            let held = &mut nb.masks[s * words..(s + 1) * words];
+            for (h, v) in held.iter_mut().zip(value) {
+                *h = v.load(Ordering::Relaxed);
+            }
+            let bw = self.blocker_words();
+            let extra = &mut nb.blockers[s * bw..(s + 1) * bw];
+            for (h, v) in extra.iter_mut().zip(&value[words..]) {
+                *h = v.load(Ordering::Relaxed);
             }
         }
-        (held, ns)
+        (&nb.masks[s * words..(s + 1) * words], ns)
     }
 
     /// Traces the mask of light point `c` (cell `j` of `brick`, which this

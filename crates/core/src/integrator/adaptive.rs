@@ -61,6 +61,15 @@ use crate::lightmesh::{
 };
 use crate::simd::Lanes;
 
+/// The finest lattice that lights a camera ray's point has a step of at
+/// least this many times the camera samples' spacing there: finer light
+/// points would each serve about one sample.
+pub const FOOTPRINT_STEPS: f32 = std::f32::consts::FRAC_1_SQRT_2;
+
+fn lattice_step(mesh: &LightMesh, j: usize) -> f32 {
+    mesh.lattices()[j].params.step
+}
+
 /// Sphere-light samples (a square number) per shading point for a penumbra
 /// narrower than the finest lattice resolves.
 pub const NARROW_SAMPLES: u32 = 4;
@@ -163,20 +172,140 @@ impl Detection {
     }
 }
 
+/// The blocked candidates of a blocker search: positions and blocker
+/// shares ([`LightMesh::blocker`]), padded with NaN to whole vectors.
+#[derive(Default)]
+struct Blocked {
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
+    share: Vec<f32>,
+}
+
+impl Blocked {
+    fn clear(&mut self) {
+        for v in [&mut self.xs, &mut self.ys, &mut self.zs, &mut self.share] {
+            v.clear();
+        }
+    }
+
+    fn push(&mut self, x: Vec3, share: f32) {
+        self.xs.push(x.x);
+        self.ys.push(x.y);
+        self.zs.push(x.z);
+        self.share.push(share);
+    }
+
+    /// For a light at `l`, `d_l` from `p` towards `omega`: the blocker
+    /// distances from `p` (`t = share |l - x| + (x - p) . omega`, at least 0)
+    /// summed over the blockers in the light's cone from `p` (`across -
+    /// slack <= reach t / (d_l - t)`: sum, count) and over all.
+    fn sums(
+        &mut self,
+        p: Vec3,
+        omega: Vec3,
+        l: Vec3,
+        d_l: f32,
+        slack: f32,
+        reach: f32,
+    ) -> (f32, f32, f32) {
+        let n = self.xs.len().next_multiple_of(KERNEL_LANES);
+        for v in [&mut self.xs, &mut self.ys, &mut self.zs, &mut self.share] {
+            v.resize(n, f32::NAN);
+        }
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::has_avx2() {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { blocker_sums_avx2(self, p, omega, l, d_l, slack, reach) };
+        }
+        blocker_sums::<crate::simd::F32x4>(self, p, omega, l, d_l, slack, reach)
+    }
+}
+
+/// [`Blocked::sums`], `L::N` lanes at a time, into partial sums by index
+/// modulo 8 (the same bits for 4 and 8 lanes). NaN padding adds nothing.
+#[inline(always)]
+fn blocker_sums<L: Lanes>(
+    b: &Blocked,
+    p: Vec3,
+    omega: Vec3,
+    l: Vec3,
+    d_l: f32,
+    slack: f32,
+    reach: f32,
+) -> (f32, f32, f32) {
+    let v = |x: f32| L::splat(x);
+    let zero = v(0.0);
+    let mut acc = [[zero; 2]; 3];
+    for j in (0..b.xs.len()).step_by(L::N) {
+        let (x, y, z) = (
+            L::load(&b.xs[j..]),
+            L::load(&b.ys[j..]),
+            L::load(&b.zs[j..]),
+        );
+        let (vx, vy, vz) = (x.sub(v(p.x)), y.sub(v(p.y)), z.sub(v(p.z)));
+        let along = vx
+            .mul(v(omega.x))
+            .add(vy.mul(v(omega.y)))
+            .add(vz.mul(v(omega.z)));
+        let (lx, ly, lz) = (v(l.x).sub(x), v(l.y).sub(y), v(l.z).sub(z));
+        let to_light = lx.mul(lx).add(ly.mul(ly)).add(lz.mul(lz)).sqrt();
+        let share = L::load(&b.share[j..]);
+        let t = share.mul(to_light).add(along).max(zero);
+        let (ax, ay, az) = (
+            vx.sub(v(omega.x).mul(along)),
+            vy.sub(v(omega.y).mul(along)),
+            vz.sub(v(omega.z).mul(along)),
+        );
+        let across = ax.mul(ax).add(ay.mul(ay)).add(az.mul(az)).sqrt();
+        // In the cone where not `(across - slack) (d_l - t) > reach t`; the
+        // padding's NaN lanes are neither in nor among all.
+        let outside = across.sub(v(slack)).mul(v(d_l).sub(t)).gt(v(reach).mul(t));
+        let padding = share.ne(share);
+        let real = padding.select(zero, v(1.0));
+        let inside = outside.select(zero, real);
+        let t0 = padding.select(zero, t);
+        let half = (j % KERNEL_LANES) / L::N;
+        acc[0][half] = acc[0][half].add(t0.mul(inside));
+        acc[1][half] = acc[1][half].add(inside);
+        acc[2][half] = acc[2][half].add(t0);
+    }
+    let total = |a: &[L; 2]| {
+        let mut s = [0.0f32; KERNEL_LANES];
+        for (half, x) in a.iter().take(KERNEL_LANES / L::N).enumerate() {
+            x.store(&mut s[half * L::N..]);
+        }
+        super::add_partial_sums(s)
+    };
+    (total(&acc[0]), total(&acc[1]), total(&acc[2]))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn blocker_sums_avx2(
+    b: &Blocked,
+    p: Vec3,
+    omega: Vec3,
+    l: Vec3,
+    d_l: f32,
+    slack: f32,
+    reach: f32,
+) -> (f32, f32, f32) {
+    blocker_sums::<crate::simd::F32x8>(b, p, omega, l, d_l, slack, reach)
+}
+
 /// The worker's scratch space for the adaptive mesh.
 #[derive(Default)]
 pub(super) struct Scratch {
+    /// The blocked candidates of the current blocker search.
+    blocked: Blocked,
     det: [Detection; 2],
     /// Per light (padded to the light arrays), its weight.
     light_w: Vec<f32>,
-    /// Recent kernels' light points ([`KERNEL_CACHES`] of them once full).
+    /// The light points of each light's last kernel, per light and depth
+    /// (`4 i + depth`), as long as they hold the next.
     kernels: Vec<KernelCache>,
-    tick: u64,
 }
-
-/// Kernels whose light points a worker keeps: the lights near a shadow edge
-/// at neighbouring shading points, on their lattices, at each depth.
-const KERNEL_CACHES: usize = 48;
 
 /// The light points of one lattice within `reach` of `centre` and whether
 /// each sees one light: what the kernels of that light at nearby shading
@@ -195,7 +324,6 @@ struct KernelCache {
     zs: Vec<f32>,
     /// 1 where the point sees the light, else 0.
     seen: Vec<f32>,
-    used: u64,
 }
 
 /// The widest vector [`kernel_sums`] uses (AVX).
@@ -306,7 +434,13 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             w.lmm.fallback += 1;
             return self.direct_in(sp, w);
         };
-        let pyramid = mesh.pyramid(level);
+        let full = mesh.pyramid(level);
+        // The finest lattice worth its points here: none finer than the
+        // camera samples' spacing on the surface.
+        let skip = (1..full.len())
+            .take_while(|&j| lattice_step(mesh, full[j - 1]) < w.footprint * FOOTPRINT_STEPS)
+            .count();
+        let pyramid = &full[skip..];
         let lattices = mesh.lattices();
         let fine = &lattices[pyramid[0]];
         let coarse = &lattices[*pyramid.last().expect("a pyramid holds its level")];
@@ -363,12 +497,24 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         }
 
         let t1 = timed.then(Instant::now);
+        let mask_ns1 = w.mask_ns;
         let mat = &self.scene.materials[sp.material as usize];
         let lights = &self.scene.lights;
         let padded = self.lights.x.len();
         let mut light_w = std::mem::take(&mut w.adaptive.light_w);
         light_w.clear();
         light_w.resize(padded, 0.0);
+        // `Q` of every light in lanes when some light is near an edge: its
+        // zeros skip lights behind the surface, and formula (2) sums it.
+        let any_rest = (0..words).any(|word| {
+            let [df, dc] = &w.adaptive.det;
+            let lit = df.all[word] & dc.all[word];
+            let dark = !df.any[word] & !dc.any[word];
+            (lit | dark) != !0 || self.hard[word] != 0
+        });
+        if any_rest {
+            super::light_terms(mat, sp, &self.lights, &mut w.q);
+        }
         let mut seen = 0usize;
         for word in 0..words {
             let [df, dc] = &w.adaptive.det;
@@ -391,8 +537,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             while bits != 0 {
                 let i = base + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let light = &lights[i];
-                let q = light_term(mat, sp, light);
+                let q = w.q.get(i);
                 if q == Vec3::ZERO {
                     continue;
                 }
@@ -407,7 +552,10 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             }
         }
         let t2 = timed.then(Instant::now);
-        let sum = if seen * 4 >= lights.len() {
+        let sum = if any_rest {
+            // The bits of `light_sum`, from the `Q` computed above.
+            super::weighted_sum(&w.q, &light_w)
+        } else if seen * 4 >= lights.len() {
             // `Q` in lanes, of the blocks of 8 lights with a weight.
             light_sum(
                 mat,
@@ -426,10 +574,10 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             // Detection, the lights near an edge (blocker search, kernels,
             // sphere samples), formula (2)'s sum; mask tracing apart.
             let t3 = Instant::now();
-            let masks = w.mask_ns - mask_ns0;
+            let (masks0, masks1) = (mask_ns1 - mask_ns0, w.mask_ns - mask_ns1);
             w.timed_points += 1;
-            w.timed_ns[0] += (t1 - t0).as_nanos() as u64;
-            w.timed_ns[1] += ((t2 - t1).as_nanos() as u64).saturating_sub(masks);
+            w.timed_ns[0] += ((t1 - t0).as_nanos() as u64).saturating_sub(masks0);
+            w.timed_ns[1] += ((t2 - t1).as_nanos() as u64).saturating_sub(masks1);
             w.timed_ns[2] += (t3 - t2).as_nanos() as u64;
         }
         sum
@@ -540,17 +688,13 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let omega = to_l / d_l;
         w.lmm.adaptive.partial += 1;
 
-        // The finest detection that disagrees, or the finest if the two
-        // disagree with each other.
-        let [df, dc] = &w.adaptive.det;
+        // The blockers to search: the finest detection's where it has some
+        // (an edge near P, or P in a shadow), else the coarsest's (P lit, a
+        // shadow's edge farther away).
+        let df = &w.adaptive.det[0];
         let (f_all, f_any) = df.state(i);
-        let (c_all, c_any) = dc.state(i);
         let fine_partial = df.m > 0 && f_all != f_any;
-        let src = if fine_partial || (df.m > 0 && (f_all, f_any) != (c_all, c_any)) {
-            0
-        } else {
-            1
-        };
+        let src = if df.m > 0 && !f_all { 0 } else { 1 };
         let lattices = mesh.lattices();
         let det_lattice = &lattices[if src == 0 {
             pyramid[0]
@@ -565,36 +709,28 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         // from P, those in the light's cone apart.
         let slack = 0.5 * det_lattice.params.step;
         let reach = kernel_scale(self.mesh_weights(mesh)) * radius;
-        let (mut in_cone, mut n_in, mut all_t, mut n_all) = (0.0f32, 0u32, 0.0f32, 0u32);
         let (word, bit) = (i / 64, 1u64 << (i % 64));
         let words = mesh.words();
+        // The blocked candidates, from the masks and distances the
+        // detection held, then their blocker distances from P in lanes.
+        let b = &mut w.adaptive.blocked;
+        b.clear();
         for (g, &flags) in nb.kept().iter().enumerate() {
             let mut bits = flags;
             while bits != 0 {
                 let s = g * 64 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                // The masks the detection held, then the store for the
-                // blocked ones' distances.
                 if nb.masks[s * words + word] & bit != 0 {
                     continue;
                 }
-                let Some(share) = mesh.blocker(nb.ids[s], i) else {
-                    continue;
-                };
-                let x = nb.point(s);
-                let v = x - sp.p;
-                let along = v.dot(omega);
-                let t = (share * (light.position - x).length() + along).max(0.0);
-                all_t += t;
-                n_all += 1;
-                // In the cone: `across <= reach t / (d_L - t) + slack`.
-                let across = (v - omega * along).length();
-                if (across - slack) * (d_l - t) <= reach * t {
-                    in_cone += t;
-                    n_in += 1;
+                if let Some(share) = nb.blocker(s, i) {
+                    b.push(nb.point(s), share);
                 }
             }
         }
+        let n_all = b.share.len();
+        let sums = b.sums(sp.p, omega, light.position, d_l, slack, reach);
+        let (in_cone, n_in, all_t) = (sums.0, sums.1 as u32, sums.2);
         let d_b = if n_in > 0 {
             in_cone / n_in as f32
         } else if df.m > 0 && !fine_partial {
@@ -618,7 +754,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.lmm.adaptive.radius_sum += r as f64;
         let weights = self.mesh_weights(mesh);
         let rho = kernel_scale(weights) * r;
-        let finest = kernel_steps(level.params.k) * level.params.step;
+        let finest = kernel_steps(level.params.k) * lattices[pyramid[0]].params.step;
         if rho < finest {
             if df.m > 0 && !fine_partial {
                 // No shadow edge within the finest detection, and the
@@ -686,38 +822,23 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             }
         }
         let r2 = rho * rho;
-        let key = (lattice.key(), i, w.depth.min(3));
+        // One cache per light and depth.
+        let depth = w.depth.min(3);
+        let key = (lattice.key(), i, depth);
         let scratch = &mut w.adaptive;
-        scratch.tick += 1;
-        let k = match scratch
-            .kernels
-            .iter()
-            .position(|c| c.key == Some(key) && c.holds(centre, rho))
-        {
-            Some(k) => k,
-            None => {
-                // Refill the cache of this kernel, else a new one, else the
-                // one used longest ago.
-                let k = match scratch.kernels.iter().position(|c| c.key == Some(key)) {
-                    Some(k) => k,
-                    None if scratch.kernels.len() < KERNEL_CACHES => {
-                        scratch.kernels.push(KernelCache::default());
-                        scratch.kernels.len() - 1
-                    }
-                    None => {
-                        let (k, _) = scratch
-                            .kernels
-                            .iter()
-                            .enumerate()
-                            .min_by_key(|(_, c)| c.used)
-                            .expect("caches exist");
-                        k
-                    }
-                };
+        let k = i * 4 + depth;
+        if scratch.kernels.len() <= k {
+            scratch.kernels.resize_with(k + 1, KernelCache::default);
+        }
+        let k = match &scratch.kernels[k] {
+            c if c.key == Some(key) && c.holds(centre, rho) => k,
+            _ => {
                 let c = &mut scratch.kernels[k];
                 c.key = Some(key);
                 c.centre = centre;
-                c.reach = rho * 1.1 + 0.5 * lattice.params.step;
+                // Room for the next kernels of neighbouring pixels (a
+                // tile's row of samples) without a fill.
+                c.reach = rho * 1.1 + lattice.params.step;
                 for v in [&mut c.xs, &mut c.ys, &mut c.zs, &mut c.seen] {
                     v.clear();
                 }
@@ -745,8 +866,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 k
             }
         };
-        let c = &mut w.adaptive.kernels[k];
-        c.used = w.adaptive.tick;
+        let c = &w.adaptive.kernels[k];
         let smooth = weights == MeshWeights::Smooth;
         let (sum_w, sum_v) = kernel_sums_any(c, centre, sp.p, sp.n_geom, r2, smooth);
         (sum_w > 0.0).then(|| sum_v / sum_w)

@@ -1035,6 +1035,9 @@ pub struct Worker {
     /// samples interleave, so that together they stratify the sphere
     /// `n` times finer.
     pub stratum: [u32; 3],
+    /// The spacing of camera samples on the surface at the current shading
+    /// point ([`Whitted::sample_angle`]; 0 where unknown).
+    pub footprint: f32,
     /// Where this worker's last mask lookup went in the mesh's tree.
     finger: Finger,
     /// The adaptive mesh's scratch space.
@@ -1100,6 +1103,10 @@ pub struct Whitted<'a, A: Accelerator> {
     radii: Vec<f32>,
     /// [`adaptive::hard_lights`] of `radii`.
     hard: Vec<u64>,
+    /// The angle between neighbouring camera samples (0: unknown). The
+    /// adaptive mesh lights a camera ray's point from lattices no finer
+    /// than the samples' spacing there ([`Worker::footprint`]).
+    pub sample_angle: f32,
 }
 
 impl<'a, A: Accelerator> Whitted<'a, A> {
@@ -1130,6 +1137,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             lights: LightArrays::new(&scene.lights),
             hard: adaptive::hard_lights(&radii),
             radii,
+            sample_angle: 0.0,
         }
     }
 
@@ -1445,6 +1453,14 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.counts.shading_points += 1;
         w.depth = depth as usize;
         let sp = self.shading_point(ray, &hit);
+        // How far apart neighbouring camera samples land here (camera rays
+        // only: a mirror's points of one pixel lie far apart).
+        w.footprint = if depth == 0 {
+            let cos = sp.n_geom.dot(-ray.d).abs().max(0.25);
+            hit.t * self.sample_angle / cos
+        } else {
+            0.0
+        };
         let mut l = self.direct_light(&sp, w);
         let kr = self.scene.materials[sp.material as usize].kr;
         if kr > 0.0 && depth + 1 < self.scene.max_depth {
@@ -1614,7 +1630,11 @@ pub fn render_with<A: Accelerator>(
     camera.width = settings.width;
     camera.height = settings.height;
     let frame = camera.frame();
-    let tracer = Whitted::with_method(scene, accel, settings.method, mesh);
+    let mut tracer = Whitted::with_method(scene, accel, settings.method, mesh);
+    // The spacing of camera samples at unit distance, for the adaptive
+    // mesh's choice of lattice by footprint.
+    tracer.sample_angle =
+        2.0 * (camera.hfov_deg.to_radians() * 0.5).tan() / (settings.width * n) as f32;
     let mut film = Film::new(settings.width, settings.height);
     let inv_n = 1.0 / n as f32;
     let weight = 1.0 / (n * n) as f32;
