@@ -419,100 +419,27 @@ fn carried_blocker_distances_are_those_of_a_fresh_trace() {
     assert!(blocked > 0);
 }
 
+/// Point by point, the mesh's penumbra follows the sphere light's, on the
+/// shadow's side and on the lit side alike (a kernel on the coarse lattice
+/// for a = 2.5, sphere samples for the narrow a = 0.75).
 #[test]
-fn carried_blocker_distances_are_those_of_a_fresh_trace() {
-    use lightmesh_core::lightmesh::FrameChange;
-    let s = small_scene(Some(0.4));
-    let mesh = LightMesh::for_scene(&s).unwrap();
-    render_in(&s, Method::Lmm1, Some(&mesh), 2);
-    // The next frame: the ball rolls, a light moves.
-    let mut next = s.clone();
-    let ball = 1;
-    next.objects[ball].world_from_object =
-        Affine3A::from_translation(Vec3::new(0.5, 0.0, 0.3)) * s.objects[ball].world_from_object;
-    next.lights[2].position += Vec3::new(0.7, 0.0, 0.2);
-    let bounds = |s: &Scene| {
-        let Shape::Sphere(b) = &s.objects[ball].shape else {
-            unreachable!()
-        };
-        b.bounds().transformed(&s.objects[ball].world_from_object)
-    };
-    let swept = [bounds(&s).union(bounds(&next))];
-    let accel = SceneAccel::build(&next);
-    let (carried, reuse) = mesh
-        .next_frame(
-            &FrameChange {
-                lights: &next.lights,
-                swept: &swept,
-            },
-            &accel,
-        )
-        .unwrap();
-    assert!(reuse.kept > 0 && reuse.bits_retraced > 0, "{reuse:?}");
-    let mut blocked = 0;
-    for (li, cell, id) in carried.computed_points() {
-        let x = carried.lattices()[li].point(cell);
-        let fresh = carried.evaluate_blockers(x, &accel);
-        assert_eq!(carried.blockers(id), fresh, "{li} {cell:?}");
-        assert_eq!(
-            carried.mask(id).collect::<Vec<_>>(),
-            carried.evaluate(x, &accel)
-        );
-        blocked += fresh.iter().filter(|d| d.is_some()).count();
-    }
-    assert!(blocked > 0);
-}
-
-#[test]
-#[ignore]
-fn print_profiles() {
-    for a in [0.75f32, 1.5, 2.5] {
+fn penumbra_profiles_follow_the_sphere_lights() {
+    for (a, tolerance) in [(0.75f32, 0.15), (2.5, 0.08)] {
         let s = plate(a, 6.0, 0.5);
         let want = 2.0 * 0.5 * a / (6.0 - a);
         let xs = grid(-0.8 * want, 0.8 * want, 17);
-        let r = profile(&s, Method::Reference { samples: 64 }, &xs, 16);
-        let l = profile(&s, Method::Lmm1, &xs, 16);
-        println!("a {a}");
-        for k in 0..xs.len() {
-            println!(
-                "  {:7.3} ref {:.3} lmm {:.3} diff {:+.3}",
-                xs[k],
-                r[k],
-                l[k],
-                l[k] - r[k]
-            );
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn print_decisions() {
-    for a in [0.75f32, 1.5, 2.5] {
-        let s = plate(a, 6.0, 0.5);
-        let accel = SceneAccel::build(&s);
-        let mesh = LightMesh::for_scene(&s).unwrap();
-        println!(
-            "a {a} levels {:?} step {}",
-            mesh.lattices().len(),
-            mesh.levels()[0].params.step
-        );
-        let tracer = Whitted::with_method(&s, &accel, Method::Lmm1, Some(&mesh));
-        for x in [-0.2f32, -0.05, 0.0, 0.05, 0.2] {
-            let mut w = Worker::default();
-            let sp = ground_point(x, 0.0);
-            let v = tracer.direct_light(&sp, &mut w).x
-                / light_term(&s.materials[0], &sp, &s.lights[0]).x;
-            let d = w.lmm.adaptive;
-            println!(
-                "  x {x}: v {v:.3} partial {} narrow_traced {} narrow_agreed {} kernels {:?} r {:.3} ooc {}",
-                d.partial,
-                d.narrow_traced,
-                d.narrow_agreed,
-                &d.kernels[..2],
-                d.radius_sum,
-                d.out_of_cone
-            );
+        let truth = profile(&s, Method::Reference { samples: 64 }, &xs, 16);
+        for method in [Method::Lmm, Method::Lmm1] {
+            let got = profile(&s, method, &xs, 16);
+            for k in 0..xs.len() {
+                assert!(
+                    (got[k] - truth[k]).abs() < tolerance,
+                    "{method}, a = {a}, x = {:.3}: {:.3} against the sphere light's {:.3}",
+                    xs[k],
+                    got[k],
+                    truth[k]
+                );
+            }
         }
     }
 }
