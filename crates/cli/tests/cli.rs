@@ -828,9 +828,10 @@ fn a_light_radius_picks_the_light_mesh() {
         "{level}"
     );
     assert!(s["light_mesh"]["adaptive"].is_null());
-    // The adaptive mesh's finest step is the light radius / 4, and its
-    // pyramid reaches the widest penumbra.
-    for (radius, step, lattices) in [("0.5", 0.125, 2), ("1", 0.25, 2)] {
+    // The adaptive mesh's finest step is the paper's (median object size /
+    // 16: 0.1784 in `base`) or the light radius / 4 where that is coarser,
+    // and its pyramid reaches the widest penumbra.
+    for (radius, step, lattices) in [("0.5", 0.1784, 2), ("1", 0.25, 2), ("4", 1.0, 2)] {
         let o = dir.run(&[
             "render",
             "base",
@@ -849,7 +850,7 @@ fn a_light_radius_picks_the_light_mesh() {
         let s = dir.json("s.json");
         let mesh = &s["light_mesh"];
         assert!(
-            (mesh["levels"][0]["step"].as_f64().unwrap() - step).abs() < 1e-6,
+            (mesh["levels"][0]["step"].as_f64().unwrap() - step).abs() < 1e-4,
             "{mesh}"
         );
         assert_eq!(mesh["adaptive"]["lattices_per_level"], lattices, "{mesh}");

@@ -742,12 +742,13 @@ pub struct LightMesh {
 ///
 /// - The paper's mesh: `h` is the median object size over
 ///   [`DEFAULT_STEPS_PER_OBJECT`].
-/// - The adaptive mesh: `h` is the smallest light radius over
-///   [`DEFAULT_STEPS_PER_LIGHT_RADIUS`], but at least the median object
-///   size over [`FINEST_STEPS_PER_OBJECT`] (a safety net for lamps of a
-///   millimetre: camera rays' points never use lattices finer than the
-///   spacing of the camera samples on the surface anyway); with no light of
-///   any size, as the paper's. The pyramids are deep enough that their coarsest
+/// - The adaptive mesh: the same, or the smallest light radius over
+///   [`DEFAULT_STEPS_PER_LIGHT_RADIUS`] where that is coarser: the finest
+///   lattice finds the shadow edges of the scene's objects, and a penumbra
+///   narrower than its kernels is traced by sphere samples (cheaper than a
+///   finer lattice's masks for many lights; measured in
+///   `docs/PERFORMANCE.md`, "Penumbrae from the lights' sizes"). The
+///   pyramids are deep enough that their coarsest
 ///   kernels ([`kernel_steps`]) hold the widest penumbra of the largest light
 ///   (a blocker half way to it: the kernel radius `KERNEL_SCALE R`) from the
 ///   finest step of any level.
@@ -779,14 +780,14 @@ pub fn resolve_settings(scene: &Scene, settings: &LightMeshSettings) -> LightMes
         let reach = if adaptive { KERNEL_REACH * k } else { k };
         let finest = extent / (MAX_AXIS_POINTS as f32 - 2.0 * (reach.ceil() + 1.0) - 4.0) * 1.01;
         let typical = typical_object_size(scene);
-        settings.step = match (adaptive, r_min, typical) {
-            (true, Some(r), d) => Some(
+        let paper = typical.map(|d| (d / DEFAULT_STEPS_PER_OBJECT).max(finest));
+        settings.step = match (adaptive, r_min) {
+            (true, Some(r)) => Some(
                 (r / DEFAULT_STEPS_PER_LIGHT_RADIUS)
-                    .max(d.map_or(0.0, |d| d / FINEST_STEPS_PER_OBJECT))
+                    .max(paper.unwrap_or(0.0))
                     .max(finest),
             ),
-            (_, _, Some(d)) => Some((d / DEFAULT_STEPS_PER_OBJECT).max(finest)),
-            _ => None,
+            _ => paper,
         };
     }
     if adaptive && settings.levels.is_none() {
@@ -811,15 +812,12 @@ pub fn resolve_settings(scene: &Scene, settings: &LightMeshSettings) -> LightMes
     settings
 }
 
-/// With no step given, the adaptive mesh's `h` is the smallest light radius
-/// over this: its finest kernels ([`kernel_steps`], `2 h` for the default
-/// kI) then hold the penumbrae of blockers a quarter of the way to the
-/// light and beyond (`r = R d_b / (d_L - d_b) >= 2 h / KERNEL_SCALE = R / 3`);
-/// narrower ones are traced by sphere samples.
+/// With no step given, the adaptive mesh's `h` is at least the smallest
+/// light radius over this: its finest kernels ([`kernel_steps`], `2 h` for
+/// the default kI) then hold the penumbrae of blockers a quarter of the way
+/// to the light and beyond (`r = R d_b / (d_L - d_b) >= 2 h / KERNEL_SCALE
+/// = R / 3`); narrower ones are traced by sphere samples.
 pub const DEFAULT_STEPS_PER_LIGHT_RADIUS: f32 = 4.0;
-/// The adaptive mesh's default `h` is at least the median object size over
-/// this.
-pub const FINEST_STEPS_PER_OBJECT: f32 = 1024.0;
 /// An adaptive kernel of radius `rho` reaches `rho` from its centre, which
 /// is at most `KERNEL_SHIFT_MAX rho` from the shading point.
 pub const KERNEL_SHIFT_MAX: f32 = 3.0;

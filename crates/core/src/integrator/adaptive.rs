@@ -40,7 +40,7 @@
 //! 4. **Narrow penumbrae.** A kernel smaller than the finest lattice holds
 //!    (a contact shadow, where `d_b` goes to 0) is traced instead: the
 //!    reference method's stratified samples of the sphere, a few per shading
-//!    point ([`NARROW_SAMPLES`]). So contact shadows are as sharp as the
+//!    pixel ([`NARROW_SIDE`]). So contact shadows are as sharp as the
 //!    light makes them, at the cost of rays only along such edges.
 //!
 //! Lights of radius 0 (and directional lights) get formula (1): the same
@@ -70,9 +70,14 @@ fn lattice_step(mesh: &LightMesh, j: usize) -> f32 {
     mesh.lattices()[j].params.step
 }
 
-/// Sphere-light samples (a square number) per shading point for a penumbra
-/// narrower than the finest lattice resolves.
-pub const NARROW_SAMPLES: u32 = 4;
+/// A penumbra narrower than the finest lattice resolves gets
+/// `NARROW_SIDE x NARROW_SIDE` sphere-light samples per pixel, spread over
+/// its camera samples (`ceil(NARROW_SIDE / n)^2` each of a pixel's `n x n`,
+/// interleaved so that together they stratify the sphere), but at most
+/// `NARROW_MAX_SIDE^2` per camera sample: 4 each at 16 spp, 16 at 4 spp and
+/// at 1 spp.
+pub const NARROW_SIDE: u32 = 8;
+pub const NARROW_MAX_SIDE: u32 = 4;
 
 /// Kernel radius over penumbra radius for `weights`: the kernel that
 /// spreads a shadow edge as a sphere light does (see the module's docs).
@@ -763,7 +768,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 return if f_all { 1.0 } else { 0.0 };
             }
             w.lmm.adaptive.narrow_traced += 1;
-            return self.sphere_visibility(sp, i, w);
+            return self.sphere_visibility(sp, i, r, w);
         }
         let j = ((rho / finest).log2().floor() as usize).min(pyramid.len() - 1);
         w.lmm.adaptive.kernels[j] += 1;
@@ -772,7 +777,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             Some(v) => v,
             None => {
                 w.lmm.adaptive.kernel_empty += 1;
-                self.sphere_visibility(sp, i, w)
+                self.sphere_visibility(sp, i, r, w)
             }
         }
     }
@@ -873,14 +878,21 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     }
 
     /// The share of light `i`'s sphere seen from `sp`, by
-    /// [`NARROW_SAMPLES`] of the reference method's stratified samples.
-    fn sphere_visibility(&self, sp: &ShadingPoint, i: usize, w: &mut Worker) -> f32 {
+    /// the reference method's stratified samples ([`NARROW_SIDE`]).
+    /// A penumbra of radius `r` narrower than the camera samples' spacing
+    /// gets one sample per camera sample: the pixel cannot show more.
+    fn sphere_visibility(&self, sp: &ShadingPoint, i: usize, r: f32, w: &mut Worker) -> f32 {
         let light = &self.scene.lights[i];
         let Some(cone) = SphereCone::new(sp, light, self.radii[i]) else {
             let q = light_term(&self.scene.materials[sp.material as usize], sp, light);
             return self.hard_visibility(sp, i, q, w);
         };
-        let s = (NARROW_SAMPLES as f32).sqrt().round() as u32;
+        let mut s = NARROW_SIDE
+            .div_ceil(w.stratum[2].max(1))
+            .min(NARROW_MAX_SIDE);
+        if w.footprint > 0.0 {
+            s = s.min((2.0 * r / w.footprint).ceil().max(1.0) as u32);
+        }
         let (mut seen, mut segments) = (0u32, 0u64);
         // Only camera rays' points interleave: a mirror's points of one
         // pixel's samples lie far apart.
