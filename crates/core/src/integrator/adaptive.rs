@@ -897,9 +897,17 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         // Only camera rays' points interleave: a mirror's points of one
         // pixel's samples lie far apart.
         let stratum = if w.depth == 0 { w.stratum } else { [0, 0, 1] };
-        cone.interleaved(sp, s, stratum, w.sample_seed(i), |_, ray, t_max| {
+        let seed = w.sample_seed(i);
+        if w.hints.len() < self.scene.lights.len() {
+            w.hints.resize(self.scene.lights.len(), Default::default());
+        }
+        // The light's shadow cache: neighbouring pixels' samples of a
+        // penumbra are blocked by the same object (the answer does not
+        // depend on it).
+        let hint = &mut w.hints[i];
+        cone.interleaved(sp, s, stratum, seed, |_, ray, t_max| {
             segments += 1;
-            if !self.accel.occluded(&ray, t_max) {
+            if !self.accel.occluded_hinted(&ray, t_max, hint) {
                 seen += 1;
             }
         });
