@@ -106,7 +106,8 @@ struct ShadeArgs {
     /// reference (sphere lights integrated by Monte Carlo: the soft-shadow ground truth).
     #[arg(long, default_value = "rrta")]
     method: Method,
-    /// Reference method: stratified samples per light and shading point (a square number).
+    /// Reference method: stratified samples per light and shading point, 1 to 4096 (a
+    /// square n*n is an n x n grid, others the nearest divisor pair: 8 = 4 x 2).
     #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
     light_samples: u32,
     /// Radius of every light's sphere (default: each light's own, else the scene's

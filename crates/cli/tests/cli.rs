@@ -723,8 +723,12 @@ fn reference_method_takes_the_radius_from_the_flag_or_a_default() {
     for (args, parts) in [
         (&["--light-radius", "-1"][..], &["--light-radius"][..]),
         (
-            &["--light-radius", "0.4", "--light-samples", "3"],
-            &["--light-samples", "square"],
+            &["--light-radius", "0.4", "--light-samples", "0"],
+            &["--light-samples", "1..=4096"],
+        ),
+        (
+            &["--light-radius", "0.4", "--light-samples", "5000"],
+            &["--light-samples", "1..=4096"],
         ),
     ] {
         let mut all = vec![

@@ -182,7 +182,7 @@ fn the_image_does_not_depend_on_the_thread_count() {
 }
 
 #[test]
-fn takes_each_lights_radius_or_the_default_and_needs_square_sample_counts() {
+fn takes_each_lights_radius_or_the_default_and_needs_some_samples() {
     let method = Method::Reference { samples: 16 };
     // No radius anywhere: the median object size over the default divisor.
     let s = floating_sphere(None);
@@ -203,9 +203,17 @@ fn takes_each_lights_radius_or_the_default_and_needs_square_sample_counts() {
         width: 8,
         height: 8,
         spp: 1,
-        method: Method::Reference { samples: 10 },
+        method: Method::Reference { samples: 0 },
     };
     let accel = SceneAccel::build(&point);
     let e = render(&point, &accel, &bad, &AtomicUsize::new(0)).unwrap_err();
     assert_eq!(e.path, "light-samples");
+    // Any count is stratified: 2 = 2 x 1, 8 = 4 x 2, 12 = 4 x 3, 16 = 4 x 4.
+    use lightmesh_core::integrator::sample_grid;
+    assert_eq!(
+        [1, 2, 7, 8, 12, 16].map(sample_grid),
+        [(1, 1), (2, 1), (7, 1), (4, 2), (4, 3), (4, 4)]
+    );
+    let two = render_method(&point, Method::Reference { samples: 2 });
+    assert!(two.pixels.iter().all(|p| p.is_finite()));
 }

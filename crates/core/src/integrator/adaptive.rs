@@ -905,7 +905,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         // penumbra are blocked by the same object (the answer does not
         // depend on it).
         let hint = &mut w.hints[i];
-        cone.interleaved(sp, s, stratum, seed, |_, ray, t_max| {
+        cone.interleaved(sp, (s, s), stratum, seed, |_, ray, t_max| {
             segments += 1;
             if !self.accel.occluded_hinted(&ray, t_max, hint) {
                 seen += 1;

@@ -110,10 +110,30 @@ impl RenderSettings {
     pub fn validate(&self) -> Result<(), ValidationError> {
         validate_resolution(self.width, self.height)?;
         if let Method::Reference { samples } = self.method {
-            square_side(samples, "light-samples")?;
+            if !(1..=MAX_LIGHT_SAMPLES).contains(&samples) {
+                return Err(ValidationError {
+                    path: "light-samples".into(),
+                    message: format!("{samples} samples is not in 1..={MAX_LIGHT_SAMPLES}"),
+                });
+            }
         }
         self.spp_side().map(|_| ())
     }
+}
+
+/// Most samples per light and shading point of [`Method::Reference`].
+pub const MAX_LIGHT_SAMPLES: u32 = 4096;
+
+/// The stratified grid `(columns, rows)` of `count` samples: `s x s` for a
+/// square `count`, else the divisor pair closest to it (2 = 2 x 1, 8 = 4 x
+/// 2, 12 = 4 x 3), the longer side on the cone's radial axis.
+pub fn sample_grid(count: u32) -> (u32, u32) {
+    let count = count.max(1);
+    let rows = (1..=(count as f64).sqrt() as u32)
+        .rev()
+        .find(|d| count % d == 0)
+        .unwrap_or(1);
+    (count / rows, rows)
 }
 
 /// `n` for a count of `n x n` stratified samples, `n` in 1..=64.
@@ -1226,7 +1246,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     /// treated as a point light.
     pub fn direct_reference(&self, sp: &ShadingPoint, samples: u32, w: &mut Worker) -> Vec3 {
         let m = &self.scene.materials[sp.material as usize];
-        let s = (samples as f64).sqrt().round().max(1.0) as u32;
+        let grid = sample_grid(samples);
         let mut sum = Vec3::ZERO;
         for (li, light) in self.scene.lights.iter().enumerate() {
             let radius = self.radii[li];
@@ -1240,7 +1260,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             };
             let le = light.color * (light.intensity / (PI * radius * radius));
             let mut acc = Vec3::ZERO;
-            cone.samples(sp, s, w.sample_seed(li), |dir, ray, t_max| {
+            cone.samples(sp, grid, w.sample_seed(li), |dir, ray, t_max| {
                 let f = reflectance(m, sp, dir) * falloff(light, dir, cone.d2);
                 if f == Vec3::ZERO {
                     return;
@@ -1252,7 +1272,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             });
             // (1/N) sum f Le / pdf, pdf = 1 / solid_angle; f carries albedo
             // and ks, the 1/pi of both terms is applied here.
-            sum += acc * le * (cone.solid_angle / (PI * (s * s) as f32));
+            sum += acc * le * (cone.solid_angle / (PI * (grid.0 * grid.1) as f32));
         }
         sum
     }
@@ -1516,34 +1536,42 @@ impl SphereCone {
         })
     }
 
-    /// Calls `f(direction, segment, t_max)` for each of `s x s` stratified
-    /// directions, uniform in the cone's solid angle, that leave the surface
-    /// on its seen side; the segment ends where the direction enters the
-    /// sphere. The directions depend on `seed` alone.
-    pub fn samples(&self, sp: &ShadingPoint, s: u32, seed: u64, f: impl FnMut(Vec3, Ray, f32)) {
-        self.interleaved(sp, s, [0, 0, 1], seed, f)
+    /// Calls `f(direction, segment, t_max)` for each of `su x sv`
+    /// stratified directions (`grid`: `su` strata of the angle from the
+    /// axis, `sv` around it), uniform in the cone's solid angle, that leave
+    /// the surface on its seen side; the segment ends where the direction
+    /// enters the sphere. The directions depend on `seed` alone.
+    pub fn samples(
+        &self,
+        sp: &ShadingPoint,
+        grid: (u32, u32),
+        seed: u64,
+        f: impl FnMut(Vec3, Ray, f32),
+    ) {
+        self.interleaved(sp, grid, [0, 0, 1], seed, f)
     }
 
-    /// [`SphereCone::samples`] in the cells `(a n + sx, b n + sy)`, `a, b <
-    /// s`, of an `s n x s n` grid (`stratum = [sx, sy, n]`): the `n x n`
-    /// calls of a pixel's camera samples together cover every cell once.
+    /// [`SphereCone::samples`] in the cells `(a n + sx, b n + sy)`, `a < su,
+    /// b < sv`, of an `su n x sv n` grid (`stratum = [sx, sy, n]`): the
+    /// `n x n` calls of a pixel's camera samples together cover every cell
+    /// once.
     pub fn interleaved(
         &self,
         sp: &ShadingPoint,
-        s: u32,
+        (su, sv): (u32, u32),
         stratum: [u32; 3],
         seed: u64,
         mut f: impl FnMut(Vec3, Ray, f32),
     ) {
         let [ox, oy, n] = stratum;
         let n = n.max(1);
-        let inv_s = 1.0 / (s * n) as f32;
+        let (inv_u, inv_v) = (1.0 / (su * n) as f32, 1.0 / (sv * n) as f32);
         let (t1, t2) = orthonormal_basis(self.axis);
         let mut rng = crate::rng::SplitMix64::new(seed);
-        for sy in 0..s {
-            for sx in 0..s {
-                let u = ((sx * n + ox) as f32 + rng.f32()) * inv_s;
-                let v = ((sy * n + oy) as f32 + rng.f32()) * inv_s;
+        for sy in 0..sv {
+            for sx in 0..su {
+                let u = ((sx * n + ox) as f32 + rng.f32()) * inv_u;
+                let v = ((sy * n + oy) as f32 + rng.f32()) * inv_v;
                 let cos_t = 1.0 - u * self.one_minus_cos;
                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
                 let phi = 2.0 * PI * v;
