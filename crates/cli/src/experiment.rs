@@ -41,6 +41,11 @@ pub enum Experiment {
     /// dt = c_long (N_LM nL - Npix nL) + c_short Npix n(kI). Writes DIR/cost-model.csv,
     /// DIR/cost-model.md (also printed) and DIR/cost-model.svg.
     CostModel(CostModelArgs),
+    /// Error against time: RRTA, LMM, LMM1 and the reference method at several
+    /// light samples, each at several spp, against a converged reference (RMSE in
+    /// 8-bit sRGB, FLIP). Writes DIR/error-time.md (also printed), .csv and .svg
+    /// (error against time, the Pareto front).
+    ErrorTime(crate::error_time::ErrorTimeArgs),
 }
 
 #[derive(Args)]
@@ -95,6 +100,7 @@ pub fn cost_model_with(words: &[String]) -> Result<(), CliError> {
 pub fn run(e: Experiment) -> Result<(), CliError> {
     match e {
         Experiment::CostModel(args) => cost_model(args),
+        Experiment::ErrorTime(args) => crate::error_time::run(args),
     }
 }
 

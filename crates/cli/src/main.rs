@@ -12,6 +12,7 @@
 
 mod animate;
 mod compare;
+mod error_time;
 mod experiment;
 mod info;
 mod output;

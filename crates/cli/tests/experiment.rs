@@ -182,3 +182,70 @@ fn bad_arguments_exit_2_without_running() {
     // Nothing was written for any of them.
     assert!(!dir.0.join("cost-model").exists());
 }
+
+#[test]
+fn error_time_measures_every_method_against_a_truth_it_renders_once() {
+    let dir = TempDir::new("error-time");
+    let args = [
+        "experiment",
+        "error-time",
+        "--scenes",
+        "base,many",
+        "--light-samples",
+        "1,16",
+        "--spp",
+        "1,4",
+        "--truth-samples",
+        "64",
+        "--truth-spp",
+        "1",
+        "--width",
+        "24",
+        "-o",
+        "study",
+    ];
+    let o = dir.run(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("rendering the converged reference"));
+    let rows = read_csv(&dir.path("study").join("error-time.csv"));
+    // Per scene and spp: rrta, lmm, lmm1 and two reference ladders' rungs.
+    assert_eq!(rows.len(), 2 * 2 * 5);
+    for r in &rows {
+        assert!(num(r, "seconds") > 0.0, "{r:?}");
+        assert!(
+            num(r, "rmse_srgb8") >= 0.0 && num(r, "flip") >= 0.0,
+            "{r:?}"
+        );
+    }
+    // Every scene has a Pareto front, and more light samples at the same spp
+    // come closer to the truth than one.
+    for scene in ["base", "many"] {
+        let mine: Vec<_> = rows.iter().filter(|r| r["scene"] == scene).collect();
+        assert!(mine.iter().any(|r| r["pareto"] == "1"));
+        let rung = |n: &str| {
+            mine.iter()
+                .find(|r| r["method"] == "reference" && r["light_samples"] == n && r["spp"] == "1")
+                .map(|r| num(r, "rmse_srgb8"))
+                .unwrap()
+        };
+        assert!(rung("16") < rung("1"), "{scene}");
+    }
+    let md = fs::read_to_string(dir.path("study").join("error-time.md")).unwrap();
+    assert!(md.contains("| many | lmm 4 |"), "{md}");
+    let svg = fs::read_to_string(dir.path("study").join("error-time.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("Pareto"));
+    // The truths are kept and read again.
+    let o = dir.run(&args);
+    assert!(o.status.success());
+    assert!(!text(&o.stderr).contains("rendering the converged reference"));
+    for bad in [
+        &["--spp", "3"][..],
+        &["--light-samples", "0"],
+        &["--scenes", "nowhere"],
+    ] {
+        let mut a = vec!["experiment", "error-time", "-o", "bad"];
+        a.extend_from_slice(bad);
+        let o = dir.run(&a);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o.stderr));
+    }
+}

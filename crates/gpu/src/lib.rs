@@ -183,5 +183,12 @@ pub fn notes(scene: &Scene) -> Vec<String> {
             mirrors.join(", ")
         ));
     }
+    if scene.light_mesh.adaptive != Some(false) {
+        out.push(
+            "--device gpu renders the paper's LMM1 (penumbrae 2 r wide, not the lights' sizes; \
+             the CPU's default is the adaptive mesh)"
+                .into(),
+        );
+    }
     out
 }

@@ -98,9 +98,13 @@ fn the_no_adapter_error_says_how_to_get_one() {
 }
 
 #[test]
-fn mirrors_are_noted() {
+fn mirrors_and_the_papers_mesh_are_noted() {
     let notes = lightmesh_gpu::notes(&lightmesh_scene::builtin("base").unwrap());
-    assert_eq!(notes.len(), 1);
+    assert_eq!(notes.len(), 2);
     assert!(notes[0].contains("mirror reflections are not rendered by --device gpu"));
-    assert!(lightmesh_gpu::notes(&without_mirrors("base")).is_empty());
+    assert!(notes[1].contains("paper's LMM1"));
+    let mut plain = without_mirrors("base");
+    assert_eq!(lightmesh_gpu::notes(&plain).len(), 1);
+    plain.light_mesh.adaptive = Some(false);
+    assert!(lightmesh_gpu::notes(&plain).is_empty());
 }

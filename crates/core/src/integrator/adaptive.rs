@@ -893,6 +893,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         if w.footprint > 0.0 {
             s = s.min((2.0 * r / w.footprint).ceil().max(1.0) as u32);
         }
+        if s == 1 && w.stratum[2] <= 1 {
+            // One sample for the whole pixel: the light's centre, the hard
+            // shadow, is the closest to the truth a single ray gets.
+            let q = light_term(&self.scene.materials[sp.material as usize], sp, light);
+            return self.hard_visibility(sp, i, q, w);
+        }
         let (mut seen, mut segments) = (0u32, 0u64);
         // Only camera rays' points interleave: a mirror's points of one
         // pixel's samples lie far apart.
