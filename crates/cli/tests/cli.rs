@@ -747,9 +747,20 @@ fn reference_method_takes_the_radius_from_the_flag_or_a_default() {
 #[test]
 fn diff_reports_metrics_and_writes_a_heatmap() {
     let dir = TempDir::new("diff");
+    // The paper's mesh: soft everywhere (at 48 pixels the adaptive mesh's
+    // penumbrae are narrower than a pixel, and it renders RRTA's image).
     for (method, out) in [("rrta", "a.png"), ("lmm", "b.png"), ("rrta", "a.exr")] {
         let o = dir.run(&[
-            "render", "base", "--width", "48", "--method", method, "-o", out,
+            "render",
+            "base",
+            "--width",
+            "48",
+            "--method",
+            method,
+            "--mesh-adaptive",
+            "off",
+            "-o",
+            out,
         ]);
         assert_success(&o);
     }

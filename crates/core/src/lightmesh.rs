@@ -722,6 +722,10 @@ pub struct LightMesh {
     pyramids: Vec<Vec<usize>>,
     /// Whether the masks carry blocker distances ([`LightMesh::blocker`]).
     distances: bool,
+    /// Of the lights, those whose distances are traced (bit `i % 64` of word
+    /// `i / 64`): the lights whose widest penumbra can reach the finest
+    /// kernel ([`LightMesh::keeps_distances`]).
+    distance_lights: Vec<u64>,
     /// The adaptive mesh's kernel weights.
     weights: MeshWeights,
     /// Whether the last level is the outer one (not for a scene without
@@ -1119,11 +1123,27 @@ impl LightMesh {
         for l in &mut levels {
             store.plant(&mut l.tree);
         }
+        // A light whose widest penumbra (a blocker half way to it) stays
+        // under the finest kernel is never filtered: its narrow penumbrae
+        // are traced, and its blocker distances would only cost segments.
+        let finest = levels[..primary]
+            .iter()
+            .map(|l| kernel_steps(l.params.k) * l.params.step)
+            .reduce(f32::min)
+            .unwrap_or(0.0);
+        let mut distance_lights = vec![0u64; lights.len().div_ceil(64).max(1)];
+        for (i, l) in lights.iter().enumerate() {
+            let wide = l.radius.is_none_or(|r| KERNEL_SCALE * r >= finest);
+            if adaptive && wide && !l.is_directional() && l.radius != Some(0.0) {
+                distance_lights[i / 64] |= 1 << (i % 64);
+            }
+        }
         Ok(Self {
             levels,
             primary,
             pyramids,
             distances: adaptive,
+            distance_lights,
             weights: settings.weights.unwrap_or_default(),
             has_outer,
             lights: lights.iter().map(light_key).collect(),
@@ -1149,11 +1169,17 @@ impl LightMesh {
         scene: &Scene,
         settings: &LightMeshSettings,
     ) -> Result<Self, ValidationError> {
-        Self::new(
-            &resolve_settings(scene, settings),
-            scene.bounds(),
-            &scene.lights,
-        )
+        // The lights with their radii resolved, for the distances' choice.
+        let lights: Vec<Light> = scene
+            .lights
+            .iter()
+            .zip(scene.light_radii())
+            .map(|(l, r)| Light {
+                radius: Some(r),
+                ..l.clone()
+            })
+            .collect();
+        Self::new(&resolve_settings(scene, settings), scene.bounds(), &lights)
     }
 
     /// The paper's mesh for `scene` ([`LightMeshSettings::adaptive`] off),
@@ -1182,6 +1208,14 @@ impl LightMesh {
     /// each step twice the last: indices into [`LightMesh::lattices`].
     pub fn pyramid(&self, level: &Level) -> &[usize] {
         &self.pyramids[level.key.1]
+    }
+
+    /// Whether the masks keep light `i`'s blocker distances: the adaptive
+    /// mesh's lights of unknown radius, and those whose widest penumbra
+    /// (`KERNEL_SCALE R`) reaches the finest kernel.
+    #[inline]
+    pub fn keeps_distances(&self, i: usize) -> bool {
+        self.distance_lights[i / 64] & (1 << (i % 64)) != 0
     }
 
     /// How the adaptive mesh weighs its light points.
@@ -1676,7 +1710,7 @@ impl LightMesh {
             value[i / 64] &= !bit;
         }
         if self.distances {
-            let q = if visible {
+            let q = if visible || !self.keeps_distances(i) {
                 0
             } else {
                 self.distances_traced.fetch_add(1, Ordering::Relaxed);
@@ -1978,6 +2012,7 @@ impl LightMesh {
             primary: self.primary,
             pyramids: self.pyramids.clone(),
             distances: self.distances,
+            distance_lights: self.distance_lights.clone(),
             weights: self.weights,
             has_outer: self.has_outer,
             lights: plan.keys,

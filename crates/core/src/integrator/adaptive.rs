@@ -699,6 +699,18 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let df = &w.adaptive.det[0];
         let (f_all, f_any) = df.state(i);
         let fine_partial = df.m > 0 && f_all != f_any;
+        if !mesh.keeps_distances(i) {
+            // A light too small for any kernel: its penumbra is narrower than
+            // the finest detection everywhere (at most `R` for a blocker half
+            // way), so that detection decides where it agrees, and the
+            // sphere's samples (as many as a penumbra of `R` wants) where not.
+            if df.m > 0 && !fine_partial {
+                w.lmm.adaptive.narrow_agreed += 1;
+                return if f_all { 1.0 } else { 0.0 };
+            }
+            w.lmm.adaptive.narrow_traced += 1;
+            return self.sphere_visibility(sp, i, radius, w);
+        }
         let src = if df.m > 0 && !f_all { 0 } else { 1 };
         let lattices = mesh.lattices();
         let det_lattice = &lattices[if src == 0 {
@@ -891,7 +903,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             .div_ceil(w.stratum[2].max(1))
             .min(NARROW_MAX_SIDE);
         if w.footprint > 0.0 {
-            s = s.min((2.0 * r / w.footprint).ceil().max(1.0) as u32);
+            s = s.min((r / w.footprint).ceil().max(1.0) as u32);
         }
         if s == 1 && w.stratum[2] <= 1 {
             // One sample for the whole pixel: the light's centre, the hard

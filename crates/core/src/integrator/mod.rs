@@ -1058,6 +1058,8 @@ pub struct Worker {
     /// The spacing of camera samples on the surface at the current shading
     /// point ([`Whitted::sample_angle`]; 0 where unknown).
     pub footprint: f32,
+    /// The camera ray's path length to the mirror the current ray left.
+    path_to_mirror: f32,
     /// Where this worker's last mask lookup went in the mesh's tree.
     finger: Finger,
     /// The adaptive mesh's scratch space.
@@ -1473,18 +1475,21 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.counts.shading_points += 1;
         w.depth = depth as usize;
         let sp = self.shading_point(ray, &hit);
-        // How far apart neighbouring camera samples land here (camera rays
-        // only: a mirror's points of one pixel lie far apart).
-        w.footprint = if depth == 0 {
-            let cos = sp.n_geom.dot(-ray.d).abs().max(0.25);
-            hit.t * self.sample_angle / cos
+        // How far apart neighbouring camera samples land here: their
+        // angle times the path's length (through flat mirrors; a curved one
+        // spreads them more, and more samples than needed are taken).
+        let path = if depth == 0 {
+            hit.t
         } else {
-            0.0
+            w.path_to_mirror + hit.t
         };
+        let cos = sp.n_geom.dot(-ray.d).abs().max(0.25);
+        w.footprint = path * self.sample_angle / cos;
         let mut l = self.direct_light(&sp, w);
         let kr = self.scene.materials[sp.material as usize].kr;
         if kr > 0.0 && depth + 1 < self.scene.max_depth {
             w.counts.reflection += 1;
+            w.path_to_mirror = path;
             let reflected = sp.spawn_ray(sp.rv);
             l += self.radiance_in(&reflected, depth + 1, w) * kr;
         }
