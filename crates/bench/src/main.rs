@@ -84,6 +84,9 @@ enum Cmd {
         /// Repetitions (methods interleaved); the fastest of each is reported.
         #[arg(long, default_value_t = 3)]
         repeat: usize,
+        /// The paper's mesh (`--mesh-adaptive off`) instead of the adaptive one.
+        #[arg(long)]
+        paper_mesh: bool,
     },
     /// Animation: frames with the light mesh carried over against frames from scratch, side by side.
     Animate {
@@ -131,7 +134,8 @@ fn main() {
             height,
             threads,
             repeat,
-        } => methods(&scenes, width, height, threads, repeat),
+            paper_mesh,
+        } => methods(&scenes, width, height, threads, repeat, paper_mesh),
         Cmd::Trace {
             threads,
             repeat,
@@ -440,13 +444,14 @@ fn timed_render(
     scene: &Scene,
     accel: &SceneAccel,
     settings: &RenderSettings,
+    paper_mesh: bool,
 ) -> (f64, RayCounts, LmmStats) {
     pool.install(|| {
         let t = Instant::now();
         let mesh = settings
             .method
             .uses_mesh()
-            .then(|| LightMesh::for_scene(scene).expect("valid mesh"));
+            .then(|| bench_mesh(scene, paper_mesh));
         let (_, counts, stats) = render_with(
             scene,
             accel,
@@ -459,11 +464,21 @@ fn timed_render(
     })
 }
 
-fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize) {
+/// The scene's default mesh, or the paper's.
+fn bench_mesh(scene: &Scene, paper: bool) -> LightMesh {
+    if paper {
+        LightMesh::paper_for_scene(scene).expect("valid mesh")
+    } else {
+        LightMesh::for_scene(scene).expect("valid mesh")
+    }
+}
+
+fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize, paper: bool) {
     let pool = pool(threads);
+    let mesh = if paper { "the paper's" } else { "the adaptive" };
     println!(
         "Whole renders at {width}x{height}, {threads} threads, fastest of {repeat} (methods interleaved); \
-         default light mesh parameters; time includes filling the mesh.\n"
+         {mesh} light mesh, default parameters; time includes filling the mesh.\n"
     );
     println!(
         "| scene | lights | method | time s | vs RRTA | segments to lights | step-3 segments | Npix | N_LM | N_LM/Npix | bytes/point | h | kI |"
@@ -483,14 +498,14 @@ fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize)
                     spp: 1,
                     method,
                 };
-                let (t, c, s) = timed_render(&pool, &scene, &accel, &settings);
+                let (t, c, s) = timed_render(&pool, &scene, &accel, &settings, paper);
                 if t < best[k] {
                     best[k] = t;
                     stats[k] = (c, s);
                 }
             }
         }
-        let params = LightMesh::for_scene(&scene).expect("valid mesh").outer();
+        let params = bench_mesh(&scene, paper).outer();
         for (k, method) in Method::ALL.into_iter().enumerate() {
             let (c, s) = &stats[k];
             let mesh_cols = if method.uses_mesh() {

@@ -68,6 +68,10 @@ pub struct ErrorTimeArgs {
     /// No table on stdout (the files are still written).
     #[arg(short, long)]
     quiet: bool,
+    /// Also write every render to OUTPUT/images/SCENE-METHOD-SPP.exr, to
+    /// look at where the error is (`lightmesh diff --heatmap`).
+    #[arg(long)]
+    images: bool,
 }
 
 /// One render measured against the truth.
@@ -240,6 +244,16 @@ pub fn run(args: ErrorTimeArgs) -> Result<(), CliError> {
         for (method, spp) in configs {
             let (film, seconds) = pool.install(|| render(s, &accel, method, spp, args.repeat))?;
             let c = compare_films(&truth, &film).map_err(|e| input(e.to_string()))?;
+            if args.images {
+                let name = match method {
+                    Method::Reference { samples } => format!("reference{samples}"),
+                    _ => method.name().to_string(),
+                };
+                let images = dir.join("images");
+                std::fs::create_dir_all(&images)
+                    .map_err(|e| input(format!("{}: {e}", images.display())))?;
+                output::write_image(&film, &images.join(format!("{}-{name}-{spp}.exr", s.name)))?;
+            }
             let row = Row {
                 scene: s.name.clone(),
                 method: method.name(),
@@ -392,32 +406,35 @@ fn svg(rows: &[Row], threads: usize) -> Result<String, Box<dyn std::error::Error
                 .x_desc("seconds (log)")
                 .y_desc("RMSE (log)")
                 .x_label_formatter(&|x| format!("{x:.2}"))
+                .y_labels(12)
                 .y_label_formatter(&|y| format!("{y:.2}"))
                 .draw()?;
             let mut spps: Vec<u32> = mine.iter().map(|r| r.spp).collect();
             spps.sort_unstable();
             spps.dedup();
             for spp in &spps {
-                let ladder: Vec<(f64, f64)> = mine
+                let ladder: Vec<&&Row> = mine
                     .iter()
                     .filter(|r| r.method == "reference" && r.spp == *spp)
-                    .map(|r| (r.seconds, r.rmse))
                     .collect();
+                let (n0, n1) = ladder.iter().fold((u32::MAX, 0), |(a, b), r| {
+                    (a.min(r.samples), b.max(r.samples))
+                });
+                let ladder = ladder.iter().map(|r| (r.seconds, r.rmse));
                 chart
                     .draw_series(LineSeries::new(ladder, colour("reference").stroke_width(2)))?
-                    .label(format!("reference, 1..16 light samples, {spp} spp"))
+                    .label(format!("reference, {n0}..{n1} light samples, {spp} spp"))
                     .legend(move |(x, y)| {
                         PathElement::new([(x, y), (x + 18, y)], colour("reference"))
                     });
             }
             for r in &mine {
                 let c = colour(r.method);
-                chart.draw_series([Circle::new((r.seconds, r.rmse), 4, c.filled())])?;
-                chart.draw_series([Text::new(
-                    r.label(),
-                    (r.seconds, r.rmse),
-                    ("sans-serif", 11).into_font().color(&c),
-                )])?;
+                // LMM1 often lands on LMM: its label goes below the point.
+                let dy = if r.method == "lmm1" { 4 } else { -14 };
+                chart.draw_series([EmptyElement::at((r.seconds, r.rmse))
+                    + Circle::new((0, 0), 4, c.filled())
+                    + Text::new(r.label(), (6, dy), ("sans-serif", 11).into_font().color(&c))])?;
             }
             let mut front: Vec<(f64, f64)> = mine
                 .iter()
@@ -428,6 +445,7 @@ fn svg(rows: &[Row], threads: usize) -> Result<String, Box<dyn std::error::Error
             chart.draw_series(DashedLineSeries::new(front, 6, 4, BLACK.stroke_width(1)))?;
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::LowerLeft)
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))
                 .draw()?;

@@ -965,9 +965,10 @@ fn print_summary(s: &Stats) {
                 a.distance_bytes
             );
             println!(
-                "  (point, light) pairs: {:.1}% agreed, {:.1}% hard (formula 1), {:.1}% near an edge (mean penumbra radius {:.4}); of these: {} unblocked, {} blockers out of the cone, {} narrow and decided by the finest lattice, {} narrow and traced ({} segments), kernels by lattice [{}] ({} empty); {} estimates from every blocked candidate",
+                "  (point, light) pairs: {:.1}% agreed, {:.1}% hard (formula 1), {:.1}% traced near geometry (step 3), {:.1}% near an edge (mean penumbra radius {:.4}); of these: {} unblocked, {} blockers out of the cone, {} narrow and decided by the finest lattice, {} narrow and traced ({} segments), kernels by lattice [{}] ({} empty); {} estimates from every blocked candidate",
                 pct(d.agreed),
                 pct(d.hard),
+                pct(d.near_geometry),
                 pct(d.partial),
                 a.mean_penumbra_radius,
                 d.unblocked,

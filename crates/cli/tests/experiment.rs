@@ -234,10 +234,21 @@ fn error_time_measures_every_method_against_a_truth_it_renders_once() {
     assert!(md.contains("| many | lmm 4 |"), "{md}");
     let svg = fs::read_to_string(dir.path("study").join("error-time.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("Pareto"));
-    // The truths are kept and read again.
-    let o = dir.run(&args);
+    assert!(svg.contains("reference, 1..16 light samples, 4 spp"));
+    // The truths are kept and read again; --images keeps every render.
+    let mut again = args.to_vec();
+    again.push("--images");
+    let o = dir.run(&again);
     assert!(o.status.success());
     assert!(!text(&o.stderr).contains("rendering the converged reference"));
+    for name in [
+        "many-lmm-4.exr",
+        "base-reference16-1.exr",
+        "base-rrta-4.exr",
+    ] {
+        let path = dir.path("study").join("images").join(name);
+        assert!(path.is_file(), "{} missing", path.display());
+    }
     for bad in [
         &["--spp", "3"][..],
         &["--light-samples", "0"],

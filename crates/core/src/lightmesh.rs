@@ -522,6 +522,24 @@ impl Neighbourhood {
         Vec3::new(self.xs[s], self.ys[s], self.zs[s])
     }
 
+    /// Whether `hidden` holds for some kept point (asked in order until
+    /// one does: LMM's step 3), and how many points it was asked about.
+    pub(crate) fn any_kept(&self, mut hidden: impl FnMut(Vec3) -> bool) -> (bool, u32) {
+        let mut asked = 0;
+        for (g, &word) in self.flags.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                let j = g * 64 + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                asked += 1;
+                if hidden(Vec3::new(self.xs[j], self.ys[j], self.zs[j])) {
+                    return (true, asked);
+                }
+            }
+        }
+        (false, asked)
+    }
+
     /// The second half of [`LightMesh::gather_near`]: the kept points as
     /// candidates, in order.
     pub(crate) fn push_kept(&self, out: &mut Vec<Candidate>) {

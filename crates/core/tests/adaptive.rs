@@ -136,6 +136,49 @@ fn penumbra_under_an_edge_grows_with_its_height_as_a_sphere_lights() {
     assert!(widths[0] < widths[1] && widths[1] < widths[2], "{widths:?}");
 }
 
+/// A strip much narrower than the mesh's step, just above the ground: the
+/// light points around a ground point under it mostly see the light past
+/// the strip, so their agreement would light a point the strip hides. LMM's
+/// step 3 finds the candidates above the strip hidden from the point and
+/// traces the light there instead; LMM1 (no step 3) may leak.
+#[test]
+fn a_thin_ledge_does_not_leak_light_with_lmm() {
+    let strip = quad(
+        Vec3::new(-0.05, 0.1, -4.0),
+        Vec3::new(0.05, 0.1, -4.0),
+        Vec3::new(0.05, 0.1, 4.0),
+        Vec3::new(-0.05, 0.1, 4.0),
+    );
+    let mut s = scene(
+        vec![
+            mesh_object("ground", &Arc::new(floor(8.0, 0.0)), 0, Affine3A::IDENTITY),
+            mesh_object("strip", &Arc::new(strip), 0, Affine3A::IDENTITY),
+        ],
+        vec![Material::diffuse("white", Vec3::splat(0.8))],
+        vec![common::light(Vec3::new(0.0, 6.0, 0.0), 100.0)],
+    );
+    s.lights[0].radius = Some(0.1);
+    let step = LightMesh::for_scene(&s).unwrap().levels()[0].params.step;
+    assert!(
+        step > 0.1 * 4.0,
+        "the strip must be narrower than the step ({step})"
+    );
+    // The strip's umbra on the ground is 0.1 - 2 R a / (h - a) = 0.097 wide.
+    let xs = [-0.03f32, -0.01, 0.0, 0.02, 0.04];
+    let truth = profile(&s, Method::Reference { samples: 64 }, &xs, 4);
+    let lmm = profile(&s, Method::Lmm, &xs, 4);
+    for ((x, t), v) in xs.iter().zip(&truth).zip(&lmm) {
+        assert!(*t < 0.05, "the reference sees {t} at x = {x}");
+        assert!(
+            *v < 0.05,
+            "LMM sees {v} of the light under the strip at x = {x}"
+        );
+    }
+    // And beside the strip the ground is lit.
+    let beside = profile(&s, Method::Lmm, &[0.5, -0.6], 4);
+    assert!(beside.iter().all(|&v| v > 0.95), "{beside:?}");
+}
+
 #[test]
 fn a_sphere_on_the_ground_casts_a_sharp_near_edge_and_a_soft_far_edge() {
     // A sphere of radius 1 resting on the ground at the origin, a light of

@@ -16,7 +16,11 @@
 //!    its coarsest (`h` and `2^(n-1) h`, radius `kI` steps each): a light that
 //!    every candidate of both sees is seen (weight 1), one that none sees is
 //!    hidden (0), as in formula (2). Only the others, the lights whose
-//!    shadow edge is near, get the next steps.
+//!    shadow edge is near, get the next steps. LMM (not LMM1) first runs
+//!    step 3 on the finest detection's candidates: where one is hidden from
+//!    `P` (under a ledge, in a crease, behind a thin wall), the candidates'
+//!    agreement says nothing about `P`, and every light is traced there
+//!    with the sphere's samples (`near_geometry` in [`AdaptiveStats`]).
 //! 2. **Blocker search** (as PCSS, Fernando 2005): among the candidates of
 //!    the finest detection that disagrees, the blocked ones whose blocker
 //!    lies in the cone from `P` to the light's sphere (offset `u` across the
@@ -98,6 +102,10 @@ pub struct AdaptiveStats {
     pub hard: u64,
     /// Pairs whose detection candidates all agreed (seen or hidden).
     pub agreed: u64,
+    /// Pairs at shading points where LMM's step 3 found a detection
+    /// candidate hidden from `P` (a crease, under a ledge): the sphere's
+    /// samples, whatever the candidates say.
+    pub near_geometry: u64,
     /// Pairs near a shadow edge: the blocker search ran. Each ends in one
     /// of `unblocked`, `out_of_cone`, `narrow_agreed`, `narrow_traced` and
     /// `kernels`.
@@ -136,6 +144,7 @@ impl AdaptiveStats {
         self.hard += o.hard;
         self.agreed += o.agreed;
         self.partial += o.partial;
+        self.near_geometry += o.near_geometry;
         self.unblocked += o.unblocked;
         self.out_of_cone += o.out_of_cone;
         self.estimated_from_all += o.estimated_from_all;
@@ -164,6 +173,9 @@ impl AdaptiveStats {
 struct Detection {
     slot: usize,
     m: u32,
+    /// Step-3 segments traced for it, and whether one was blocked.
+    step3: u32,
+    hidden: bool,
     all: Vec<u64>,
     any: Vec<u64>,
 }
@@ -468,10 +480,14 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             } = &mut *w;
             let (a, b) = near.split_at_mut(2 * d + 1);
             let [df, dc] = &mut adaptive.det;
-            let (n1, ns) = self.detect(mesh, fine, sp, &mut a[2 * d], finger, df);
+            // LMM's step 3 on the finest detection: a candidate hidden from
+            // P (behind a ledge, a thin wall, in a crease) means the
+            // candidates' agreement may not hold at P.
+            let step3 = self.method == super::Method::Lmm;
+            let (n1, ns) = self.detect(mesh, fine, sp, &mut a[2 * d], finger, df, step3);
             *mask_ns += ns;
             if pyramid.len() > 1 {
-                let (_, ns) = self.detect(mesh, coarse, sp, &mut b[0], finger, dc);
+                let (_, ns) = self.detect(mesh, coarse, sp, &mut b[0], finger, dc, false);
                 *mask_ns += ns;
             } else {
                 dc.slot = df.slot;
@@ -482,6 +498,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             n1
         };
         let (m_f, m_c) = (w.adaptive.det[0].m, w.adaptive.det[1].m);
+        let (step3, hidden) = (w.adaptive.det[0].step3, w.adaptive.det[0].hidden);
+        w.lmm.step3_tests += step3 as u64;
+        w.counts.visibility += step3 as u64;
         w.lmm.step1 += n1 as u64;
         w.lmm.step2 += m_f as u64;
         w.lmm.used += m_f as u64;
@@ -515,7 +534,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let [df, dc] = &w.adaptive.det;
             let lit = df.all[word] & dc.all[word];
             let dark = !df.any[word] & !dc.any[word];
-            (lit | dark) != !0 || self.hard[word] != 0
+            hidden || (lit | dark) != !0 || self.hard[word] != 0
         });
         if any_rest {
             super::light_terms(mat, sp, &self.lights, &mut w.q);
@@ -528,8 +547,11 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
             let count = (lights.len() - base).min(64);
             let valid = if count == 64 { !0 } else { (1u64 << count) - 1 };
             let hard = self.hard_bits(word) & valid;
-            let lit = af & ac & !hard & valid;
-            let dark = !of & !oc & !hard & valid;
+            // Where step 3 found a candidate hidden from P, no agreement
+            // is trusted: every light is traced at P.
+            let trust = if hidden { 0 } else { !0 };
+            let lit = af & ac & !hard & valid & trust;
+            let dark = !of & !oc & !hard & valid & trust;
             let rest = valid & !(lit | dark);
             w.lmm.adaptive.agreed += (lit | dark).count_ones() as u64;
             let mut bits = lit;
@@ -549,6 +571,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
                 let v = if hard & (1 << (i - base)) != 0 {
                     w.lmm.adaptive.hard += 1;
                     self.hard_visibility(sp, i, q, w)
+                } else if hidden {
+                    w.lmm.adaptive.near_geometry += 1;
+                    self.sphere_visibility(sp, i, self.radii[i], w)
                 } else {
                     self.soft_visibility(mesh, level, pyramid, sp, i, w)
                 };
@@ -605,10 +630,12 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
     }
 
     /// Steps 1-2 at `lattice` through `near` (the neighbourhood that covers
-    /// `sp`, else the oldest, refilled): the AND and OR of the kept
-    /// candidates' masks into `det` (reused from the last point lit through
-    /// the neighbourhood when the candidates are the same). Returns the
-    /// count after step 1 and the nanoseconds spent tracing masks.
+    /// `sp`, else the oldest, refilled), with step 3 if `step3`: the AND and
+    /// OR of the kept candidates' masks into `det` (reused from the last
+    /// point lit through the neighbourhood when the candidates are the
+    /// same). Returns the count after step 1 and the nanoseconds spent
+    /// tracing masks.
+    #[allow(clippy::too_many_arguments)]
     fn detect(
         &self,
         mesh: &LightMesh,
@@ -617,6 +644,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         near: &mut RecentNeighbourhoods,
         finger: &mut Finger,
         det: &mut Detection,
+        step3: bool,
     ) -> (u32, u64) {
         let k = match near.slots.iter().position(|nb| nb.covers(lattice, sp.p)) {
             Some(k) => k,
@@ -628,6 +656,14 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         };
         let nb = &mut near.slots[k];
         let n1 = mesh.select_near(nb, lattice, sp.p, sp.n_geom);
+        (det.hidden, det.step3) = if step3 {
+            nb.any_kept(|x| {
+                let (seg, t_max) = sp.spawn_segment(x);
+                self.accel.occluded(&seg, t_max)
+            })
+        } else {
+            (false, 0)
+        };
         let words = mesh.words();
         det.slot = k;
         let kept: &mut Kept = &mut near.kept[k];
