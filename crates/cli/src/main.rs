@@ -946,7 +946,7 @@ fn print_summary(s: &Stats) {
         );
         if let Some(a) = &m.adaptive {
             let d = &a.decisions;
-            let pairs = (d.hard + d.agreed + d.partial).max(1) as f64;
+            let pairs = (d.hard + d.agreed + d.near_geometry + d.partial).max(1) as f64;
             let pct = |x: u64| 100.0 * x as f64 / pairs;
             let kernels: Vec<String> = d.kernels[..a.lattices_per_level]
                 .iter()

@@ -522,8 +522,10 @@ impl Neighbourhood {
         Vec3::new(self.xs[s], self.ys[s], self.zs[s])
     }
 
-    /// Whether `hidden` holds for some kept point (asked in order until
-    /// one does: LMM's step 3), and how many points it was asked about.
+    /// Whether `hidden` holds for some kept point of the even colour of the
+    /// lattice's checkerboard (every other point, spread evenly over the
+    /// ball), asked in order until one does (the adaptive LMM's step 3),
+    /// and how many points it was asked about.
     pub(crate) fn any_kept(&self, mut hidden: impl FnMut(Vec3) -> bool) -> (bool, u32) {
         let mut asked = 0;
         for (g, &word) in self.flags.iter().enumerate() {
@@ -531,6 +533,10 @@ impl Neighbourhood {
             while bits != 0 {
                 let j = g * 64 + bits.trailing_zeros() as usize;
                 bits &= bits - 1;
+                let [cx, cy, cz] = self.cells[j];
+                if (cx + cy + cz) % 2 == 1 {
+                    continue;
+                }
                 asked += 1;
                 if hidden(Vec3::new(self.xs[j], self.ys[j], self.zs[j])) {
                     return (true, asked);

@@ -17,7 +17,8 @@
 //!    every candidate of both sees is seen (weight 1), one that none sees is
 //!    hidden (0), as in formula (2). Only the others, the lights whose
 //!    shadow edge is near, get the next steps. LMM (not LMM1) first runs
-//!    step 3 on the finest detection's candidates: where one is hidden from
+//!    step 3 on half the finest detection's candidates (one colour of the
+//!    lattice's checkerboard): where one is hidden from
 //!    `P` (under a ledge, in a crease, behind a thin wall), the candidates'
 //!    agreement says nothing about `P`, and every light is traced there
 //!    with the sphere's samples (`near_geometry` in [`AdaptiveStats`]).
