@@ -50,12 +50,13 @@ pub struct AnimateArgs {
     /// Only `cpu` so far: the GPU path is the subject of its own issue.
     #[arg(long, default_value = "cpu")]
     device: String,
+    /// Worker threads (default: all cores). The frames are the same for any count.
     #[arg(long)]
     threads: Option<usize>,
     /// Per-frame statistics as JSON.
     #[arg(long)]
     stats: Option<PathBuf>,
-    /// No progress bar or per-frame lines.
+    /// Print nothing but warnings and errors (no progress bar, per-frame lines, notes or summary).
     #[arg(short, long)]
     quiet: bool,
 }
@@ -219,7 +220,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         )));
     }
 
-    let loaded = args.load.load(&args.scene)?;
+    let loaded = args.load.load(&args.scene, args.quiet)?;
     let mut base = loaded.scene;
     let Some(mut animation) = loaded.animation else {
         return Err(input(format!(
@@ -233,7 +234,8 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     if let Some(spec) = &args.tracks {
         keep_tracks(&mut animation, spec).map_err(input)?;
     }
-    let settings = args.shade.apply(&mut base, &args.scene)?;
+    let (settings, notes) = args.shade.apply(&mut base, &args.scene, false)?;
+    crate::print_notes(&notes, args.quiet);
     let (width, height, method) = (settings.width, settings.height, settings.method);
     // Validates the animation against the scene (before its frames are counted).
     let mut sequence = Sequence::new(&base, &animation, settings, args.from_scratch)
@@ -319,14 +321,23 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         write_preview(p, &args.output, a..=b, animation.fps)?;
     }
     let rendered = stats.frames.len();
-    let render_total: f64 = stats.frames.iter().map(|f| f.stats.render_seconds).sum();
-    eprintln!(
-        "{}: {rendered} frames rendered, {} skipped (already on disk), {width}x{height}, {}; render {render_total:.2} s, total {:.2} s",
-        stats.scene,
-        stats.skipped.len(),
-        method.name(),
-        t_start.elapsed().as_secs_f64()
-    );
+    // (An empty f64 sum is -0.0.)
+    let render_total: f64 = 0.0
+        + stats
+            .frames
+            .iter()
+            .map(|f| f.stats.render_seconds)
+            .sum::<f64>();
+    if !args.quiet {
+        eprintln!(
+            "{}: {} rendered, {} skipped (already on disk), {width}x{height}, {}; render {render_total:.2} s, total {:.2} s",
+            stats.scene,
+            crate::count(rendered, "frame"),
+            stats.skipped.len(),
+            method.name(),
+            t_start.elapsed().as_secs_f64()
+        );
+    }
     if let Some(s) = &args.stats {
         let json = serde_json::to_string_pretty(&stats).map_err(|e| CliError::Other(e.into()))?;
         output::write_text(s, &(json + "\n"))?;

@@ -28,8 +28,10 @@ pub struct CompareArgs {
     /// Methods to render, comma-separated; the reference is always rendered.
     #[arg(long, default_value = "rrta,lmm1,lmm,reference")]
     methods: String,
+    /// Image width in pixels (default: the scene's; with only --width, the height keeps the aspect ratio).
     #[arg(long)]
     width: Option<u32>,
+    /// Image height in pixels (default: the scene's; with only --height, the width keeps the aspect ratio).
     #[arg(long)]
     height: Option<u32>,
     /// Samples per light and shading point of the reference (a square number).
@@ -42,6 +44,7 @@ pub struct CompareArgs {
     light_radius: Option<f32>,
     #[command(flatten)]
     mesh: MeshArgs,
+    /// Worker threads (default: all cores). The images are the same for any count.
     #[arg(long)]
     threads: Option<usize>,
     /// Sweep light mesh parameters for the light mesh methods among
@@ -53,7 +56,7 @@ pub struct CompareArgs {
     /// the report's resolution) and show its plot in the report.
     #[arg(long)]
     cost_model: bool,
-    /// No progress bar.
+    /// No progress bar and no notes (warnings and errors are still printed).
     #[arg(short, long)]
     quiet: bool,
 }
@@ -182,9 +185,10 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         .map_err(|e| input(format!("--methods: {e}")))?;
     let sweep = parse_sweep(&args.sweep).map_err(|e| input(format!("--sweep: {e}")))?;
     let pool = thread_pool(args.threads)?;
-    let mut scene = args.load.load(&args.scene)?.scene;
+    let mut scene = args.load.load(&args.scene, args.quiet)?.scene;
     args.mesh.apply(&mut scene).map_err(input)?;
-    crate::set_light_radius(&mut scene, args.light_radius)?;
+    // As `render --method lmm` has it (every method here shares the scene).
+    crate::apply_light_radius(&mut scene, args.light_radius, &args.mesh, true)?;
     let (width, height) = resolution(&scene, args.width, args.height)?;
     scene.camera.width = width;
     scene.camera.height = height;

@@ -109,7 +109,7 @@ fn parse_list(s: &str, what: &str) -> Result<Vec<u32>, CliError> {
 /// The scene named `name`: a file or a built-in, or `street-crop`.
 fn scene(args: &ErrorTimeArgs, name: &str) -> Result<Scene, CliError> {
     if name == "street-crop" {
-        let mut s = args.load.load("street")?.scene;
+        let mut s = args.load.load("street", args.quiet)?.scene;
         // The centre quarter of the 640x480 view, pixel for pixel.
         let t = (s.camera.hfov_deg.to_radians() * 0.5).tan() * 0.5;
         s.camera.hfov_deg = (2.0 * t.atan()).to_degrees();
@@ -118,7 +118,7 @@ fn scene(args: &ErrorTimeArgs, name: &str) -> Result<Scene, CliError> {
         s.name = "street-crop".into();
         return Ok(s);
     }
-    let mut s = args.load.load(name)?.scene;
+    let mut s = args.load.load(name, args.quiet)?.scene;
     if s.name.is_empty() {
         s.name = name.into();
     }

@@ -485,7 +485,7 @@ fn cost_model(args: CostModelArgs) -> Result<(), CliError> {
         )));
     }
     let pool = crate::thread_pool(args.threads)?;
-    let mut scene = args.load.load(&args.scene)?.scene;
+    let mut scene = args.load.load(&args.scene, args.quiet)?.scene;
     // The paper's cost model is the paper's mesh's, unless asked otherwise.
     if scene.light_mesh.adaptive.is_none() && args.mesh.mesh_adaptive.is_none() {
         scene.light_mesh.adaptive = Some(false);

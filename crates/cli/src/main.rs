@@ -30,7 +30,7 @@ use serde::Serialize;
 #[derive(Parser)]
 #[command(
     name = "lightmesh",
-    version,
+    version = env!("LIGHTMESH_VERSION"),
     about = "Renders scenes lit by point lights: ray tracing with sharp shadows (RRTA) or soft shadows from light meshes (LMM, LMM1)."
 )]
 struct Cli {
@@ -75,16 +75,16 @@ struct RenderArgs {
     /// depth cube maps fill the light mesh; mirror reflections are not rendered there).
     #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
     device: String,
-    /// --device gpu: side of each depth cube-map face, in texels.
-    #[arg(long, default_value_t = lightmesh_gpu::GpuSettings::default().cube_resolution)]
-    cube_resolution: u32,
+    /// --device gpu: side of each depth cube-map face, in texels (default 512).
+    #[arg(long)]
+    cube_resolution: Option<u32>,
     /// Worker threads (default: all cores). The image is the same for any count.
     #[arg(long)]
     threads: Option<usize>,
     /// Write timings and ray counts as JSON to this file.
     #[arg(long)]
     stats: Option<PathBuf>,
-    /// Print nothing but errors.
+    /// Print nothing but warnings and errors.
     #[arg(short, long)]
     quiet: bool,
 }
@@ -105,12 +105,15 @@ struct ShadeArgs {
     /// Direct light: rrta (sharp shadows, formula 1), lmm (light mesh soft shadows,
     /// formula 2), lmm1 (lmm without step 3: faster, may leak through thin walls),
     /// reference (sphere lights integrated by Monte Carlo: the soft-shadow ground truth).
-    #[arg(long, default_value = "rrta")]
-    method: Method,
+    /// Default rrta; a light mesh flag or --light-radius implies lmm, --light-samples
+    /// reference, --device gpu lmm1.
+    #[arg(long)]
+    method: Option<Method>,
     /// Reference method: stratified samples per light and shading point, 1 to 4096 (a
-    /// square n*n is an n x n grid, others the nearest divisor pair: 8 = 4 x 2).
-    #[arg(long, default_value_t = lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES)]
-    light_samples: u32,
+    /// square n*n is an n x n grid, others the nearest divisor pair: 8 = 4 x 2; default
+    /// 64).
+    #[arg(long)]
+    light_samples: Option<u32>,
     /// Radius of every light's sphere (default: each light's own, else the scene's
     /// soft_light_radius, else the median object size / 16); 0 = true points, sharp
     /// shadows. With --mesh-adaptive off and no mesh flag, the mesh radius r = 0.3 R.
@@ -121,30 +124,65 @@ struct ShadeArgs {
 }
 
 impl ShadeArgs {
-    /// Applies the flags to `scene` (named `name` in errors) and returns
-    /// the render settings, both validated.
-    fn apply(&self, scene: &mut Scene, name: &str) -> Result<RenderSettings, CliError> {
-        self.mesh.apply(scene).map_err(input)?;
-        if let Some(r) = set_light_radius(scene, self.light_radius)? {
-            // The paper's LMM and LMM1 imitate sphere lights of that radius
-            // with one mesh radius, unless a mesh flag says otherwise (the
-            // adaptive mesh follows the lights' radii by itself).
-            if self.method.uses_mesh()
-                && scene.light_mesh.adaptive == Some(false)
-                && self.mesh.mesh_step.is_none()
-                && self.mesh.penumbra.is_none()
-            {
-                let radius = lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r;
-                scene.light_mesh.penumbra = Some(2.0 * radius);
-                scene.light_mesh.step = None;
-            }
-        }
+    /// The method the flags ask for, and a note or warnings on the flags
+    /// it does not use: with no `--method`, a light mesh flag or
+    /// `--light-radius` implies lmm, `--light-samples` reference and
+    /// `--device gpu` lmm1 (`gpu`).
+    fn method(&self, gpu: bool) -> (Method, Vec<String>) {
+        let samples = self
+            .light_samples
+            .unwrap_or(lightmesh_core::integrator::DEFAULT_LIGHT_SAMPLES);
+        let mut notes = Vec::new();
+        let mesh_flag = self.mesh.given();
         let method = match self.method {
-            Method::Reference { .. } => Method::Reference {
-                samples: self.light_samples,
-            },
-            m => m,
+            Some(Method::Reference { .. }) => Method::Reference { samples },
+            Some(m) => m,
+            None => {
+                let (m, why) = if gpu {
+                    (Method::Lmm1, Some("--device gpu"))
+                } else if let Some(flag) = mesh_flag {
+                    (Method::Lmm, Some(flag))
+                } else if self.light_radius.is_some() {
+                    (Method::Lmm, Some("--light-radius"))
+                } else if self.light_samples.is_some() {
+                    (Method::Reference { samples }, Some("--light-samples"))
+                } else {
+                    (Method::Rrta, None)
+                };
+                if let Some(flag) = why {
+                    notes.push(format!("note: {flag} implies --method {m}"));
+                }
+                m
+            }
         };
+        let unused = |flag: &str| format!("warning: {flag} has no effect with --method {method}");
+        if let (false, Some(flag)) = (method.uses_mesh(), mesh_flag) {
+            notes.push(unused(flag));
+        }
+        if self.light_samples.is_some() && !matches!(method, Method::Reference { .. }) {
+            notes.push(unused("--light-samples"));
+        }
+        if self.light_radius.is_some() && method == Method::Rrta {
+            notes.push(format!(
+                "{} (RRTA's lights are points)",
+                unused("--light-radius")
+            ));
+        }
+        (method, notes)
+    }
+
+    /// Applies the flags to `scene` (named `name` in errors) and returns
+    /// the render settings, both validated, and the notes on the flags
+    /// ([`ShadeArgs::method`]).
+    fn apply(
+        &self,
+        scene: &mut Scene,
+        name: &str,
+        gpu: bool,
+    ) -> Result<(RenderSettings, Vec<String>), CliError> {
+        let (method, notes) = self.method(gpu);
+        self.mesh.apply(scene).map_err(input)?;
+        apply_light_radius(scene, self.light_radius, &self.mesh, method.uses_mesh())?;
         let (width, height) = resolution(scene, self.width, self.height)?;
         scene.camera.width = width;
         scene.camera.height = height;
@@ -160,8 +198,31 @@ impl ShadeArgs {
         scene
             .validate()
             .map_err(|e| input(format!("{name}: {e}")))?;
-        Ok(settings)
+        Ok((settings, notes))
     }
+}
+
+/// `--light-radius`: every light's sphere; for the paper's mesh (which has
+/// one radius for all penumbrae) also the mesh radius that imitates it,
+/// unless a mesh flag set one. The adaptive mesh follows the lights' radii
+/// by itself. Shared by `render`, `animate` and `compare`.
+fn apply_light_radius(
+    scene: &mut Scene,
+    radius: Option<f32>,
+    mesh: &MeshArgs,
+    uses_mesh: bool,
+) -> Result<(), CliError> {
+    if let Some(r) = set_light_radius(scene, radius)?
+        && uses_mesh
+        && scene.light_mesh.adaptive == Some(false)
+        && mesh.mesh_step.is_none()
+        && mesh.penumbra.is_none()
+    {
+        let radius = lightmesh_core::lightmesh::LIGHT_RADIUS_TO_MESH_RADIUS * r;
+        scene.light_mesh.penumbra = Some(2.0 * radius);
+        scene.light_mesh.step = None;
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -255,11 +316,11 @@ impl LoadArgs {
         }
     }
 
-    /// Loads `scene` (a file or a built-in), printing the loaders' notes
-    /// and warnings on stderr.
-    fn load(&self, scene: &str) -> Result<lightmesh_scene::Loaded, CliError> {
+    /// Loads `scene` (a file or a built-in), printing the loaders' warnings
+    /// and (unless `quiet`) notes on stderr.
+    fn load(&self, scene: &str, quiet: bool) -> Result<lightmesh_scene::Loaded, CliError> {
         let loaded = lightmesh_scene::resolve_with(scene, &self.options()).map_err(input)?;
-        for n in &loaded.notes {
+        for n in loaded.notes.iter().filter(|_| !quiet) {
             eprintln!("note: {n}");
         }
         for w in &loaded.warnings {
@@ -308,6 +369,20 @@ fn parse_on_off(s: &str) -> Result<bool, String> {
 }
 
 impl MeshArgs {
+    /// The first light mesh flag given, if any.
+    pub fn given(&self) -> Option<&'static str> {
+        [
+            (self.mesh_step.is_some(), "--mesh-step"),
+            (self.mesh_k.is_some(), "--mesh-k"),
+            (self.penumbra.is_some(), "--penumbra"),
+            (self.mesh_adaptive.is_some(), "--mesh-adaptive"),
+            (self.mesh_levels.is_some(), "--mesh-levels"),
+            (self.mesh_weights.is_some(), "--mesh-weights"),
+        ]
+        .into_iter()
+        .find_map(|(given, flag)| given.then_some(flag))
+    }
+
     /// Applies the overrides to `scene`'s light mesh settings; a bad value is an
     /// input error naming its flag.
     pub fn apply(&self, scene: &mut Scene) -> Result<(), String> {
@@ -371,17 +446,20 @@ fn render_gpu(
             settings.spp
         )));
     }
-    if args.cube_resolution == 0 || args.cube_resolution > 16_384 {
+    let cube_resolution = args
+        .cube_resolution
+        .unwrap_or(lightmesh_gpu::GpuSettings::default().cube_resolution);
+    if cube_resolution == 0 || cube_resolution > 16_384 {
         return Err(input(format!(
             "--cube-resolution: {} is not in 1..=16384",
-            args.cube_resolution
+            cube_resolution
         )));
     }
     for n in lightmesh_gpu::notes(scene) {
         eprintln!("note: {n}");
     }
     let gpu_settings = lightmesh_gpu::GpuSettings {
-        cube_resolution: args.cube_resolution,
+        cube_resolution,
         ..Default::default()
     };
     let mut renderer =
@@ -397,15 +475,21 @@ fn render_gpu(
         .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
     output::write_image(&film, &args.output)?;
     let info = renderer.adapter();
+    if !args.quiet && renderer.adapter_is_cpu() {
+        eprintln!(
+            "note: {} is a CPU emulating Vulkan (Mesa's lavapipe): --device cpu renders far faster here",
+            info.name
+        );
+    }
     if !args.quiet {
         eprintln!(
-            "{}: {}x{} px, lmm1 on {} ({:?}), {} lights",
+            "{}: {}x{} px, lmm1 on {} ({:?}), {}",
             scene.name,
             settings.width,
             settings.height,
             info.name,
             info.device_type,
-            scene.lights.len()
+            count(scene.lights.len(), "light")
         );
         eprintln!(
             "gpu ({}): g-buffer {:.4} s, cube maps {:.4} s, fill {:.4} s, shade {:.4} s, readback {:.4} s; frame {:.4} s; {} light points in {} bricks, {} fallback points",
@@ -471,8 +555,63 @@ fn input(msg: impl std::fmt::Display) -> CliError {
     CliError::Input(msg.to_string())
 }
 
+/// Prints `notes` ("note: ..." and "warning: ...") on stderr; with
+/// `quiet`, the warnings only.
+pub(crate) fn print_notes(notes: &[String], quiet: bool) {
+    for n in notes {
+        if !quiet || n.starts_with("warning") {
+            eprintln!("{n}");
+        }
+    }
+}
+
+/// `n` and `word`, plural unless `n` is 1: "1 light", "2 lights".
+pub(crate) fn count(n: usize, word: &str) -> String {
+    if n == 1 {
+        format!("1 {word}")
+    } else {
+        format!("{n} {word}s")
+    }
+}
+
+/// Vulkan's loaders and Mesa want `XDG_RUNTIME_DIR` and complain on stderr
+/// without it (a cluster job, a container): give them a private one.
+fn private_runtime_dir() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::DirBuilderExt;
+        // SAFETY: getuid has no preconditions.
+        let uid = unsafe { libc::getuid() };
+        let dir = std::env::temp_dir().join(format!("lightmesh-runtime-{uid}"));
+        // Made now or before by this user, and private: else left alone.
+        let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+        let ours = std::fs::metadata(&dir).is_ok_and(|m| {
+            use std::os::unix::fs::MetadataExt;
+            m.is_dir() && m.uid() == uid && m.mode() & 0o077 == 0
+        });
+        if ours {
+            // SAFETY: called from `main` before any other thread starts.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    // Output piped into `head` and closed: end quietly, as Unix tools do,
+    // instead of panicking in `println!` (Rust ignores SIGPIPE by default).
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition before any thread
+    // starts has no memory-safety requirement.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
+    if matches!(&cli.command, Command::Render(a) if a.device == "gpu") {
+        private_runtime_dir();
+    }
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Experiment(e) => experiment::run(e),
@@ -547,7 +686,8 @@ struct MeshStats {
     bricks: u64,
     tree_nodes: u64,
     palette_blocks: u64,
-    bytes_per_computed_point: f64,
+    /// `null` where no light point was computed.
+    bytes_per_computed_point: Option<f64>,
     mean_candidates_step1: f64,
     mean_candidates_step2: f64,
     /// n(kI): mean step-3 segment tests per shading point (0 for lmm1).
@@ -690,8 +830,26 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let threads = pool.current_num_threads();
 
     // Load.
-    let mut scene = args.load.load(&args.scene)?.scene;
-    let settings = args.shade.apply(&mut scene, &args.scene)?;
+    let mut scene = args.load.load(&args.scene, args.quiet)?.scene;
+    let gpu = args.device == "gpu";
+    let (settings, notes) = args.shade.apply(&mut scene, &args.scene, gpu)?;
+    print_notes(&notes, args.quiet);
+    if args.cube_resolution.is_some() && !gpu {
+        eprintln!("warning: --cube-resolution has no effect with --device cpu");
+    }
+    if !args.quiet {
+        if scene.objects.is_empty() {
+            eprintln!(
+                "note: {}: the scene has no objects: the image is its background",
+                args.scene
+            );
+        } else if scene.lights.is_empty() {
+            eprintln!(
+                "note: {}: the scene has no lights: only mirrors of the background are lit",
+                args.scene
+            );
+        }
+    }
     let (width, height) = (settings.width, settings.height);
     let t_load = t_start.elapsed();
     if args.device == "gpu" {
@@ -702,7 +860,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     // masks are filled lazily while rendering).
     let t = Instant::now();
     let accel = pool.install(|| SceneAccel::build(&scene));
-    let mesh = if args.shade.method.uses_mesh() {
+    let mesh = if settings.method.uses_mesh() {
         Some(LightMesh::for_scene(&scene).map_err(|e| {
             // Name the flag when a flag set the value.
             let flag = match e.path.as_str() {
@@ -774,7 +932,7 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     let rays_per_second = counts.total() as f64 / t_render.as_secs_f64().max(1e-9);
     let stats = Stats {
         scene: scene.name.clone(),
-        method: args.shade.method.name(),
+        method: settings.method.name(),
         width,
         height,
         spp: args.shade.spp,
@@ -839,7 +997,8 @@ fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> MeshStats {
         bricks: s.mesh.bricks,
         tree_nodes: s.mesh.nodes,
         palette_blocks: s.mesh.blocks,
-        bytes_per_computed_point: s.mesh.bytes as f64 / s.mesh.computed.max(1) as f64,
+        bytes_per_computed_point: (s.mesh.computed > 0)
+            .then(|| s.mesh.bytes as f64 / s.mesh.computed as f64),
         mean_candidates_step1: s.mean_step1(),
         mean_candidates_step2: s.mean_step2(),
         mean_step3_tests: s.mean_step3(),
@@ -889,8 +1048,15 @@ fn print_summary(s: &Stats) {
     let t = &s.time_s;
     let r = &s.rays;
     println!(
-        "{}: {}x{} px, {} spp, {} objects, {} triangles, {} lights, {} threads",
-        s.scene, s.width, s.height, s.spp, s.objects, s.triangles, s.lights, s.threads
+        "{}: {}x{} px, {} spp, {}, {}, {}, {}",
+        s.scene,
+        s.width,
+        s.height,
+        s.spp,
+        count(s.objects, "object"),
+        count(s.triangles, "triangle"),
+        count(s.lights, "light"),
+        count(s.threads, "thread")
     );
     println!(
         "time: load {:.3} s, build {:.3} s, render {:.3} s, write {:.3} s, total {:.3} s",
@@ -913,7 +1079,7 @@ fn print_summary(s: &Stats) {
             None => "no geometry".into(),
         };
         println!(
-            "light mesh ({}): {outer}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} masks stored, {} bytes ({:.2} per point)",
+            "light mesh ({}): {outer}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} masks stored, {} bytes ({} per point)",
             s.method,
             regions,
             m.shading_points,
@@ -922,6 +1088,7 @@ fn print_summary(s: &Stats) {
             m.stored_masks,
             m.storage_bytes,
             m.bytes_per_computed_point
+                .map_or("n/a".into(), |b| format!("{b:.2}"))
         );
         println!(
             "  shadow segments to lights: {} ({} from light points, {} from fallback points)",
@@ -983,4 +1150,35 @@ fn print_summary(s: &Stats) {
         }
     }
     println!("wrote {}", s.output);
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// Every flag of every command (and subcommand) says what it does in
+    /// `--help`.
+    #[test]
+    fn every_flag_has_a_description() {
+        fn check(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for arg in cmd.get_arguments() {
+                let id = arg.get_id().as_str();
+                if id == "help" || id == "version" || arg.is_hide_set() {
+                    continue;
+                }
+                if arg.get_help().is_none() && arg.get_long_help().is_none() {
+                    missing.push(format!("{path} --{id}"));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                check(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        check(&super::Cli::command(), "lightmesh", &mut missing);
+        assert!(
+            missing.is_empty(),
+            "flags without a description: {missing:?}"
+        );
+    }
 }

@@ -140,11 +140,41 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<(
     Ok(())
 }
 
+/// The most pixels [`read_image`] reads (and at most
+/// `MAX_IMAGE_SIDE` a side): 16 bytes of floats each, 2 GiB.
+pub const MAX_READ_PIXELS: u64 = 1 << 27;
+
+/// `width x height` if [`read_image`] reads an image that large.
+fn check_size(name: &str, width: u64, height: u64) -> std::result::Result<(), String> {
+    let side = lightmesh_core::scene::MAX_IMAGE_SIDE as u64;
+    if width > side || height > side || width * height > MAX_READ_PIXELS {
+        return Err(format!(
+            "{name}: {width}x{height} is larger than lightmesh reads (at most {side} a side and {MAX_READ_PIXELS} pixels)"
+        ));
+    }
+    Ok(())
+}
+
 /// Reads a PNG (its 8-bit sRGB bytes as they are) or an EXR (linear RGB).
+/// The size the file declares is checked before anything is allocated.
 pub fn read_image(path: &Path) -> std::result::Result<lightmesh_metrics::Image, String> {
-    let name = path.display();
+    let name = path.display().to_string();
+    match fs::metadata(path) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(format!("{name}: file not found"));
+        }
+        Err(e) => return Err(format!("{name}: {e}")),
+        Ok(m) if !m.is_file() => return Err(format!("{name}: not a regular file")),
+        Ok(_) => {}
+    }
     match Format::from_path(path) {
         Some(Format::Png) => {
+            let (w, h) = image::ImageReader::open(path)
+                .and_then(|r| r.with_guessed_format())
+                .map_err(|e| format!("{name}: {e}"))?
+                .into_dimensions()
+                .map_err(|e| format!("{name}: {e}"))?;
+            check_size(&name, w as u64, h as u64)?;
             let img = image::open(path)
                 .map_err(|e| format!("{name}: {e}"))?
                 .to_rgb8();
@@ -153,6 +183,15 @@ pub fn read_image(path: &Path) -> std::result::Result<lightmesh_metrics::Image, 
         }
         Some(Format::Exr) => {
             use exr::prelude::*;
+            let meta = exr::meta::MetaData::read_from_file(path, false)
+                .map_err(|e| format!("{name}: {e}"))?;
+            for h in &meta.headers {
+                check_size(
+                    &name,
+                    h.layer_size.width() as u64,
+                    h.layer_size.height() as u64,
+                )?;
+            }
             let image = read_first_rgba_layer_from_file(
                 path,
                 |size, _| (size.width(), vec![Vec3::ZERO; size.width() * size.height()]),

@@ -211,7 +211,8 @@ fn camera_only_frames_reuse_every_mask() {
 fn shards_and_resumed_runs_give_the_same_frames() {
     let dir = TempDir::new("animate-shards");
     dir.write("anim.toml", SCENE);
-    let base = ["animate", "anim.toml", "--method", "lmm1", "-q"];
+    // Not quiet: the summary says what was skipped (-q prints nothing).
+    let base = ["animate", "anim.toml", "--method", "lmm1"];
     let run = |extra: &[&str]| {
         let mut a: Vec<&str> = base.to_vec();
         a.extend_from_slice(extra);
@@ -238,6 +239,19 @@ fn shards_and_resumed_runs_give_the_same_frames() {
         "{}",
         text(&o.stderr)
     );
+    let o = run(&["-o", "sh/f_##.png", "--frames", "3..3"]);
+    assert!(
+        text(&o.stderr).contains("0 frames rendered, 1 skipped")
+            && text(&o.stderr).contains("render 0.00 s"),
+        "{}",
+        text(&o.stderr)
+    );
+    // -q: nothing but errors.
+    let mut quiet = base.to_vec();
+    quiet.extend_from_slice(&["-o", "sh/f_##.png", "-q"]);
+    let o = dir.run(&quiet);
+    ok(&o);
+    assert!(text(&o.stderr).is_empty(), "{}", text(&o.stderr));
     assert_eq!(files(&dir, "all"), files(&dir, "sh"));
 }
 
@@ -315,7 +329,6 @@ fn a_killed_run_resumes_with_no_frame_lost_or_corrupt() {
         "run/f_##.png",
         "--method",
         "lmm",
-        "-q",
         "--width",
         "160",
     ]);

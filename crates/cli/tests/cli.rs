@@ -239,7 +239,7 @@ fn thread_count_does_not_change_the_image() {
                 &out,
             ]);
             assert_success(&o);
-            assert!(stdout(&o).contains(&format!("{threads} threads")));
+            assert!(stdout(&o).contains(&format!("{threads} thread")));
             images.push(fs::read(dir.path(&out)).unwrap());
         }
         assert!(images[0] == images[1], "{scene}: images differ");
@@ -591,6 +591,144 @@ fn mesh_flags_override_the_scene() {
     );
 }
 
+/// Flags of one method imply it when no --method is given, and are named
+/// in a warning when the method given does not use them.
+#[test]
+fn flags_imply_their_method_or_warn_that_they_do_nothing() {
+    let dir = TempDir::new("implied");
+    let method = |args: &[&str]| -> (String, String) {
+        let mut all = vec![
+            "render", "base", "--width", "16", "-o", "a.png", "--stats", "s.json",
+        ];
+        all.extend_from_slice(args);
+        let o = dir.run(&all);
+        assert_success(&o);
+        let m = dir.json("s.json")["method"].as_str().unwrap().to_string();
+        (m, stderr(&o))
+    };
+    for (args, want, note) in [
+        (
+            &["--penumbra", "0.5"][..],
+            "lmm",
+            "note: --penumbra implies --method lmm",
+        ),
+        (
+            &["--mesh-k", "3"],
+            "lmm",
+            "note: --mesh-k implies --method lmm",
+        ),
+        (
+            &["--light-radius", "0.2"],
+            "lmm",
+            "note: --light-radius implies --method lmm",
+        ),
+        (
+            &["--light-samples", "4"],
+            "reference",
+            "note: --light-samples implies --method reference",
+        ),
+        (
+            &["--method", "rrta", "--mesh-step", "0.1"],
+            "rrta",
+            "warning: --mesh-step has no effect with --method rrta",
+        ),
+        (
+            &["--method", "rrta", "--light-radius", "0.2"],
+            "rrta",
+            "warning: --light-radius has no effect with --method rrta",
+        ),
+        (
+            &["--method", "lmm", "--light-samples", "4"],
+            "lmm",
+            "warning: --light-samples has no effect with --method lmm",
+        ),
+        (
+            &["--cube-resolution", "64"],
+            "rrta",
+            "warning: --cube-resolution has no effect with --device cpu",
+        ),
+    ] {
+        let (m, err) = method(args);
+        assert_eq!(m, want, "{args:?}");
+        assert!(err.contains(note), "{args:?}: {err}");
+    }
+    // Nothing to say without such flags, and nothing with -q.
+    let (m, err) = method(&[]);
+    assert_eq!(m, "rrta");
+    assert!(!err.contains("note:") && !err.contains("warning:"), "{err}");
+    let (_, err) = method(&["--penumbra", "0.5", "-q"]);
+    assert!(!err.contains("note:"), "{err}");
+}
+
+/// `diff` names a missing file as other commands do, and refuses an image
+/// whose header declares a size it will not allocate, before allocating.
+#[test]
+fn diff_refuses_missing_files_and_declared_sizes_it_will_not_read() {
+    let dir = TempDir::new("diff-bad");
+    assert_success(&dir.run(&["render", "base", "--width", "4", "-o", "a.exr"]));
+    let o = dir.run(&["diff", "missing.exr", "a.exr"]);
+    assert_input_error(&o, &["missing.exr", "file not found"]);
+    // The same EXR with its data window claiming 40000 x 40000 pixels.
+    let mut bytes = std::fs::read(dir.path("a.exr")).unwrap();
+    let key = b"dataWindow\0box2i\0";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("an EXR has a data window")
+        + key.len()
+        + 4;
+    bytes[at + 8..at + 12].copy_from_slice(&39_999i32.to_le_bytes());
+    bytes[at + 12..at + 16].copy_from_slice(&39_999i32.to_le_bytes());
+    std::fs::write(dir.path("huge.exr"), bytes).unwrap();
+    let o = dir.run(&["diff", "a.exr", "huge.exr"]);
+    assert_input_error(
+        &o,
+        &["huge.exr", "40000x40000", "larger than lightmesh reads"],
+    );
+}
+
+/// Output piped into a reader that stops early (`lightmesh scenes | head
+/// -1`) ends the command without a panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_is_not_a_panic() {
+    use std::process::{Command, Stdio};
+    for args in [&["scenes"][..], &["info", "base"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_lightmesh"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("the lightmesh binary runs");
+        // The reading end closes before the child has started to write.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        assert!(!stderr(&o).contains("panicked"), "{args:?}: {}", stderr(&o));
+        assert_ne!(o.status.code(), Some(101), "{args:?}");
+    }
+}
+
+/// `--version` names the commit it was built from, in a git checkout.
+#[test]
+fn version_names_the_commit() {
+    let dir = TempDir::new("version");
+    let o = dir.run(&["--version"]);
+    assert_success(&o);
+    let out = stdout(&o);
+    assert!(
+        out.starts_with(&format!("lightmesh {}", env!("CARGO_PKG_VERSION"))),
+        "{out}"
+    );
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output();
+    if let Some(h) = head.ok().filter(|h| h.status.success()) {
+        let commit = String::from_utf8_lossy(&h.stdout).trim().to_string();
+        assert!(out.contains(&format!("(commit {commit})")), "{out}");
+    }
+}
+
 #[test]
 fn bad_mesh_parameters_exit_2() {
     let dir = TempDir::new("mesh-bad");
@@ -650,8 +788,16 @@ fn light_mesh_over_a_scene_without_geometry() {
         ]);
         assert_success(&o);
         assert!(stdout(&o).contains("no geometry"), "{}", stdout(&o));
+        // An empty scene is said to be one; no per-point figure of no points.
+        assert!(
+            stderr(&o).contains("the scene has no objects"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(stdout(&o).contains("(n/a per point)"), "{}", stdout(&o));
         let s = dir.json("s.json");
         assert_eq!(s["light_mesh"]["levels"].as_array().map(Vec::len), Some(0));
+        assert!(s["light_mesh"]["bytes_per_computed_point"].is_null(), "{s}");
     }
 }
 

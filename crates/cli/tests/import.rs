@@ -219,22 +219,27 @@ fn a_blender_gltf_renders_through_its_camera_and_units_are_told() {
 #[test]
 fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
     let dir = TempDir::new("gpu-cli");
-    let o = dir.run(&[
-        "render",
-        "base",
-        "--device",
-        "gpu",
-        "--method",
-        "lmm1",
-        "--width",
-        "48",
-        "--cube-resolution",
-        "256",
-        "-o",
-        "g.png",
-        "--stats",
-        "g.json",
-    ]);
+    // No --method (the GPU's implies lmm1), and no XDG_RUNTIME_DIR: Mesa's
+    // complaint about it must not reach the user.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_lightmesh"))
+        .args([
+            "render",
+            "base",
+            "--device",
+            "gpu",
+            "--width",
+            "48",
+            "--cube-resolution",
+            "256",
+            "-o",
+            "g.png",
+            "--stats",
+            "g.json",
+        ])
+        .env_remove("XDG_RUNTIME_DIR")
+        .current_dir(dir.path(""))
+        .output()
+        .unwrap();
     if !o.status.success() {
         let err = text(&o.stderr);
         assert!(!err.contains("panicked"), "{err}");
@@ -248,6 +253,14 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
     }
     let err = text(&o.stderr);
     assert!(err.contains("mirror reflections are not rendered"), "{err}");
+    assert!(
+        err.contains("note: --device gpu implies --method lmm1"),
+        "{err}"
+    );
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    if err.contains("(Cpu)") {
+        assert!(err.contains("is a CPU emulating Vulkan"), "{err}");
+    }
     let img = image::open(dir.path("g.png")).unwrap().into_rgb8();
     assert_eq!(img.dimensions(), (48, 36));
     assert!(img.pixels().any(|p| p[0] > 30));

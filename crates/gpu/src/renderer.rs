@@ -733,6 +733,11 @@ impl GpuRenderer {
         &self.info
     }
 
+    /// Whether the adapter is a CPU emulating a GPU (Mesa's lavapipe, say).
+    pub fn adapter_is_cpu(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// How this renderer's timings are measured.
     pub fn timing_source(&self) -> TimingSource {
         if self.timestamps {
