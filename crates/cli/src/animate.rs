@@ -197,6 +197,11 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     let pool = thread_pool(args.threads)?;
     if let Some(s) = &args.stats {
         output::check_text_path(s).map_err(|e| input(format!("--stats: {e}")))?;
+        output::check_distinct(&[
+            ("the scene", Path::new(&args.scene), false),
+            ("--stats", s, true),
+        ])
+        .map_err(input)?;
     }
     if let Some(p) = &args.preview {
         if p.extension()
@@ -331,7 +336,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     if !args.quiet {
         eprintln!(
             "{}: {} rendered, {} skipped (already on disk), {width}x{height}, {}; render {render_total:.2} s, total {:.2} s",
-            stats.scene,
+            crate::printable(&stats.scene),
             crate::count(rendered, "frame"),
             stats.skipped.len(),
             method.name(),
@@ -345,43 +350,21 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Removes the temporary files a killed run left for the frames this run
-/// owns (`.NAME.PID.partial.EXT` beside `NAME`); other shards' frames are
-/// left alone.
+/// Removes the temporary files killed runs left for the frames this run
+/// owns (`.NAME.PID.partial.EXT` beside `NAME`) whose writer is gone; other
+/// shards' frames, and a live run's temporaries, are left alone.
 fn remove_stale_partials(pattern: &str, frames: &[u32]) {
-    let mut by_dir: std::collections::HashMap<PathBuf, Vec<String>> = Default::default();
+    let mut by_dir: std::collections::HashMap<PathBuf, Vec<PathBuf>> = Default::default();
     for &f in frames {
         let p = frame_path(pattern, f);
         let dir = match p.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        if let Some(name) = p.file_name() {
-            by_dir
-                .entry(dir)
-                .or_default()
-                .push(format!(".{}.", name.to_string_lossy()));
-        }
+        by_dir.entry(dir).or_default().push(p);
     }
-    for (dir, prefixes) in by_dir {
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        let prefixes: std::collections::HashSet<String> = prefixes.into_iter().collect();
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if !name.contains(".partial.") {
-                continue;
-            }
-            // `.NAME.` up to the process id.
-            let owned = name
-                .match_indices('.')
-                .skip(1)
-                .any(|(i, _)| prefixes.contains(&name[..=i]));
-            if owned {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
+    for (dir, targets) in by_dir {
+        output::remove_stale_partials(&dir, &targets);
     }
 }
 

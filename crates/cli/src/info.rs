@@ -2,7 +2,7 @@
 //! warned about.
 
 use std::collections::HashSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use clap::Args;
@@ -222,10 +222,13 @@ pub fn text(info: &Info) -> String {
 pub fn run(args: InfoArgs) -> Result<(), CliError> {
     if let Some(j) = &args.json {
         output::check_text_path(j).map_err(|e| input(format!("--json: {e}")))?;
+        let scene = Path::new(&args.scene);
+        output::check_distinct(&[("the scene", scene, false), ("--json", j, true)])
+            .map_err(input)?;
     }
     let loaded = lightmesh_scene::resolve_with(&args.scene, &args.load.options()).map_err(input)?;
     let info = summarize(&loaded);
-    print!("{}", text(&info));
+    print!("{}", crate::printable(&text(&info)));
     if let Some(j) = &args.json {
         let body = serde_json::to_string_pretty(&info).map_err(|e| CliError::Other(e.into()))?;
         output::write_text(j, &(body + "\n")).map_err(CliError::Other)?;

@@ -17,7 +17,7 @@ mod experiment;
 mod info;
 mod output;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
@@ -249,6 +249,13 @@ fn diff(args: DiffArgs) -> Result<(), CliError> {
     if let Some(j) = &args.json {
         output::check_text_path(j).map_err(|e| input(format!("--json: {e}")))?;
     }
+    let mut files = vec![
+        ("the reference", args.reference.as_path(), false),
+        ("the test image", args.test.as_path(), false),
+    ];
+    files.extend(args.heatmap.as_deref().map(|h| ("--heatmap", h, true)));
+    files.extend(args.json.as_deref().map(|j| ("--json", j, true)));
+    output::check_distinct(&files).map_err(input)?;
     let a = output::read_image(&args.reference).map_err(input)?;
     let b = output::read_image(&args.test).map_err(input)?;
     let c = lightmesh_metrics::compare(&a, &b).map_err(|e| {
@@ -484,7 +491,7 @@ fn render_gpu(
     if !args.quiet {
         eprintln!(
             "{}: {}x{} px, lmm1 on {} ({:?}), {}",
-            scene.name,
+            printable(&scene.name),
             settings.width,
             settings.height,
             info.name,
@@ -563,6 +570,29 @@ pub(crate) fn print_notes(notes: &[String], quiet: bool) {
             eprintln!("{n}");
         }
     }
+}
+
+/// `s` safe to print on a terminal: control characters (other than line
+/// breaks and tabs) and the bidirectional overrides that can make text
+/// read other than it is, as `\u{..}` escapes.
+pub(crate) fn printable(s: &str) -> std::borrow::Cow<'_, str> {
+    let bad = |c: char| {
+        (c.is_control() && c != '\n' && c != '\t')
+            || matches!(c, '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
+    };
+    if !s.chars().any(bad) {
+        return s.into();
+    }
+    s.chars()
+        .map(|c| {
+            if bad(c) {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect::<String>()
+        .into()
 }
 
 /// `n` and `word`, plural unless `n` is 1: "1 light", "2 lights".
@@ -826,6 +856,14 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     if let Some(stats) = &args.stats {
         output::check_text_path(stats).map_err(|e| input(format!("--stats: {e}")))?;
     }
+    let mut files = vec![
+        ("the scene", Path::new(&args.scene), false),
+        ("the output image (-o)", args.output.as_path(), true),
+    ];
+    files.extend(args.stats.as_deref().map(|s| ("--stats", s, true)));
+    output::check_distinct(&files).map_err(input)?;
+    // Temporaries of this output that killed renders left behind.
+    output::remove_stale_partials_of(&args.output);
     let pool = thread_pool(args.threads)?;
     let threads = pool.current_num_threads();
 
@@ -1049,7 +1087,7 @@ fn print_summary(s: &Stats) {
     let r = &s.rays;
     println!(
         "{}: {}x{} px, {} spp, {}, {}, {}, {}",
-        s.scene,
+        printable(&s.scene),
         s.width,
         s.height,
         s.spp,

@@ -57,8 +57,41 @@ pub fn check_text_path(path: &Path) -> Result<(), String> {
             dir.display()
         ));
     }
-    if path.is_dir() {
+    if path.is_dir()
+        || path
+            .as_os_str()
+            .to_string_lossy()
+            .ends_with(std::path::MAIN_SEPARATOR)
+    {
         return Err(format!("{}: is a folder, not a file name", path.display()));
+    }
+    Ok(())
+}
+
+/// Checks that no two of a command's files are the same file: an output
+/// that is an input, or another output (`-o out.png --stats out.png`).
+/// `files` are (what names it, path, whether it is written).
+pub fn check_distinct(files: &[(&str, &Path, bool)]) -> Result<(), String> {
+    // The same file whether it exists yet or not: its folder resolved.
+    let key = |p: &Path| -> PathBuf {
+        if let Ok(c) = fs::canonicalize(p) {
+            return c;
+        }
+        let dir = fs::canonicalize(parent_dir(p)).unwrap_or_else(|_| parent_dir(p));
+        match p.file_name() {
+            Some(n) => dir.join(n),
+            None => dir,
+        }
+    };
+    for (i, (a, pa, wa)) in files.iter().enumerate() {
+        for (b, pb, wb) in &files[..i] {
+            if (*wa || *wb) && key(pa) == key(pb) {
+                return Err(format!(
+                    "{a}: {} is also {b}: a command never writes over its own input or another output",
+                    pa.display()
+                ));
+            }
+        }
     }
     Ok(())
 }
@@ -76,10 +109,84 @@ struct TempFile(PathBuf);
 
 impl TempFile {
     fn beside(path: &Path) -> Self {
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("image");
-        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("tmp");
-        let tmp = format!(".{name}.{}.partial.{ext}", std::process::id());
-        TempFile(parent_dir(path).join(tmp))
+        TempFile(parent_dir(path).join(temp_name(path, std::process::id())))
+    }
+}
+
+/// Of a target's file name, the most bytes a temporary's name keeps, so
+/// that any name the file system takes (255 bytes) leaves room for the
+/// temporary's dots, process id and extension.
+const TEMP_NAME_KEEPS: usize = 200;
+
+/// `.NAME.PID.partial.EXT`: the temporary that process `pid` writes
+/// `path` through (`NAME` cut to [`TEMP_NAME_KEEPS`] bytes).
+fn temp_name(path: &Path, pid: u32) -> String {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("tmp");
+    format!(".{}.{pid}.partial.{ext}", temp_stem(path))
+}
+
+fn temp_stem(path: &Path) -> String {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "image".into());
+    let mut cut = name.len().min(TEMP_NAME_KEEPS);
+    while !name.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    name[..cut].to_string()
+}
+
+/// Whether process `pid` is running (it may still be writing its
+/// temporary); where that cannot be told, yes.
+fn alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else {
+            return true;
+        };
+        // SAFETY: signal 0 only checks that the process exists.
+        let r = unsafe { libc::kill(pid, 0) };
+        r == 0 || std::io::Error::last_os_error().raw_os_error() != Some(libc::ESRCH)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// [`remove_stale_partials`] for the one target `path`.
+pub fn remove_stale_partials_of(path: &Path) {
+    remove_stale_partials(&parent_dir(path), &[path.to_path_buf()]);
+}
+
+/// Removes the temporaries that killed runs left for `targets` (files in
+/// `dir`): those whose writer is gone. A live writer's is left alone (an
+/// overlapping shard, a requeued job).
+pub fn remove_stale_partials(dir: &Path, targets: &[PathBuf]) {
+    let stems: std::collections::HashSet<String> = targets
+        .iter()
+        .map(|t| format!(".{}.", temp_stem(t)))
+        .collect();
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some((head, _ext)) = name.split_once(".partial.") else {
+            continue;
+        };
+        // `.NAME.` then the writer's process id.
+        let Some((stem, pid)) = head.rsplit_once('.') else {
+            continue;
+        };
+        let Ok(pid) = pid.parse::<u32>() else {
+            continue;
+        };
+        if stems.contains(&format!("{stem}.")) && pid != std::process::id() && !alive(pid) {
+            let _ = fs::remove_file(e.path());
+        }
     }
 }
 

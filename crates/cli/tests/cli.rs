@@ -729,6 +729,142 @@ fn version_names_the_commit() {
     }
 }
 
+/// Finite numbers whose derived quantities overflow 32-bit floats: a camera
+/// 6e38 from its target renders (its view direction is computed in f64,
+/// and a NaN ray would meet nothing rather than index out of bounds); an
+/// object placed beyond f32's range is refused, naming it.
+#[test]
+fn finite_input_that_overflows_is_rendered_or_refused_never_a_panic() {
+    let dir = TempDir::new("overflow");
+    let base = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/base.toml"),
+    )
+    .unwrap();
+    let far = base
+        .replace("position = [0, 3.2, 9.5]", "position = [3e38, 2, 6]")
+        .replace("look_at = [0, 0.9, 0]", "look_at = [-3e38, 0.8, 0]");
+    dir.write("far.toml", &far);
+    for method in ["rrta", "lmm", "reference"] {
+        let o = dir.run(&["render", "far.toml", "--width", "16", "--method", method]);
+        assert_success(&o);
+    }
+    let parallel = far.replace("up = [0, 1, 0]", "up = [1, 0, 0]");
+    dir.write("parallel.toml", &parallel);
+    let o = dir.run(&["render", "parallel.toml", "--width", "16"]);
+    assert_input_error(&o, &["camera.up", "parallel"]);
+    let placed = base.replace(
+        "center = [0, 1, 0]\nradius = 1\n",
+        "center = [3e38, 1, 0]\nradius = 1e38\n",
+    );
+    assert_ne!(placed, base);
+    dir.write("placed.toml", &placed);
+    let o = dir.run(&["render", "placed.toml", "--width", "16"]);
+    assert_input_error(
+        &o,
+        &[
+            "placed.toml",
+            "mirror_sphere",
+            "beyond the range of 32-bit floats",
+        ],
+    );
+}
+
+/// No output overwrites an input or another output; a folder-like or long
+/// output name is judged before rendering; a killed render's temporary is
+/// cleaned, a live writer's is not.
+#[test]
+fn outputs_never_overwrite_inputs_and_stale_temporaries_go() {
+    let dir = TempDir::new("outputs");
+    dir.write("s.toml", SCENE_TOML);
+    assert_success(&dir.run(&["render", "base", "--width", "8", "-o", "a.png"]));
+    assert_success(&dir.run(&["render", "base", "--width", "8", "-o", "b.png"]));
+    for (args, flag) in [
+        (
+            &[
+                "render", "base", "--width", "8", "-o", "o.png", "--stats", "o.png",
+            ][..],
+            "--stats",
+        ),
+        (
+            &[
+                "render", "s.toml", "--width", "8", "-o", "o.png", "--stats", "s.toml",
+            ],
+            "--stats",
+        ),
+        (
+            &[
+                "render", "s.toml", "--width", "8", "-o", "./o.png", "--stats", "o.png",
+            ],
+            "--stats",
+        ),
+        (&["info", "s.toml", "--json", "s.toml"], "--json"),
+        (
+            &["diff", "a.png", "b.png", "--heatmap", "a.png"],
+            "--heatmap",
+        ),
+        (&["diff", "a.png", "b.png", "--json", "b.png"], "--json"),
+    ] {
+        let o = dir.run(args);
+        assert_input_error(&o, &[flag, "is also"]);
+    }
+    assert_eq!(fs::read_to_string(dir.path("s.toml")).unwrap(), SCENE_TOML);
+    assert!(!dir.path("o.png").exists());
+    // A name ending in a separator is a folder, refused up front.
+    let o = dir.run(&["render", "base", "--width", "8", "-o", "x.png/"]);
+    assert_input_error(&o, &["x.png/", "folder"]);
+    // The longest name a file system takes (255 bytes) renders.
+    let long = format!("{}.png", "n".repeat(251));
+    assert_success(&dir.run(&["render", "base", "--width", "8", "-o", &long]));
+    assert!(dir.path(&long).is_file());
+    // A dead writer's temporary goes, a live one's stays.
+    let dead = std::process::Command::new("true").spawn().unwrap();
+    let dead_pid = dead.id();
+    dead.wait_with_output().unwrap();
+    let stale = format!(".c.png.{dead_pid}.partial.png");
+    let live = format!(".c.png.{}.partial.png", std::process::id());
+    dir.write(&stale, "x");
+    dir.write(&live, "x");
+    assert_success(&dir.run(&["render", "base", "--width", "8", "-o", "c.png"]));
+    assert!(
+        !dir.path(&stale).exists(),
+        "the dead writer's temporary is left"
+    );
+    assert!(
+        dir.path(&live).exists(),
+        "a live writer's temporary was removed"
+    );
+}
+
+/// A scene's name never reaches the terminal with control characters or
+/// bidirectional overrides in it.
+#[test]
+fn names_with_control_characters_are_escaped_in_summaries() {
+    let dir = TempDir::new("names");
+    let base = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/base.toml"),
+    )
+    .unwrap();
+    let named = base.replace("name = \"base\"", "name = \"bad\\u001b[31mred\\u202eevil\"");
+    assert_ne!(named, base);
+    dir.write("n.toml", &named);
+    for args in [
+        &["render", "n.toml", "--width", "8"][..],
+        &["info", "n.toml"],
+    ] {
+        let o = dir.run(args);
+        assert_success(&o);
+        let out = stdout(&o);
+        assert!(
+            !out.contains('\u{1b}') && !out.contains('\u{202e}'),
+            "{args:?}: {out:?}"
+        );
+        assert!(
+            out.contains("bad\\u{1b}[31mred\\u{202e}evil"),
+            "{args:?}: {out:?}"
+        );
+    }
+}
+
 #[test]
 fn bad_mesh_parameters_exit_2() {
     let dir = TempDir::new("mesh-bad");

@@ -314,6 +314,9 @@ impl MeshBvh {
 
     #[inline(always)]
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<(f32, u32, f32, f32)> {
+        if !ray_is_finite(ray, t_max) {
+            return None;
+        }
         self.intersect_pre(&RayPre::<B>::new(ray), 0, t_max)
     }
 
@@ -360,6 +363,9 @@ impl MeshBvh {
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
+        if !ray_is_finite(ray, t_max) {
+            return false;
+        }
         self.occluded_pre(&RayPre::<B>::new(ray), 0, t_max)
     }
 
@@ -802,6 +808,13 @@ impl Accelerator for SceneAccel {
     }
 }
 
+/// Whether `ray` and `t_max` are numbers the traversal is defined for: a
+/// finite origin and direction, `t_max` not NaN (infinite is a ray).
+#[inline(always)]
+fn ray_is_finite(ray: &Ray, t_max: f32) -> bool {
+    ray.o.is_finite() && ray.d.is_finite() && !t_max.is_nan()
+}
+
 impl SceneAccel {
     /// [`Accelerator::intersect`] through the 4-lane SSE (or portable) traversal
     /// whatever the CPU: the path that CPUs without AVX2 run. Tests compare it
@@ -826,6 +839,11 @@ impl SceneAccel {
 
     #[inline(always)]
     fn intersect_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
+        // A NaN or infinite ray meets nothing (the traversal's box tests
+        // are not defined for it).
+        if !ray_is_finite(ray, t_max) {
+            return None;
+        }
         let pre = RayPre::<B>::new(ray);
         if let [only] = self.instances.as_slice() {
             // One object: its own structure is the whole scene.
@@ -874,6 +892,9 @@ impl SceneAccel {
 
     #[inline(always)]
     fn occluded_with<B: BoxTest>(&self, ray: &Ray, t_max: f32) -> bool {
+        if !ray_is_finite(ray, t_max) {
+            return false;
+        }
         let pre = RayPre::<B>::new(ray);
         if let [only] = self.instances.as_slice() {
             return only.occluded_with::<B>(&pre, 0, t_max);

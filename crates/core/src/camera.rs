@@ -31,7 +31,11 @@ pub struct CameraFrame {
 
 impl Camera {
     pub fn frame(&self) -> CameraFrame {
-        let f = (self.look_at - self.position).normalize();
+        // The direction in f64: two far-apart finite points have a finite
+        // unit direction even where their f32 difference overflows.
+        let f = (self.look_at.as_dvec3() - self.position.as_dvec3())
+            .normalize()
+            .as_vec3();
         let r = f.cross(self.up).normalize();
         let u = r.cross(f);
         let t = (self.hfov_deg.to_radians() * 0.5).tan();

@@ -355,14 +355,24 @@ impl Scene {
                 format!("{} degrees is not in (0, 180)", c.hfov_deg),
             ));
         }
-        let f = c.look_at - c.position;
+        // In f64, where the difference of two finite f32 vectors and its
+        // square cannot overflow.
+        let f = c.look_at.as_dvec3() - c.position.as_dvec3();
         if f.length_squared() == 0.0 {
             return Err(err("camera.look_at", "equals camera.position"));
         }
-        if f.cross(c.up).length_squared() <= 1e-12 * f.length_squared() * c.up.length_squared() {
+        let up = c.up.as_dvec3();
+        if up.length_squared() == 0.0 || f.normalize().cross(up.normalize()).length() <= 1e-6 {
             return Err(err(
                 "camera.up",
                 "is zero or parallel to the view direction",
+            ));
+        }
+        let frame = c.frame();
+        if !(frame.f.is_finite() && frame.r.is_finite() && frame.u.is_finite()) {
+            return Err(err(
+                "camera",
+                "position and look_at give no finite view basis in 32-bit floats",
             ));
         }
         validate_resolution(c.width, c.height)?;
@@ -536,6 +546,25 @@ impl Scene {
                         }
                     }
                 }
+            }
+        }
+        // Finite inputs can still place an object beyond what 32-bit floats
+        // hold (a huge vertex scaled up): its world box must be finite.
+        let mut mesh_bounds: std::collections::HashMap<*const TriangleMesh, Aabb> =
+            Default::default();
+        for (i, o) in self.objects.iter().enumerate() {
+            let local = match &o.shape {
+                Shape::Mesh(m) => *mesh_bounds
+                    .entry(Arc::as_ptr(m))
+                    .or_insert_with(|| m.bounds()),
+                Shape::Sphere(s) => s.bounds(),
+            };
+            let world = local.transformed(&o.world_from_object);
+            if !(world.min.is_finite() && world.max.is_finite()) {
+                return Err(err(
+                    format!("objects[{i}] ({})", o.name),
+                    "lies beyond the range of 32-bit floats once placed (its world bounds overflow)",
+                ));
             }
         }
         for (i, l) in self.lights.iter().enumerate() {

@@ -419,7 +419,10 @@ pub fn default_camera(bounds: Aabb, width: u32, height: u32) -> Camera {
 /// the file that names it: relative paths that stay inside `base` only.
 /// Absolute paths, `..` leaving the folder, and URI schemes are refused.
 pub fn resolve_inside(base: &Path, uri: &str) -> Result<PathBuf, String> {
-    if uri.contains("://") || uri.starts_with('/') || uri.starts_with('\\') || uri.contains(':') {
+    // A colon in the first segment makes a scheme (`http:`, `file:`) or a
+    // drive (`C:`); after a `/` it is part of a name (RFC 3986, 4.2).
+    let first = uri.split(['/', '\\']).next().unwrap_or("");
+    if uri.starts_with('/') || uri.starts_with('\\') || first.contains(':') {
         return Err(format!(
             "{uri:?} is not a relative path inside the scene's folder (only such paths and data: URIs are read)"
         ));
@@ -460,6 +463,8 @@ mod tests {
         let base = Path::new("scenes");
         assert!(resolve_inside(base, "a.bin").is_ok());
         assert!(resolve_inside(base, "tex/../a.png").is_ok());
+        assert!(resolve_inside(base, "./a:b.bin").is_ok());
+        assert!(resolve_inside(base, "tex/a:b.png").is_ok());
         for bad in [
             "../a.bin",
             "tex/../../a.bin",
@@ -467,6 +472,8 @@ mod tests {
             "http://example.com/a.bin",
             "file:///etc/passwd",
             "C:\\a.bin",
+            "C:/a.bin",
+            "a:b.bin",
         ] {
             assert!(resolve_inside(base, bad).is_err(), "{bad}");
         }

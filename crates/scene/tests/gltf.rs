@@ -352,6 +352,25 @@ fn base_blender_renders_like_base() {
 // ---------------------------------------------------------------------------
 // Lights, textures and URIs, made from the Blender export
 
+/// What the specification allows is read: `extras` of any JSON type, and a
+/// relative URI with a colon after its first segment (`./a:b.bin`).
+#[test]
+fn extras_of_any_type_and_colons_in_relative_uris() {
+    let dir = TempDir::new("extras");
+    let plain = load(&base_as_gltf(&dir, |_, _| {}));
+    let dir = TempDir::new("extras2");
+    let (mut json, bin) = glb_parts(&std::fs::read(base_glb()).unwrap());
+    json["buffers"][0]["uri"] = json!("./a:b.bin");
+    json["asset"]["extras"] = json!([1, "two", null]);
+    json["nodes"][0]["extras"] = json!(5);
+    json["materials"][0]["extras"] = json!("a note");
+    json["scenes"][0]["extras"] = json!(null);
+    dir.write("a:b.bin", &bin);
+    let path = dir.write("scene.gltf", &serde_json::to_vec_pretty(&json).unwrap());
+    let read = load(&path);
+    assert_eq!(read.objects, plain.objects);
+}
+
 /// Spot and directional lights in the photometric units of a file that
 /// Blender did not write; a spot of equal cone angles is nudged apart.
 #[test]
