@@ -379,7 +379,7 @@ fn write_preview(
     use image::codecs::gif::{GifEncoder, Repeat};
     use image::{Delay, Frame, RgbaImage};
     let mut frames = Vec::new();
-    let delay = Delay::from_numer_denom_ms(1000, (fps.round() as u32).max(1));
+    let mut shown = Vec::new();
     for f in range {
         let p = frame_path(pattern, f);
         if !p.exists() {
@@ -395,7 +395,28 @@ fn write_preview(
             rgb
         };
         let rgba: RgbaImage = image::DynamicImage::ImageRgb8(rgb).into_rgba8();
-        frames.push(Frame::from_parts(rgba, 0, 0, delay));
+        shown.push((f, rgba));
+    }
+    // Each frame is held until the next one shown is due: a shard's every
+    // N-th frame (or a range with gaps) plays at the animation's speed.
+    for k in 0..shown.len() {
+        let gap = match (
+            shown.get(k + 1),
+            k.checked_sub(1).and_then(|j| shown.get(j)),
+        ) {
+            (Some(next), _) => next.0 - shown[k].0,
+            (None, Some(prev)) => shown[k].0 - prev.0,
+            (None, None) => 1,
+        };
+        let fps = fps.max(1e-3) as f64;
+        let ms = (gap as f64 * 1000.0 / fps).round().max(1.0) as u32;
+        let rgba = std::mem::take(&mut shown[k].1);
+        frames.push(Frame::from_parts(
+            rgba,
+            0,
+            0,
+            Delay::from_numer_denom_ms(ms, 1),
+        ));
     }
     if frames.is_empty() {
         return Err(input(format!(

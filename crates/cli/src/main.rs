@@ -56,6 +56,13 @@ enum Command {
     /// Measurement experiments (`cost-model`: RRTA vs LMM vs LMM1 over lights and resolutions).
     #[command(subcommand)]
     Experiment(experiment::Experiment),
+    /// Print a shell completion script: `lightmesh completions bash > /etc/bash_completion.d/lightmesh`.
+    Completions {
+        /// The shell: bash, elvish, fish, powershell or zsh.
+        shell: clap_complete::Shell,
+    },
+    /// Print the manual page (roff): `lightmesh man > lightmesh.1 && man ./lightmesh.1`.
+    Man,
 }
 
 #[derive(Args)]
@@ -649,6 +656,24 @@ fn main() -> ExitCode {
         Command::Compare(args) => compare::run(args),
         Command::Info(args) => info::run(args),
         Command::Animate(args) => animate::run(args),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut cmd, "lightmesh", &mut std::io::stdout());
+            Ok(())
+        }
+        Command::Man => {
+            let cmd = <Cli as clap::CommandFactory>::command();
+            let mut out = Vec::new();
+            clap_mangen::Man::new(cmd)
+                .render(&mut out)
+                .map_err(|e| CliError::Other(e.into()))
+                .and_then(|()| {
+                    use std::io::Write;
+                    std::io::stdout()
+                        .write_all(&out)
+                        .map_err(|e| CliError::Other(e.into()))
+                })
+        }
         Command::Scenes => {
             for (name, about) in lightmesh_scene::BUILTINS {
                 let animated = if lightmesh_scene::animations::ANIMATED.contains(name) {

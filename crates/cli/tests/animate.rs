@@ -372,6 +372,37 @@ fn the_preview_is_a_gif_of_every_frame_and_built_ins_animate() {
     assert_eq!(frames.len(), 4);
     // The camera orbits: the frames differ.
     assert_ne!(frames[0].buffer(), frames[3].buffer());
+    // A shard of two shows every other frame, each held twice as long: the
+    // preview plays at the animation's speed.
+    let o = dir.run(&[
+        "animate",
+        "base",
+        "-o",
+        "s/f_###.png",
+        "--frames",
+        "0..3",
+        "--width",
+        "40",
+        "--shard",
+        "0/2",
+        "--preview",
+        "shard.gif",
+        "-q",
+    ]);
+    ok(&o);
+    let file = std::fs::File::open(dir.path("shard.gif")).unwrap();
+    let decoder = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file)).unwrap();
+    let shard = decoder.into_frames().collect_frames().unwrap();
+    assert_eq!(shard.len(), 2);
+    let ms = |f: &image::Frame| {
+        let (n, d) = f.delay().numer_denom_ms();
+        n as f64 / d as f64
+    };
+    let (one, two) = (ms(&frames[0]), ms(&shard[0]));
+    assert!(
+        (two - 2.0 * one).abs() <= 10.0,
+        "{one} ms a frame, {two} ms a shard's frame"
+    );
 }
 
 /// A glTF file with its buffer beside it: a square on an arm that swings

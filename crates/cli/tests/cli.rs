@@ -865,6 +865,32 @@ fn names_with_control_characters_are_escaped_in_summaries() {
     }
 }
 
+/// Shell completions and the manual page come from the CLI's definition:
+/// they name its commands and flags.
+#[test]
+fn completions_and_the_manual_page_name_the_commands() {
+    let dir = TempDir::new("completions");
+    for shell in ["bash", "zsh", "fish"] {
+        let o = dir.run(&["completions", shell]);
+        assert_success(&o);
+        let out = stdout(&o);
+        for word in ["render", "animate", "mesh-step", "light-radius"] {
+            assert!(out.contains(word), "{shell}: no {word}");
+        }
+    }
+    let o = dir.run(&["completions", "tcsh"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = dir.run(&["man"]);
+    assert_success(&o);
+    let man = stdout(&o);
+    assert!(
+        man.starts_with(".ie") || man.contains(".TH lightmesh"),
+        "{}",
+        &man[..man.len().min(200)]
+    );
+    assert!(man.contains("render"));
+}
+
 #[test]
 fn bad_mesh_parameters_exit_2() {
     let dir = TempDir::new("mesh-bad");

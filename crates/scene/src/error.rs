@@ -216,9 +216,53 @@ pub(crate) fn key(name: &str) -> String {
     }
 }
 
+/// A deserializer's message in the terms of the file, not of our Rust
+/// types: "expected struct CameraDesc" becomes "expected a table" (`table`
+/// is the file format's word: "table" for TOML, "object" for JSON), "a
+/// sequence" "an array".
+pub(crate) fn plain_message(message: &str, table: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(at) = rest.find("struct ") {
+        let (head, tail) = rest.split_at(at);
+        let name_len = tail["struct ".len()..]
+            .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+            .unwrap_or(tail.len() - "struct ".len());
+        let article = if table.starts_with(['a', 'e', 'i', 'o', 'u']) {
+            "an"
+        } else {
+            "a"
+        };
+        out.push_str(head);
+        out.push_str(&format!("{article} {table}"));
+        rest = &tail["struct ".len() + name_len..];
+    }
+    out.push_str(rest);
+    out.replace("a sequence", "an array")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn messages_name_the_files_terms_not_rust_types() {
+        assert_eq!(
+            plain_message(
+                "invalid type: integer `3`, expected struct CameraDesc",
+                "table"
+            ),
+            "invalid type: integer `3`, expected a table"
+        );
+        assert_eq!(
+            plain_message("invalid type: map, expected a sequence", "object"),
+            "invalid type: map, expected an array"
+        );
+        assert_eq!(
+            plain_message("missing field `x`", "table"),
+            "missing field `x`"
+        );
+    }
 
     #[test]
     fn locations_are_one_based_and_count_characters() {

@@ -223,11 +223,35 @@ fn parse_container(bytes: &[u8], file: &str) -> Result<::gltf::Gltf, SceneError>
         }
         text
     };
+    // A file of another glTF version fails to deserialize somewhere in the
+    // middle: say what it is instead.
+    let version = || -> Option<String> {
+        #[derive(serde::Deserialize)]
+        struct Asset {
+            version: Option<serde_json::Value>,
+        }
+        #[derive(serde::Deserialize)]
+        struct Probe {
+            asset: Option<Asset>,
+        }
+        let probe: Probe = serde_json::from_slice(bytes).ok()?;
+        match probe.asset?.version? {
+            serde_json::Value::String(v) => Some(v),
+            v => Some(v.to_string()),
+        }
+    };
     ::gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| match e {
+        ::gltf::Error::Deserialize(_) if version().is_some_and(|v| !v.starts_with('2')) => {
+            parse(format!(
+                "glTF {} is not supported (only glTF 2.0: convert the file, for example with Blender or gltf-pipeline)",
+                version().unwrap_or_default()
+            ))
+        }
         ::gltf::Error::Deserialize(e) => {
             let full = e.to_string();
             let suffix = format!(" at line {} column {}", e.line(), e.column());
-            let mut message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+            let mut message =
+                crate::error::plain_message(full.strip_suffix(&suffix).unwrap_or(&full), "object");
             // Only an animation channel's target requires a `node`.
             if message == "missing field `node`" {
                 message.push_str(

@@ -911,7 +911,7 @@ pub fn parse_toml_with(
 
 fn toml_error(e: &toml::de::Error, text: &str, file: &str) -> SceneError {
     let span = e.span();
-    let mut message = e.message().trim_end().to_string();
+    let mut message = crate::error::plain_message(e.message().trim_end(), "table");
     if let Some(path) = span.as_ref().and_then(|s| toml_path_at(text, s.start)) {
         message = format!("{path}: {message}");
     }

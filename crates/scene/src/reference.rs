@@ -440,7 +440,8 @@ pub fn parse_reference_json(text: &str, file: &str) -> Result<Scene, SceneError>
 fn json_error(e: &serde_json::Error, file: &str) -> SceneError {
     let full = e.to_string();
     let suffix = format!(" at line {} column {}", e.line(), e.column());
-    let message = full.strip_suffix(&suffix).unwrap_or(&full).to_string();
+    let message =
+        crate::error::plain_message(full.strip_suffix(&suffix).unwrap_or(&full), "object");
     SceneError::Parse {
         file: file.to_string(),
         location: (e.line() > 0).then(|| crate::error::Location {

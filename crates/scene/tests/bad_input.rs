@@ -82,6 +82,10 @@ fn malformed_toml_has_file_line_col() {
         "[[objects]]\ntype = \"sphere\"\nmaterial = red\n",
     ));
     check(&e, "scenes/bad.toml:8:12:", &[]);
+    // A table that is a number: said in TOML's terms, not Rust's.
+    let e = toml_err("camera = 3\n");
+    check(&e, "scenes/bad.toml:1:", &["camera", "expected a table"]);
+    assert!(!e.to_string().contains("struct"), "{e}");
 }
 
 #[test]
@@ -907,7 +911,7 @@ fn bad_light_mesh_values() {
         ),
         (
             toml_with("[light_mesh.regions]\nmin = [0, 0, 0]\n"),
-            "6:1: light_mesh.regions: invalid type: map, expected a sequence",
+            "6:1: light_mesh.regions: invalid type: map, expected an array",
         ),
         // The outer box.
         (

@@ -352,6 +352,23 @@ fn base_blender_renders_like_base() {
 // ---------------------------------------------------------------------------
 // Lights, textures and URIs, made from the Blender export
 
+/// A glTF 1.0 file (objects where 2.0 has arrays) is named as such, not
+/// reported as a type error in its middle.
+#[test]
+fn gltf_1_is_named() {
+    let e = parse_gltf(
+        br#"{"asset": {"version": "1.0"}, "meshes": {"truck": {"primitives": []}}}"#,
+        "old.gltf",
+        None,
+        &ImportOptions::default(),
+    )
+    .unwrap_err();
+    check(
+        &e,
+        &["old.gltf", "glTF 1.0 is not supported", "only glTF 2.0"],
+    );
+}
+
 /// What the specification allows is read: `extras` of any JSON type, and a
 /// relative URI with a colon after its first segment (`./a:b.bin`).
 #[test]
@@ -1016,7 +1033,7 @@ fn assimp_broken_files_are_refused() {
         ),
         (
             "wrongTypes/badArray.gltf",
-            &["badArray.gltf:44:", "expected a sequence"],
+            &["badArray.gltf:44:", "expected an array"],
         ),
         (
             "wrongTypes/badNumber.gltf",
