@@ -900,18 +900,17 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
     if args.cube_resolution.is_some() && !gpu {
         eprintln!("warning: --cube-resolution has no effect with --device cpu");
     }
-    if !args.quiet {
-        if scene.objects.is_empty() {
-            eprintln!(
-                "note: {}: the scene has no objects: the image is its background",
-                args.scene
-            );
-        } else if scene.lights.is_empty() {
-            eprintln!(
-                "note: {}: the scene has no lights: only mirrors of the background are lit",
-                args.scene
-            );
-        }
+    // One rule for every format: an empty scene renders, with a warning.
+    if scene.objects.is_empty() {
+        eprintln!(
+            "warning: {}: the scene is empty (no objects): the image is its background",
+            args.scene
+        );
+    } else if scene.lights.is_empty() {
+        eprintln!(
+            "warning: {}: the scene has no lights: every object renders black",
+            args.scene
+        );
     }
     let (width, height) = (settings.width, settings.height);
     let t_load = t_start.elapsed();
@@ -988,6 +987,12 @@ fn render(args: RenderArgs) -> Result<(), CliError> {
 
     // Write.
     let t = Instant::now();
+    let overflowed = film.pixels.iter().filter(|p| !p.is_finite()).count();
+    if overflowed > 0 {
+        eprintln!(
+            "warning: {overflowed} pixels overflowed 32-bit radiance (a light very close to a surface, or very bright)"
+        );
+    }
     output::write_image(&film, &args.output)?;
     let t_write = t.elapsed();
     let total = t_start.elapsed();

@@ -758,6 +758,15 @@ fn finite_input_that_overflows_is_rendered_or_refused_never_a_panic() {
     );
     assert_ne!(placed, base);
     dir.write("placed.toml", &placed);
+    // A light so bright that shading would overflow 32-bit floats.
+    let bright = base.replace("intensity = 160", "intensity = 3.4e38");
+    assert_ne!(bright, base);
+    dir.write("bright.toml", &bright);
+    let o = dir.run(&["render", "bright.toml", "--width", "16"]);
+    assert_input_error(
+        &o,
+        &["bright.toml", "lights[0].intensity", "would overflow"],
+    );
     let o = dir.run(&["render", "placed.toml", "--width", "16"]);
     assert_input_error(
         &o,
@@ -952,7 +961,7 @@ fn light_mesh_over_a_scene_without_geometry() {
         assert!(stdout(&o).contains("no geometry"), "{}", stdout(&o));
         // An empty scene is said to be one; no per-point figure of no points.
         assert!(
-            stderr(&o).contains("the scene has no objects"),
+            stderr(&o).contains("warning: empty.toml: the scene is empty (no objects)"),
             "{}",
             stderr(&o)
         );

@@ -269,6 +269,10 @@ pub const MAX_DEPTH: u32 = 64;
 /// sphere of the median object size (bounding-box diagonal) over this: a
 /// lamp of about 0.1 m among objects of 1.5 m, whatever the scene's units.
 pub const DEFAULT_LIGHT_RADIUS_DIVISOR: f32 = 16.0;
+/// The largest intensity times colour a light may have: room under
+/// `f32::MAX` (3.4e38) for albedos, inverse squared distances and sums over
+/// many lights before radiance overflows.
+pub const MAX_RADIANT_INTENSITY: f64 = 1e30;
 /// Most vertices or triangles in one mesh, and most objects in a scene: what
 /// the BVH's 28-bit leaf references can address.
 pub const MAX_MESH_ELEMENTS: usize = 1 << 28;
@@ -574,6 +578,16 @@ impl Scene {
                 return Err(err(
                     format!("lights[{i}].intensity"),
                     format!("{} is not a finite intensity >= 0", l.intensity),
+                ));
+            }
+            let radiant = l.intensity as f64 * l.color.max_element() as f64;
+            if radiant > MAX_RADIANT_INTENSITY {
+                return Err(err(
+                    format!("lights[{i}].intensity"),
+                    format!(
+                        "{} times its colour ({radiant:e}) exceeds {MAX_RADIANT_INTENSITY:e} W/sr: shading in 32-bit floats would overflow",
+                        l.intensity
+                    ),
                 ));
             }
             if l.color.min_element() < 0.0 {

@@ -194,7 +194,10 @@ fn an_absurdly_bright_light_gives_bright_pixels_not_nan() {
         width: 4,
         height: 4,
     };
-    s.validate().unwrap();
+    // Scene files are refused such a light (MAX_RADIANT_INTENSITY); the
+    // shading itself must still not make NaN of an overflow (a light this
+    // close to a surface overflows from a valid intensity too).
+    assert!(s.validate().is_err());
     let accel = SceneAccel::build(&s);
     let (film, _) = render(
         &s,

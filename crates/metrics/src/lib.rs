@@ -123,7 +123,23 @@ pub fn compare(reference: &Image, test: &Image) -> Result<Comparison, MetricsErr
         .linear
         .iter()
         .zip(&test.linear)
-        .map(|(a, b)| (*a - *b).as_dvec3().length_squared())
+        .map(|(a, b)| {
+            // Equal values (infinities included) differ by nothing; an
+            // infinity against anything else, or a NaN, by infinity.
+            let d = a.as_dvec3().to_array();
+            let e = b.as_dvec3().to_array();
+            d.iter()
+                .zip(e)
+                .map(|(&x, y)| {
+                    if x == y {
+                        0.0
+                    } else {
+                        let t = x - y;
+                        if t.is_finite() { t * t } else { f64::INFINITY }
+                    }
+                })
+                .sum::<f64>()
+        })
         .sum();
     let rmse_linear = (se / n).sqrt();
     let se8: f64 = reference
@@ -200,6 +216,20 @@ mod tests {
         assert_eq!((m.rmse_linear, m.rmse_srgb8, m.flip), (0.0, 0.0, 0.0));
         assert!(m.psnr_srgb8.is_infinite());
         assert!((m.ssim - 1.0).abs() < 1e-9, "{}", m.ssim);
+    }
+
+    /// Infinite values (an overflowed render) compared with themselves
+    /// differ by nothing, and with a finite value by infinity, never NaN.
+    #[test]
+    fn infinities_are_not_nan() {
+        let mut f = Film::new(2, 1);
+        f.pixels[0] = Vec3::splat(f32::INFINITY);
+        let m = compare_films(&f, &f).unwrap().metrics;
+        assert_eq!(m.rmse_linear, 0.0);
+        let mut g = f.clone();
+        g.pixels[0] = Vec3::ONE;
+        let m = compare_films(&f, &g).unwrap().metrics;
+        assert_eq!(m.rmse_linear, f64::INFINITY);
     }
 
     #[test]
