@@ -97,3 +97,81 @@ pub fn ok(o: &Output) {
         text(&o.stderr)
     );
 }
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn assert_success(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        stdout(o),
+        stderr(o)
+    );
+}
+
+/// Exit code 2, one `error:` line on stderr mentioning every one of `parts`, no panic.
+pub fn assert_input_error(o: &Output, parts: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr:\n{err}");
+    assert!(!err.contains("panicked"), "panicked:\n{err}");
+    assert!(err.starts_with("error: "), "no `error:` prefix:\n{err}");
+    for p in parts {
+        assert!(err.contains(p), "{err:?} does not mention {p:?}");
+    }
+}
+
+/// A small native scene: ground quad, a mirror sphere, a box, two lights.
+pub const SCENE_TOML: &str = r#"
+[camera]
+position = [0, 3.2, 9.5]
+look_at = [0, 0.9, 0]
+width = 40
+height = 30
+
+[materials.ground]
+albedo = [0.75, 0.75, 0.75]
+
+[materials.mirror]
+albedo = [0.1, 0.1, 0.1]
+ks = 0.6
+n = 100
+kr = 0.8
+
+[materials.red]
+albedo = [0.8, 0.12, 0.1]
+ks = 0.4
+n = 40
+
+[[objects]]
+type = "quad"
+material = "ground"
+size = [40, 40]
+
+[[objects]]
+type = "sphere"
+material = "mirror"
+center = [0, 1, 0]
+radius = 1
+
+[[objects]]
+type = "box"
+material = "red"
+half_extents = [0.5, 0.5, 0.5]
+transform = { rotate_y_deg = 30, translate = [-2, 0.5, 1] }
+
+[[lights]]
+position = [4, 7, 5]
+intensity = 160
+
+[[lights]]
+position = [-6, 5, 3]
+color = [0.55, 0.65, 1.0]
+intensity = 70
+"#;
