@@ -9,7 +9,7 @@ mod common;
 use common::{TempDir, ok, text};
 
 /// A ball that moves over a floor, a second ball that stays, a light that
-/// moves, a light that blinks, and a camera that moves: 12 frames.
+/// moves, a light that blinks, and a camera that moves: 13 frames (0.5 s at 24 fps, both ends).
 const SCENE: &str = r#"
 [camera]
 position = [0, 4, 8]
@@ -109,8 +109,9 @@ fn frames_in_a_sequence_equal_frames_rendered_alone_bit_for_bit() {
         ]);
         ok(&o);
         let frames = files(&dir, &seq);
-        assert_eq!(frames.len(), 12, "{method}");
-        for k in [0u32, 3, 7, 11] {
+        // 0.5 s at 24 fps: frames 0..=12, the clip's end included.
+        assert_eq!(frames.len(), 13, "{method}");
+        for k in [0u32, 3, 7, 12] {
             let alone = format!("alone_{method}");
             let o = dir.run(&[
                 "animate",
@@ -220,7 +221,7 @@ fn shards_and_resumed_runs_give_the_same_frames() {
     };
     ok(&run(&["-o", "all/f_##.png"]));
     ok(&run(&["-o", "sh/f_##.png", "--shard", "0/3"]));
-    assert_eq!(files(&dir, "sh").len(), 4);
+    assert_eq!(files(&dir, "sh").len(), 5);
     ok(&run(&["-o", "sh/f_##.png", "--shard", "1/3"]));
     ok(&run(&["-o", "sh/f_##.png", "--shard", "2/3"]));
     assert_eq!(files(&dir, "all"), files(&dir, "sh"));
@@ -228,7 +229,7 @@ fn shards_and_resumed_runs_give_the_same_frames() {
     let o = run(&["-o", "sh/f_##.png"]);
     ok(&o);
     assert!(
-        text(&o.stderr).contains("0 frames rendered, 12 skipped"),
+        text(&o.stderr).contains("0 frames rendered, 13 skipped"),
         "{}",
         text(&o.stderr)
     );
@@ -480,10 +481,10 @@ fn gltf_animations_play() {
         log.contains("animations played together (they animate different nodes): \"ArmAction\" (animations[0]), \"CamAction\" (animations[1])"),
         "{log}"
     );
-    // 2 s at 2 fps: four frames; the square moves in every frame after the
-    // first, and so does the camera.
+    // 2 s at 2 fps: five frames (t = 0 .. 2 s inclusive); the square moves
+    // in every frame after the first, and so does the camera.
     let frames = files(&dir, "g");
-    assert_eq!(frames.len(), 4);
+    assert_eq!(frames.len(), 5);
     let j = dir.json("g.json");
     let fr = j["frames"].as_array().unwrap();
     for f in &fr[1..] {
@@ -516,6 +517,38 @@ fn gltf_animations_play() {
         "{j}"
     );
     assert_ne!(files(&dir, "c")[0].1, files(&dir, "c")[2].1);
+    // At 24 fps the clip's keys (0 to 2 s) span frames 0..=48, as Blender
+    // numbers them: its last pose is frame 48 (the same image as the 2 fps
+    // run's frame 4, t = 2 s), and 49 is past the end.
+    let last = |frames: &str, out: &str| {
+        dir.run(&[
+            "animate",
+            "anim.gltf",
+            "-o",
+            out,
+            "--fps",
+            "24",
+            "--frames",
+            frames,
+            "--width",
+            "48",
+            "--height",
+            "36",
+            "-q",
+        ])
+    };
+    ok(&last("48..48", "b/f_##.png"));
+    assert_eq!(
+        std::fs::read(dir.path("b/f_48.png")).unwrap(),
+        std::fs::read(dir.path("g/f_4.png")).unwrap()
+    );
+    let o = last("49..49", "b/f_##.png");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("frames 0..48"),
+        "{}",
+        text(&o.stderr)
+    );
 }
 
 #[test]

@@ -188,9 +188,15 @@ fn err(path: impl Into<String>, message: impl Into<String>) -> ValidationError {
 }
 
 impl Animation {
-    /// Number of frames: `ceil(duration * fps)`, at least 1.
+    /// Number of frames: frame `f` is at `t = f / fps`, from 0 to the end of
+    /// the clip inclusive (`floor(duration * fps) + 1`): a clip Blender
+    /// exported with frames 1..48 at 24 fps (keys at 1/24 .. 2 s) has frames
+    /// 0..=48 here, frame N at Blender's frame N.
     pub fn frames(&self) -> u32 {
-        ((self.duration as f64 * self.fps as f64).ceil() as u32).clamp(1, MAX_FRAMES)
+        // The small slack keeps a duration that is a whole number of frames
+        // (2 s at 24 fps, rounded in f32) from losing its last one.
+        let whole = (self.duration as f64 * self.fps as f64 + 1e-4).floor();
+        (whole as u32).saturating_add(1).clamp(1, MAX_FRAMES)
     }
 
     /// Time of frame `f` in seconds.

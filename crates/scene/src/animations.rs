@@ -191,7 +191,7 @@ mod tests {
         let s = crate::builtin("street").unwrap();
         let a = builtin_animation("street", &s).unwrap();
         assert_eq!(a.moving_objects().len(), 6 * 3 + 12);
-        assert_eq!(a.frames(), 144);
+        assert_eq!(a.frames(), 145);
         assert!(builtin_animation("many", &s).is_none());
         for (name, _) in crate::BUILTINS {
             let s = crate::builtin(name).unwrap();

@@ -278,7 +278,7 @@ pub struct LightGridDesc {
 /// values = [10, 0, 10]
 /// interpolation = "step"
 /// "#, "anim.toml", None, &Default::default())?;
-/// assert_eq!(scene.animation.unwrap().frames(), 48);
+/// assert_eq!(scene.animation.unwrap().frames(), 49);
 /// # Ok::<(), lightmesh_scene::SceneError>(())
 /// ```
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]

@@ -97,7 +97,7 @@ values = [1, 2]
     .unwrap();
     let a = l.animation.unwrap();
     assert_eq!(a.duration, 2.0);
-    assert_eq!(a.frames(), 20);
+    assert_eq!(a.frames(), 21);
     assert_eq!(a.tracks[3].interpolation, Interpolation::Step);
     assert_eq!(a.tracks[5].target, Target::ObjectRotate(1));
     let s = a.scene_at(&l.scene, 1.0);

@@ -241,7 +241,9 @@ fn nodes_move_as_worked_out_by_hand() {
     let l = loaded(None);
     let a = l.animation.as_ref().expect("the file is animated");
     assert_eq!((a.fps, a.duration), (24.0, 2.0));
-    assert_eq!(a.frames(), 48);
+    // Frames 0..=48: the last at t = 2 s, Blender's frame 48.
+    assert_eq!(a.frames(), 49);
+    assert_eq!(a.time(48), 2.0);
     assert!(a.tracks.is_empty());
     // Two primitives on the child (objects 0 and 1), one on the still node.
     assert_eq!(l.scene.objects.len(), 3);
