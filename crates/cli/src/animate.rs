@@ -241,7 +241,12 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     }
     let (settings, notes) = args.shade.apply(&mut base, &args.scene, false)?;
     crate::print_notes(&notes, args.quiet);
-    let (width, height, method) = (settings.width, settings.height, settings.method);
+    let (width, height, method, spp) = (
+        settings.width,
+        settings.height,
+        settings.method,
+        settings.spp,
+    );
     // Validates the animation against the scene (before its frames are counted).
     let mut sequence = Sequence::new(&base, &animation, settings, args.from_scratch)
         .map_err(|e| input(format!("{}: {e}", args.scene)))?;
@@ -279,6 +284,35 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         skipped: Vec::new(),
     };
     remove_stale_partials(&args.output, &selected);
+    // What the frames are rendered with, kept beside them: a rerun that
+    // skips frames made with other settings says so.
+    let record_path = settings_record_path(&args.output);
+    let record = serde_json::json!({
+        "scene": args.scene,
+        "method": method.to_string(),
+        "width": width,
+        "height": height,
+        "spp": spp,
+        "fps": animation.fps,
+        "tracks": args.tracks,
+        "from_scratch": args.from_scratch,
+        "light_mesh": format!("{:?}", base.light_mesh),
+        "light_radii": format!("{:?}", base.light_radii()),
+    });
+    let recorded: Option<serde_json::Value> = std::fs::read(&record_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    let differ: Vec<String> = match (&recorded, record.as_object()) {
+        (Some(serde_json::Value::Object(old)), Some(new)) => new
+            .iter()
+            .filter(|(k, v)| old.get(*k) != Some(v))
+            .map(|(k, v)| {
+                let was = old.get(k).map_or("(none)".to_string(), |o| o.to_string());
+                format!("{k} {was} -> {v}")
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
     for &f in &selected {
         let path = frame_path(&args.output, f);
         if path.exists() && !args.overwrite {
@@ -326,6 +360,17 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         write_preview(p, &args.output, a..=b, animation.fps)?;
     }
     let rendered = stats.frames.len();
+    if !stats.skipped.is_empty() && !differ.is_empty() {
+        eprintln!(
+            "warning: {} kept on disk were rendered with other settings ({}); --overwrite renders them again",
+            crate::count(stats.skipped.len(), "frame"),
+            differ.join(", ")
+        );
+    }
+    if rendered > 0 {
+        let text = serde_json::to_string_pretty(&record).map_err(|e| CliError::Other(e.into()))?;
+        output::write_text(&record_path, &(text + "\n"))?;
+    }
     // (An empty f64 sum is -0.0.)
     let render_total: f64 = 0.0
         + stats
@@ -348,6 +393,20 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         output::write_text(s, &(json + "\n"))?;
     }
     Ok(())
+}
+
+/// Where `animate` keeps the settings its frames of `pattern` were rendered
+/// with: `.NAME.settings.json` beside them (`NAME` the pattern's file name).
+fn settings_record_path(pattern: &str) -> PathBuf {
+    let p = Path::new(pattern);
+    let name = p
+        .file_name()
+        .map_or_else(|| "frames".into(), |n| n.to_string_lossy().into_owned());
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    dir.join(format!(".{name}.settings.json"))
 }
 
 /// Removes the temporary files killed runs left for the frames this run

@@ -233,6 +233,16 @@ fn shards_and_resumed_runs_give_the_same_frames() {
         "{}",
         text(&o.stderr)
     );
+    // Other settings: the frames kept are named as made with the old ones.
+    let o = run(&["-o", "sh/f_##.png", "--spp", "4"]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains(
+            "warning: 13 frames kept on disk were rendered with other settings (spp 1 -> 4)"
+        ),
+        "{}",
+        text(&o.stderr)
+    );
     let o = run(&["-o", "sh/f_##.png", "--overwrite", "--frames", "3..4"]);
     ok(&o);
     assert!(
