@@ -153,6 +153,10 @@ pub(crate) struct LoadArgs {
     /// wrote, else photometric), photometric (cd / 683), blender, raw.
     #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<lightmesh_scene::LightUnits>())]
     pub(crate) light_units: lightmesh_scene::LightUnits,
+    /// Put a white ground under the scene (ten times its size, at its lowest point), so that
+    /// a lone model shows its shadow.
+    #[arg(long)]
+    pub(crate) ground: bool,
 }
 
 impl LoadArgs {
@@ -172,7 +176,20 @@ impl LoadArgs {
         scene: &str,
         quiet: bool,
     ) -> Result<lightmesh_scene::Loaded, CliError> {
-        let loaded = lightmesh_scene::resolve_with(scene, &self.options()).map_err(input)?;
+        let mut loaded = lightmesh_scene::resolve_with(scene, &self.options()).map_err(input)?;
+        if self.ground {
+            let s = &mut loaded.scene;
+            let bounds = s.bounds();
+            lightmesh_scene::import::add_ground(&mut s.objects, &mut s.materials, bounds);
+            loaded.notes.push(format!(
+                "--ground: a white ground at y = {}",
+                if bounds.min.y.is_finite() {
+                    bounds.min.y
+                } else {
+                    0.0
+                }
+            ));
+        }
         for n in loaded.notes.iter().filter(|_| !quiet) {
             eprintln!("note: {n}");
         }

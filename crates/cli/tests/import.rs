@@ -118,6 +118,65 @@ intensity = 0.2
     ok(&o);
 }
 
+/// A bare model (no lights, no ground) is lit from above and to the side,
+/// and `--ground` puts a lit floor under it.
+#[test]
+fn a_bare_model_gets_a_key_light_and_ground_on_request() {
+    let dir = TempDir::new("ground");
+    // A unit cube standing at y = 0..1.
+    let mut obj = String::new();
+    for v in 0..8 {
+        obj += &format!("v {} {} {}\n", v & 1, (v >> 1) & 1, (v >> 2) & 1);
+    }
+    for f in [
+        [1, 3, 4, 2],
+        [5, 6, 8, 7],
+        [1, 2, 6, 5],
+        [3, 7, 8, 4],
+        [1, 5, 7, 3],
+        [2, 4, 8, 6],
+    ] {
+        obj += &format!("f {} {} {} {}\n", f[0], f[1], f[2], f[3]);
+    }
+    dir.write("cube.obj", &obj);
+    let bottom_row = |png: &str| -> Vec<u8> {
+        let img = image::open(dir.path(png)).unwrap().into_rgb8();
+        let y = img.height() - 1;
+        (0..img.width()).map(|x| img.get_pixel(x, y)[0]).collect()
+    };
+    let o = dir.run(&["render", "cube.obj", "--width", "64", "-o", "bare.png"]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains("above and to the right"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert!(
+        bottom_row("bare.png").iter().all(|&v| v == 0),
+        "nothing under the cube"
+    );
+    let o = dir.run(&[
+        "render",
+        "cube.obj",
+        "--width",
+        "64",
+        "--ground",
+        "-o",
+        "ground.png",
+        "--stats",
+        "g.json",
+    ]);
+    ok(&o);
+    assert!(
+        text(&o.stderr).contains("--ground: a white ground at y = 0"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert_eq!(dir.json("g.json")["objects"], 2);
+    let row = bottom_row("ground.png");
+    assert!(row.iter().any(|&v| v > 40), "the ground is lit: {row:?}");
+}
+
 #[test]
 fn bad_import_input_exits_2_with_the_file_and_place() {
     let dir = TempDir::new("bad-import");

@@ -12,7 +12,8 @@ use lightmesh_core::animation::Animation;
 use lightmesh_core::camera::Camera;
 use lightmesh_core::geometry::Aabb;
 use lightmesh_core::glam::{Affine3A, Vec3};
-use lightmesh_core::scene::{Light, LightKind, Material, MaterialId, Object, Scene};
+use lightmesh_core::scene::{Light, LightKind, Material, MaterialId, Object, Scene, Shape};
+use lightmesh_core::shape::TriangleMesh;
 
 use crate::SceneError;
 
@@ -165,9 +166,9 @@ impl Imported {
             },
         };
         if self.lights.is_empty() && !self.objects.is_empty() {
-            self.lights.push(headlight(&chosen, bounds));
+            self.lights.push(key_light(&chosen, bounds));
             self.notes.push(
-                "the file has no lights: one white point light above the camera lights the scene"
+                "the file has no lights: one white point light above and to the right lights the scene"
                     .into(),
             );
         }
@@ -365,17 +366,67 @@ pub(crate) fn empty_scene(name: &str) -> Scene {
 /// A light for a file that has none: above and behind the camera (by a
 /// quarter of its distance to the scene), bright enough that a white
 /// surface facing it at the scene's centre has radiance about 1.
-pub fn headlight(camera: &Camera, bounds: Aabb) -> Light {
+pub fn key_light(camera: &Camera, bounds: Aabb) -> Light {
     let center = if bounds.min.is_finite() && bounds.max.is_finite() {
         (bounds.min + bounds.max) * 0.5
     } else {
         camera.look_at
     };
     let distance = (center - camera.position).length().max(1e-3);
-    let position = camera.position + camera.up.normalize_or_zero() * (0.25 * distance);
+    // A key light as a photographer sets one: above the subject and to the
+    // camera's right, a little in front, so that shadows fall visibly
+    // beside and behind what casts them (a light at the camera hides them).
+    let f = (center - camera.position).normalize_or_zero();
+    let r = f.cross(camera.up).normalize_or_zero();
+    let u = r.cross(f).normalize_or_zero();
+    let dir = (r * 0.6 + u * 1.0 - f * 0.5).normalize_or(Vec3::Y);
+    let mut position = center + dir * distance;
+    if !position.is_finite() {
+        position = camera.position;
+    }
     let d = (center - position).length().max(1e-3);
     Light::point(position, Vec3::ONE, std::f32::consts::PI * d * d)
 }
+
+/// A square ground under `bounds`: a white diffuse quad at their lowest
+/// point, `GROUND_SCALE` times their size wide, so that a lone model shows
+/// its shadow (`--ground`). Its material is appended to `materials`.
+pub fn add_ground(objects: &mut Vec<Object>, materials: &mut Vec<Material>, bounds: Aabb) {
+    let (center, size) = if bounds.min.is_finite() && bounds.max.is_finite() {
+        (
+            (bounds.min + bounds.max) * 0.5,
+            (bounds.max - bounds.min).max_element().max(1e-3),
+        )
+    } else {
+        (Vec3::ZERO, 1.0)
+    };
+    let y = if bounds.min.y.is_finite() {
+        bounds.min.y
+    } else {
+        0.0
+    };
+    let h = 0.5 * GROUND_SCALE * size;
+    let (x0, x1, z0, z1) = (center.x - h, center.x + h, center.z - h, center.z + h);
+    let mesh = TriangleMesh::new(
+        vec![
+            Vec3::new(x0, y, z0),
+            Vec3::new(x0, y, z1),
+            Vec3::new(x1, y, z1),
+            Vec3::new(x1, y, z0),
+        ],
+        vec![[0, 1, 2], [0, 2, 3]],
+    );
+    materials.push(Material::diffuse("ground", Vec3::splat(0.8)));
+    objects.push(Object {
+        name: "ground".into(),
+        shape: Shape::Mesh(std::sync::Arc::new(mesh)),
+        material: (materials.len() - 1) as MaterialId,
+        world_from_object: Affine3A::IDENTITY,
+    });
+}
+
+/// The ground's side over the scene's largest extent ([`add_ground`]).
+pub const GROUND_SCALE: f32 = 10.0;
 
 /// A camera that frames `bounds`: from the front (+Z), a little above,
 /// looking at the centre with a 50 degree horizontal field of view, far
