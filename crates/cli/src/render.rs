@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use lightmesh_core::integrator::Region;
 use lightmesh_core::prelude::*;
 use serde::Serialize;
 
@@ -40,6 +41,17 @@ pub(crate) struct RenderArgs {
     /// Write timings and ray counts as JSON to this file.
     #[arg(long)]
     pub(crate) stats: Option<PathBuf>,
+    /// For an animated scene: render frame N (at N / fps seconds, as `animate` numbers
+    /// frames; Blender's frame N for a clip Blender exported), as Blender's `-f N` does.
+    #[arg(long, value_name = "N")]
+    pub(crate) frame: Option<u32>,
+    /// Render only the pixels x0..x1, y0..y1 of the image (as POV-Ray and Blender can):
+    /// the output is that region, each pixel as in the whole render.
+    #[arg(long, value_name = "X0,Y0,X1,Y1")]
+    pub(crate) crop: Option<String>,
+    /// With --frame: the animation's frame rate (default: the scene's; 24 for glTF).
+    #[arg(long, requires = "frame")]
+    pub(crate) fps: Option<f32>,
     /// Print nothing but warnings and errors.
     #[arg(short, long)]
     pub(crate) quiet: bool,
@@ -291,7 +303,32 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
     let threads = pool.current_num_threads();
 
     // Load.
-    let mut scene = args.load.load(&args.scene, args.quiet)?.scene;
+    let loaded = args.load.load(&args.scene, args.quiet)?;
+    let mut scene = match args.frame {
+        None => loaded.scene,
+        Some(f) => {
+            let Some(mut animation) = loaded.animation else {
+                return Err(input(format!(
+                    "--frame {f}: {} has no animation",
+                    args.scene
+                )));
+            };
+            if let Some(fps) = args.fps {
+                animation.fps = fps;
+            }
+            animation
+                .validate(&loaded.scene)
+                .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+            let n = animation.frames();
+            if f >= n {
+                return Err(input(format!(
+                    "--frame {f} is past the end (the animation has frames 0..{})",
+                    n - 1
+                )));
+            }
+            animation.scene_at(&loaded.scene, animation.time(f))
+        }
+    };
     let gpu = args.device == "gpu";
     let (settings, notes) = args.shade.apply(&mut scene, &args.scene, gpu)?;
     print_notes(&notes, args.quiet);
@@ -310,7 +347,19 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
             args.scene
         );
     }
-    let (width, height) = (settings.width, settings.height);
+    let region = match &args.crop {
+        None => Region {
+            x0: 0,
+            y0: 0,
+            x1: settings.width,
+            y1: settings.height,
+        },
+        Some(c) => parse_crop(c, settings.width, settings.height).map_err(input)?,
+    };
+    if args.crop.is_some() && gpu {
+        return Err(input("--crop: --device gpu renders whole images only"));
+    }
+    let (width, height) = (region.x1 - region.x0, region.y1 - region.y0);
     let t_load = t_start.elapsed();
     if args.device == "gpu" {
         return render_gpu(&args, &scene, &settings, t_start);
@@ -347,8 +396,10 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
             (&scene, &accel, &settings, &rows_done, &pool, mesh.as_ref());
         let job = s.spawn(move || {
             let r = pool.install(|| {
-                lightmesh_core::integrator::render_with(scene, accel, settings, mesh, rows_done)
-                    .map_err(|e| e.to_string())
+                lightmesh_core::integrator::render_region(
+                    scene, accel, settings, mesh, rows_done, region,
+                )
+                .map_err(|e| e.to_string())
             });
             let _ = done_tx.send(());
             r
@@ -616,4 +667,25 @@ pub(crate) fn print_summary(s: &Stats) {
         }
     }
     println!("wrote {}", s.output);
+}
+
+/// `--crop X0,Y0,X1,Y1` of a `width x height` image: a non-empty region
+/// inside it.
+fn parse_crop(s: &str, width: u32, height: u32) -> Result<Region, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|t| t.trim().parse::<u32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("--crop: {s:?} is not X0,Y0,X1,Y1 (four pixel coordinates)"))?;
+    let [x0, y0, x1, y1] = v[..] else {
+        return Err(format!(
+            "--crop: {s:?} is not X0,Y0,X1,Y1 (four pixel coordinates)"
+        ));
+    };
+    if !(x0 < x1 && y0 < y1 && x1 <= width && y1 <= height) {
+        return Err(format!(
+            "--crop: {x0},{y0},{x1},{y1} is not a non-empty region of the {width}x{height} image (x0 < x1 <= {width}, y0 < y1 <= {height})"
+        ));
+    }
+    Ok(Region { x0, y0, x1, y1 })
 }

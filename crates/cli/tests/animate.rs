@@ -627,3 +627,51 @@ fn bad_animation_input_exits_2() {
         "animation.tracks[0].keys: 2 times for 1 values",
     );
 }
+
+/// `render --frame N` renders what `animate` writes as frame N, and says
+/// so when there is no such frame or no animation.
+#[test]
+fn render_frame_is_animates_frame() {
+    let dir = TempDir::new("render-frame");
+    ok(&dir.run(&[
+        "animate",
+        "base",
+        "-o",
+        "a/f_##.png",
+        "--frames",
+        "7..7",
+        "--width",
+        "40",
+        "-q",
+    ]));
+    ok(&dir.run(&[
+        "render", "base", "--frame", "7", "--width", "40", "-o", "r7.png", "-q",
+    ]));
+    assert_eq!(
+        std::fs::read(dir.path("a/f_07.png")).unwrap(),
+        std::fs::read(dir.path("r7.png")).unwrap()
+    );
+    let o = dir.run(&[
+        "render", "base", "--frame", "0", "--width", "40", "-o", "r0.png",
+    ]);
+    ok(&o);
+    assert_ne!(
+        std::fs::read(dir.path("r0.png")).unwrap(),
+        std::fs::read(dir.path("r7.png")).unwrap(),
+        "the scene moves between frames 0 and 7"
+    );
+    let o = dir.run(&["render", "base", "--frame", "100000", "-o", "x.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("past the end"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = dir.run(&["render", "many", "--frame", "1", "-o", "x.png"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("has no animation"),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -1096,3 +1096,41 @@ fn the_adaptive_mesh_reports_its_decisions_and_its_flags_are_checked() {
         "c.png",
     ]));
 }
+
+/// `--crop` renders a region whose pixels are those of the whole render,
+/// with every method; a region outside the image is refused up front.
+#[test]
+fn a_crop_is_the_same_pixels_as_the_whole_render() {
+    let dir = TempDir::new("crop");
+    for method in ["rrta", "lmm", "lmm1", "reference"] {
+        let base = [
+            "render",
+            "base",
+            "--width",
+            "64",
+            "--spp",
+            "4",
+            "--light-samples",
+            "4",
+            "--method",
+            method,
+        ];
+        let whole = format!("{method}-whole.png");
+        let crop = format!("{method}-crop.png");
+        assert_success(&dir.run(&[&base[..], &["-o", &whole]].concat()));
+        let o = dir.run(&[&base[..], &["-o", &crop, "--crop", "10,7,41,30"]].concat());
+        assert_success(&o);
+        let w = image::open(dir.path(&whole)).unwrap().into_rgb8();
+        let c = image::open(dir.path(&crop)).unwrap().into_rgb8();
+        assert_eq!(c.dimensions(), (31, 23));
+        for (x, y, p) in c.enumerate_pixels() {
+            assert_eq!(p, w.get_pixel(x + 10, y + 7), "{method} at {x},{y}");
+        }
+    }
+    for bad in ["0,0,65,10", "5,5,5,9", "1,2,3", "a,b,c,d"] {
+        let o = dir.run(&[
+            "render", "base", "--width", "64", "--crop", bad, "-o", "x.png",
+        ]);
+        assert_input_error(&o, &["--crop"]);
+    }
+}

@@ -1646,7 +1646,51 @@ pub fn render_with<A: Accelerator>(
     mesh: Option<&LightMesh>,
     rows_done: &AtomicUsize,
 ) -> Result<(Film, RayCounts, LmmStats), ValidationError> {
+    let all = Region {
+        x0: 0,
+        y0: 0,
+        x1: settings.width,
+        y1: settings.height,
+    };
+    render_region(scene, accel, settings, mesh, rows_done, all)
+}
+
+/// A rectangle of an image's pixels: columns `x0..x1`, rows `y0..y1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Region {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+/// [`render_with`] of the pixels of `region` alone, into a film of its
+/// size: each the same pixel as in the whole image (camera rays, samples
+/// and seeds are those of its place in the whole image).
+pub fn render_region<A: Accelerator>(
+    scene: &Scene,
+    accel: &A,
+    settings: &RenderSettings,
+    mesh: Option<&LightMesh>,
+    rows_done: &AtomicUsize,
+    region: Region,
+) -> Result<(Film, RayCounts, LmmStats), ValidationError> {
     settings.validate()?;
+    let Region {
+        x0: rx,
+        y0: ry,
+        x1,
+        y1,
+    } = region;
+    if !(rx < x1 && ry < y1 && x1 <= settings.width && y1 <= settings.height) {
+        return Err(ValidationError {
+            path: "crop".into(),
+            message: format!(
+                "{rx},{ry},{x1},{y1} is not a non-empty region of the {}x{} image",
+                settings.width, settings.height
+            ),
+        });
+    }
     if settings.method.uses_mesh() && mesh.is_none_or(|m| m.lights() != scene.lights.len()) {
         return Err(ValidationError {
             path: "light_mesh".into(),
@@ -1668,10 +1712,10 @@ pub fn render_with<A: Accelerator>(
     // mesh's choice of lattice by footprint.
     tracer.sample_angle =
         2.0 * (camera.hfov_deg.to_radians() * 0.5).tan() / (settings.width * n) as f32;
-    let mut film = Film::new(settings.width, settings.height);
+    let mut film = Film::new(x1 - rx, y1 - ry);
     let inv_n = 1.0 / n as f32;
     let weight = 1.0 / (n * n) as f32;
-    let width = settings.width as usize;
+    let width = (x1 - rx) as usize;
     let total = film
         .pixels
         .par_chunks_mut(width * TILE)
@@ -1684,8 +1728,9 @@ pub fn render_with<A: Accelerator>(
             let height = rows.len() / width;
             for x0 in (0..width).step_by(TILE) {
                 for y in 0..height {
-                    let j = (band * TILE + y) as u32;
-                    for i in x0..(x0 + TILE).min(width) {
+                    let j = ry + (band * TILE + y) as u32;
+                    for k in x0..(x0 + TILE).min(width) {
+                        let i = rx as usize + k;
                         let mut sum = Vec3::ZERO;
                         for sy in 0..n {
                             for sx in 0..n {
@@ -1698,7 +1743,7 @@ pub fn render_with<A: Accelerator>(
                                 sum += tracer.radiance_in(&ray, 0, &mut w);
                             }
                         }
-                        rows[y * width + i] = sum * weight;
+                        rows[y * width + k] = sum * weight;
                     }
                 }
             }
