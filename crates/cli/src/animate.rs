@@ -47,6 +47,8 @@ pub struct AnimateArgs {
     preview: Option<PathBuf>,
     #[command(flatten)]
     shade: ShadeArgs,
+    #[command(flatten)]
+    develop: crate::args::DevelopArgs,
     /// Only `cpu` so far: the GPU path is the subject of its own issue.
     #[arg(long, default_value = "cpu")]
     device: String,
@@ -195,6 +197,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     }
     let t_start = Instant::now();
     let pool = thread_pool(args.threads)?;
+    args.develop.check()?;
     if let Some(s) = &args.stats {
         output::check_text_path(s).map_err(|e| input(format!("--stats: {e}")))?;
         output::check_distinct(&[
@@ -326,10 +329,11 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
             })?;
         }
         let rows = AtomicUsize::new(0);
-        let (film, fs) = pool
+        let (mut film, fs) = pool
             .install(|| sequence.render(f, &rows))
             .map_err(|e| input(format!("{}: {e}", args.scene)))?;
         let t = Instant::now();
+        args.develop.apply(&mut film, &path);
         output::write_image(&film, &path)?;
         let write_seconds = t.elapsed().as_secs_f64();
         if !args.quiet {

@@ -360,3 +360,47 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, C
     }
     b.build().map_err(|e| CliError::Other(e.into()))
 }
+
+/// How the rendered radiance is developed into the output image.
+#[derive(Args, Clone, Copy, Debug)]
+pub(crate) struct DevelopArgs {
+    /// Exposure in photographic stops: every pixel times 2^STOPS (PNG and EXR alike).
+    #[arg(
+        long,
+        value_name = "STOPS",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub(crate) exposure: f32,
+    /// How a PNG maps radiance above 1: clamp (the default, the scenes README's encoding)
+    /// or aces (a filmic curve whose highlights roll off). EXR stays linear.
+    #[arg(long, value_name = "clamp|aces", default_value = "clamp")]
+    pub(crate) tonemap: lightmesh_core::film::ToneMap,
+}
+
+impl DevelopArgs {
+    /// Checks the values before anything is rendered.
+    pub(crate) fn check(&self) -> Result<(), CliError> {
+        if !(self.exposure.is_finite() && self.exposure.abs() <= 64.0) {
+            return Err(input(format!(
+                "--exposure: {} is not a number of stops in -64..=64",
+                self.exposure
+            )));
+        }
+        Ok(())
+    }
+
+    /// `film` developed for `path`: exposure for every format, the tone
+    /// map for PNG only (EXR keeps linear radiance).
+    pub(crate) fn apply(&self, film: &mut lightmesh_core::film::Film, path: &std::path::Path) {
+        let png = crate::output::Format::from_path(path) == Some(crate::output::Format::Png);
+        let tone = if png {
+            self.tonemap
+        } else {
+            lightmesh_core::film::ToneMap::Clamp
+        };
+        if self.exposure != 0.0 || tone != lightmesh_core::film::ToneMap::Clamp {
+            film.develop(self.exposure, tone);
+        }
+    }
+}

@@ -11,7 +11,7 @@ use lightmesh_core::integrator::Region;
 use lightmesh_core::prelude::*;
 use serde::Serialize;
 
-use crate::args::{LoadArgs, ShadeArgs, thread_pool};
+use crate::args::{DevelopArgs, LoadArgs, ShadeArgs, thread_pool};
 use crate::terminal::{count, print_notes, printable};
 use crate::{CliError, input, output};
 
@@ -28,6 +28,8 @@ pub(crate) struct RenderArgs {
     pub(crate) output: PathBuf,
     #[command(flatten)]
     pub(crate) shade: ShadeArgs,
+    #[command(flatten)]
+    pub(crate) develop: DevelopArgs,
     /// Where to render: cpu (every method), or gpu (LMM1 on a Vulkan device through wgpu:
     /// depth cube maps fill the light mesh; mirror reflections are not rendered there).
     #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
@@ -100,9 +102,10 @@ pub(crate) fn render_gpu(
             }
             other => CliError::Other(anyhow::anyhow!("{other}")),
         })?;
-    let (film, t) = renderer
+    let (mut film, t) = renderer
         .render(scene, settings.width, settings.height)
         .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
+    args.develop.apply(&mut film, &args.output);
     output::write_image(&film, &args.output)?;
     let info = renderer.adapter();
     if !args.quiet && renderer.adapter_is_cpu() {
@@ -288,6 +291,7 @@ pub(crate) struct RayStats {
 pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
     let t_start = Instant::now();
     output::check_output_path(&args.output).map_err(input)?;
+    args.develop.check()?;
     if let Some(stats) = &args.stats {
         output::check_text_path(stats).map_err(|e| input(format!("--stats: {e}")))?;
     }
@@ -431,7 +435,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
         }
         job.join().expect("render thread panicked")
     });
-    let (film, counts, lmm) = result.map_err(input)?;
+    let (mut film, counts, lmm) = result.map_err(input)?;
     let t_render = t.elapsed();
 
     // Write.
@@ -442,6 +446,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
             "warning: {overflowed} pixels overflowed 32-bit radiance (a light very close to a surface, or very bright)"
         );
     }
+    args.develop.apply(&mut film, &args.output);
     output::write_image(&film, &args.output)?;
     let t_write = t.elapsed();
     let total = t_start.elapsed();

@@ -1134,3 +1134,38 @@ fn a_crop_is_the_same_pixels_as_the_whole_render() {
         assert_input_error(&o, &["--crop"]);
     }
 }
+
+/// `--exposure` scales radiance by 2^stops in every format; `--tonemap aces`
+/// rolls a PNG's highlights off where clamping clips them.
+#[test]
+fn exposure_and_tone_mapping_develop_the_image() {
+    let dir = TempDir::new("develop");
+    let r = |extra: &[&str]| {
+        let o = dir.run(&[&["render", "base", "--width", "32"][..], extra].concat());
+        assert_success(&o);
+    };
+    r(&["-o", "a.exr"]);
+    r(&["-o", "b.exr", "--exposure", "1"]);
+    let (_, _, a) = read_exr(&dir.path("a.exr"));
+    let (_, _, b) = read_exr(&dir.path("b.exr"));
+    assert!(a.iter().zip(&b).all(|(x, y)| *y == 2.0 * *x));
+    r(&["-o", "clamp.png", "--exposure", "3"]);
+    r(&["-o", "aces.png", "--exposure", "3", "--tonemap", "aces"]);
+    let white = |p: &str| {
+        read_png(&dir.path(p))
+            .pixels()
+            .filter(|p| p.0 == [255; 3])
+            .count()
+    };
+    assert!(white("clamp.png") > 0, "the exposure clips somewhere");
+    assert!(white("aces.png") < white("clamp.png"));
+    for bad in [
+        &["--exposure", "nan"][..],
+        &["--exposure", "100"],
+        &["--tonemap", "agx"],
+    ] {
+        let o = dir.run(&[&["render", "base", "--width", "8", "-o", "x.png"][..], bad].concat());
+        assert_eq!(o.status.code(), Some(2), "{bad:?}");
+        assert!(!dir.path("x.png").exists());
+    }
+}

@@ -23,6 +23,19 @@ impl Film {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
 
+    /// Scales every pixel by `2^stops` (an exposure change in photographic
+    /// stops), then maps it through `tone`.
+    pub fn develop(&mut self, stops: f32, tone: ToneMap) {
+        let gain = stops.exp2();
+        for p in &mut self.pixels {
+            let v = *p * gain;
+            *p = match tone {
+                ToneMap::Clamp => v,
+                ToneMap::Aces => v.to_array().map(aces).into(),
+            };
+        }
+    }
+
     /// Interleaved 8-bit sRGB, row-major.
     pub fn to_srgb8(&self) -> Vec<u8> {
         self.pixels
@@ -30,6 +43,39 @@ impl Film {
             .flat_map(|p| [p.x, p.y, p.z].map(linear_to_srgb8))
             .collect()
     }
+}
+
+/// How linear radiance becomes a displayable value in [0, 1] before the
+/// sRGB encoding.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ToneMap {
+    /// Clip at 1 (the scenes README's encoding: pixel for pixel comparable).
+    #[default]
+    Clamp,
+    /// A filmic curve (Narkowicz's fit of the ACES reference rendering
+    /// transform): highlights roll off instead of clipping.
+    Aces,
+}
+
+impl std::str::FromStr for ToneMap {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "clamp" => Ok(Self::Clamp),
+            "aces" => Ok(Self::Aces),
+            _ => Err(format!("'{s}' is not a tone map (clamp, aces)")),
+        }
+    }
+}
+
+/// The ACES filmic fit `x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14)`,
+/// in [0, 1] for `x >= 0`.
+pub fn aces(x: f32) -> f32 {
+    let x = if x.is_nan() { 0.0 } else { x.max(0.0) };
+    if x.is_infinite() {
+        return 1.0;
+    }
+    (x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14)).clamp(0.0, 1.0)
 }
 
 /// IEC 61966-2-1 sRGB transfer function of a linear value clamped to [0, 1].
@@ -74,6 +120,26 @@ pub fn srgb_to_linear(v: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exposure_and_the_filmic_curve() {
+        let mut f = Film::new(3, 1);
+        f.pixels = vec![
+            Vec3::splat(0.25),
+            Vec3::splat(4.0),
+            Vec3::splat(f32::INFINITY),
+        ];
+        let mut one = f.clone();
+        one.develop(1.0, ToneMap::Clamp);
+        assert_eq!(one.pixels[0], Vec3::splat(0.5), "one stop doubles");
+        let mut filmic = f.clone();
+        filmic.develop(0.0, ToneMap::Aces);
+        let v: Vec<f32> = filmic.pixels.iter().map(|p| p.x).collect();
+        // Monotonic, below 1 for bright values, 1 at infinity, 0 at 0.
+        assert!(v[0] < v[1] && v[1] < 1.0 && v[2] == 1.0, "{v:?}");
+        assert_eq!(aces(0.0), 0.0);
+        assert!((0..100).all(|k| aces(k as f32 * 0.1) <= aces(k as f32 * 0.1 + 0.1)));
+    }
 
     #[test]
     fn srgb_matches_the_calibration_value() {
