@@ -333,8 +333,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
             .install(|| sequence.render(f, &rows))
             .map_err(|e| input(format!("{}: {e}", args.scene)))?;
         let t = Instant::now();
-        args.develop.apply(&mut film, &path);
-        output::write_image(&film, &path)?;
+        args.develop.write(&mut film, &path, base.background)?;
         let write_seconds = t.elapsed().as_secs_f64();
         if !args.quiet {
             bar.println(format!(

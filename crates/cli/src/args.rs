@@ -376,6 +376,11 @@ pub(crate) struct DevelopArgs {
     /// or aces (a filmic curve whose highlights roll off). EXR stays linear.
     #[arg(long, value_name = "clamp|aces", default_value = "clamp")]
     pub(crate) tonemap: lightmesh_core::film::ToneMap,
+    /// Write an alpha channel: the share of each pixel's camera samples that hit the scene
+    /// (EXR premultiplied RGBA, PNG straight RGBA; the background taken out where they
+    /// missed).
+    #[arg(long)]
+    pub(crate) alpha: bool,
 }
 
 impl DevelopArgs {
@@ -402,5 +407,26 @@ impl DevelopArgs {
         if self.exposure != 0.0 || tone != lightmesh_core::film::ToneMap::Clamp {
             film.develop(self.exposure, tone);
         }
+    }
+
+    /// Writes `film` (developed) to `path`, with alpha if asked for;
+    /// `background` is the scene's, developed as the film is before it is
+    /// taken out of the colours of pixels whose samples missed.
+    pub(crate) fn write(
+        &self,
+        film: &mut lightmesh_core::film::Film,
+        path: &std::path::Path,
+        background: lightmesh_core::glam::Vec3,
+    ) -> Result<(), CliError> {
+        self.apply(film, path);
+        if self.alpha {
+            let mut bg = lightmesh_core::film::Film::new(1, 1);
+            bg.pixels[0] = background;
+            self.apply(&mut bg, path);
+            crate::output::write_image_alpha(film, path, bg.pixels[0])?;
+        } else {
+            crate::output::write_image(film, path)?;
+        }
+        Ok(())
     }
 }

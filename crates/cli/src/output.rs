@@ -238,6 +238,60 @@ fn write_png_to(tmp: &Path, path: &Path, width: u32, height: u32, rgb: Vec<u8>) 
     Ok(())
 }
 
+/// Writes `film` to `path` atomically with an alpha channel, the share of
+/// each pixel's camera samples that hit the scene (`background` taken out
+/// of the colour where they missed): EXR premultiplied RGBA (OpenEXR's
+/// convention), PNG straight RGBA in 8-bit sRGB.
+pub fn write_image_alpha(film: &Film, path: &Path, background: Vec3) -> Result<()> {
+    let Some(format) = Format::from_path(path) else {
+        bail!("{}: unsupported output format", path.display());
+    };
+    let rgba = film.premultiplied(background);
+    let tmp = TempFile::beside(path);
+    match format {
+        Format::Png => {
+            let bytes: Vec<u8> = rgba
+                .iter()
+                .flat_map(|&[r, g, b, a]| {
+                    let un = |c: f32| if a > 0.0 { c / a } else { 0.0 };
+                    let to8 = lightmesh_core::film::linear_to_srgb8;
+                    [
+                        to8(un(r)),
+                        to8(un(g)),
+                        to8(un(b)),
+                        (a.clamp(0.0, 1.0) * 255.0).round() as u8,
+                    ]
+                })
+                .collect();
+            let img = image::RgbaImage::from_raw(film.width, film.height, bytes)
+                .context("image size does not match its pixels")?;
+            let file = fs::File::create(&tmp.0)
+                .with_context(|| format!("cannot create {}", tmp.0.display()))?;
+            let mut w = std::io::BufWriter::new(file);
+            img.write_to(&mut w, image::ImageFormat::Png)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        }
+        Format::Exr => {
+            use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+            let w = film.width as usize;
+            let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
+                let [r, g, b, a] = rgba[p.y() * w + p.x()];
+                (r, g, b, a)
+            });
+            Image::from_channels((w, film.height as usize), channels)
+                .write()
+                .non_parallel()
+                .to_file(&tmp.0)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            fs::File::open(&tmp.0)?.sync_all()?;
+        }
+    }
+    fs::rename(&tmp.0, path)
+        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
+    Ok(())
+}
+
 /// Writes 8-bit RGB rows to a PNG at `path`, atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
     let tmp = TempFile::beside(path);

@@ -105,8 +105,8 @@ pub(crate) fn render_gpu(
     let (mut film, t) = renderer
         .render(scene, settings.width, settings.height)
         .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
-    args.develop.apply(&mut film, &args.output);
-    output::write_image(&film, &args.output)?;
+    args.develop
+        .write(&mut film, &args.output, scene.background)?;
     let info = renderer.adapter();
     if !args.quiet && renderer.adapter_is_cpu() {
         eprintln!(
@@ -446,8 +446,8 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
             "warning: {overflowed} pixels overflowed 32-bit radiance (a light very close to a surface, or very bright)"
         );
     }
-    args.develop.apply(&mut film, &args.output);
-    output::write_image(&film, &args.output)?;
+    args.develop
+        .write(&mut film, &args.output, scene.background)?;
     let t_write = t.elapsed();
     let total = t_start.elapsed();
 

@@ -1169,3 +1169,52 @@ fn exposure_and_tone_mapping_develop_the_image() {
         assert!(!dir.path("x.png").exists());
     }
 }
+
+/// `--alpha`: where camera samples miss the scene the image is transparent
+/// (EXR premultiplied RGBA, PNG RGBA), where they hit it is opaque, and the
+/// colours of opaque pixels are those of the render without alpha.
+#[test]
+fn alpha_marks_where_the_scene_is() {
+    let dir = TempDir::new("alpha");
+    // The native scene with a grey background, seen so that some rays miss.
+    let grey = SCENE_TOML.replacen("[camera]", "background = [0.2, 0.2, 0.2]\n\n[camera]", 1);
+    assert_ne!(grey, SCENE_TOML);
+    dir.write("s.toml", &grey);
+    for out in ["a.png", "a.exr"] {
+        assert_success(&dir.run(&["render", "s.toml", "--width", "40", "--alpha", "-o", out]));
+    }
+    assert_success(&dir.run(&["render", "s.toml", "--width", "40", "-o", "plain.png"]));
+    let rgba = image::open(dir.path("a.png")).unwrap().into_rgba8();
+    let plain = read_png(&dir.path("plain.png"));
+    let (mut clear, mut opaque) = (0, 0);
+    for (x, y, p) in rgba.enumerate_pixels() {
+        match p[3] {
+            0 => clear += 1,
+            255 => {
+                opaque += 1;
+                assert_eq!(&p.0[..3], &plain.get_pixel(x, y).0[..], "at {x},{y}");
+            }
+            _ => {}
+        }
+    }
+    assert!(
+        clear > 0 && opaque > 0,
+        "{clear} transparent, {opaque} opaque"
+    );
+    let img = exr::prelude::read_first_rgba_layer_from_file(
+        dir.path("a.exr"),
+        |size, _| (size.width(), vec![[0.0f32; 4]; size.area()]),
+        |(w, px): &mut (usize, Vec<[f32; 4]>), pos, (r, g, b, a): (f32, f32, f32, f32)| {
+            px[pos.y() * *w + pos.x()] = [r, g, b, a];
+        },
+    )
+    .unwrap();
+    let px = &img.layer_data.channel_data.pixels.1;
+    // Premultiplied: a transparent pixel has no colour (the background is out).
+    assert!(
+        px.iter()
+            .filter(|p| p[3] == 0.0)
+            .all(|p| p[..3] == [0.0; 3])
+    );
+    assert!(px.iter().any(|p| p[3] == 1.0));
+}

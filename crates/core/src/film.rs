@@ -2,12 +2,22 @@
 
 use glam::Vec3;
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct Film {
     pub width: u32,
     pub height: u32,
     /// Row-major, row 0 at the top, linear RGB.
     pub pixels: Vec<Vec3>,
+    /// Per pixel, the share of its camera samples that hit the scene (1:
+    /// all, 0: only background), where the renderer recorded it. Equality
+    /// of films is that of their colours.
+    pub alpha: Option<Vec<f32>>,
+}
+
+impl PartialEq for Film {
+    fn eq(&self, o: &Self) -> bool {
+        (self.width, self.height) == (o.width, o.height) && self.pixels == o.pixels
+    }
 }
 
 impl Film {
@@ -16,7 +26,23 @@ impl Film {
             width,
             height,
             pixels: vec![Vec3::ZERO; width as usize * height as usize],
+            alpha: None,
         }
+    }
+
+    /// The colours with the background taken out where samples missed
+    /// (`pixel - (1 - alpha) background`, at least 0) and the alpha:
+    /// premultiplied RGBA for compositing. Alpha 1 without a record.
+    pub fn premultiplied(&self, background: Vec3) -> Vec<[f32; 4]> {
+        self.pixels
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let a = self.alpha.as_ref().map_or(1.0, |al| al[k]);
+                let c = (*p - background * (1.0 - a)).max(Vec3::ZERO);
+                [c.x, c.y, c.z, a]
+            })
+            .collect()
     }
 
     pub fn get(&self, x: u32, y: u32) -> Vec3 {

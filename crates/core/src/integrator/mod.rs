@@ -1035,6 +1035,8 @@ impl Groups {
 /// rows, tile by tile).
 #[derive(Default)]
 pub struct Worker {
+    /// Whether the last camera ray hit the scene (for the film's alpha).
+    pub primary_hit: bool,
     pub counts: RayCounts,
     pub lmm: LmmStats,
     candidates: Vec<Candidate>,
@@ -1469,7 +1471,11 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
 
     /// Radiance along `ray` at recursion level `depth` (0 = camera ray).
     pub fn radiance_in(&self, ray: &Ray, depth: u32, w: &mut Worker) -> Vec3 {
-        let Some(hit) = self.accel.intersect(ray, f32::INFINITY) else {
+        let found = self.accel.intersect(ray, f32::INFINITY);
+        if depth == 0 {
+            w.primary_hit = found.is_some();
+        }
+        let Some(hit) = found else {
             return self.scene.background;
         };
         w.counts.shading_points += 1;
@@ -1716,11 +1722,13 @@ pub fn render_region<A: Accelerator>(
     let inv_n = 1.0 / n as f32;
     let weight = 1.0 / (n * n) as f32;
     let width = (x1 - rx) as usize;
+    let mut alpha = vec![0.0f32; film.pixels.len()];
     let total = film
         .pixels
         .par_chunks_mut(width * TILE)
+        .zip(alpha.par_chunks_mut(width * TILE))
         .enumerate()
-        .map(|(band, rows)| {
+        .map(|(band, (rows, alpha_rows))| {
             // A band of TILE rows, in tiles of TILE x TILE pixels, each row
             // by row: neighbouring pixels, and the row above, are still in
             // the worker's neighbourhoods and shadow hints.
@@ -1732,6 +1740,7 @@ pub fn render_region<A: Accelerator>(
                     for k in x0..(x0 + TILE).min(width) {
                         let i = rx as usize + k;
                         let mut sum = Vec3::ZERO;
+                        let mut hits = 0u32;
                         for sy in 0..n {
                             for sx in 0..n {
                                 let a = (sx as f32 + 0.5) * inv_n;
@@ -1741,9 +1750,11 @@ pub fn render_region<A: Accelerator>(
                                 w.stratum = [sx, sy, n];
                                 w.counts.camera += 1;
                                 sum += tracer.radiance_in(&ray, 0, &mut w);
+                                hits += w.primary_hit as u32;
                             }
                         }
                         rows[y * width + k] = sum * weight;
+                        alpha_rows[y * width + k] = hits as f32 * weight;
                     }
                 }
             }
@@ -1754,6 +1765,7 @@ pub fn render_region<A: Accelerator>(
             a.absorb(&b);
             a
         });
+    film.alpha = Some(alpha);
     let mut counts = total.counts;
     let mut lmm = total.lmm;
     lmm.time = total.times();
