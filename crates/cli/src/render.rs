@@ -569,7 +569,7 @@ pub(crate) fn mesh_stats(mesh: &LightMesh, s: &LmmStats, counts: &RayCounts) -> 
 pub(crate) fn print_summary(s: &Stats) {
     let t = &s.time_s;
     let r = &s.rays;
-    println!(
+    eprintln!(
         "{}: {}x{} px, {} spp, {}, {}, {}, {}",
         printable(&s.scene),
         s.width,
@@ -580,11 +580,11 @@ pub(crate) fn print_summary(s: &Stats) {
         count(s.lights, "light"),
         count(s.threads, "thread")
     );
-    println!(
+    eprintln!(
         "time: load {:.3} s, build {:.3} s, render {:.3} s, write {:.3} s, total {:.3} s",
         t.load, t.build, t.render, t.write, t.total
     );
-    println!(
+    eprintln!(
         "rays: {} camera, {} shadow, {} reflection, {} mask, {} step-3, {} total, {:.2} Mrays/s",
         r.camera,
         r.shadow,
@@ -600,7 +600,7 @@ pub(crate) fn print_summary(s: &Stats) {
             Some(o) => format!("h {:.4}, kI {}, r {:.4}", o.step, o.k, o.radius),
             None => "no geometry".into(),
         };
-        println!(
+        eprintln!(
             "light mesh ({}): {outer}, {} region(s); Npix {}, N_LM {} ({:.1}% of Npix), {} masks stored, {} bytes ({} per point)",
             s.method,
             regions,
@@ -612,13 +612,13 @@ pub(crate) fn print_summary(s: &Stats) {
             m.bytes_per_computed_point
                 .map_or("n/a".into(), |b| format!("{b:.2}"))
         );
-        println!(
+        eprintln!(
             "  shadow segments to lights: {} ({} from light points, {} from fallback points)",
             m.segments_to_lights,
             m.mask_segments,
             m.segments_to_lights - m.mask_segments
         );
-        println!(
+        eprintln!(
             "  candidates per point: {:.2} after step 1, {:.2} after step 2, {:.2} step-3 tests, {:.2} used; {:.3}% fell back to formula (1); {:.1}% reused the last point's groups, {:.1}% updated them",
             m.mean_candidates_step1,
             m.mean_candidates_step2,
@@ -629,7 +629,7 @@ pub(crate) fn print_summary(s: &Stats) {
             100.0 * m.updated_share
         );
         let c = &m.cpu_time_s;
-        println!(
+        eprintln!(
             "  cpu time: masks {:.3} s, gather {:.3} s, step 3 {:.3} s, shading {:.3} s (summed over threads; all but masks sampled)",
             c.masks, c.gather, c.step3, c.shading
         );
@@ -646,14 +646,14 @@ pub(crate) fn print_summary(s: &Stats) {
                 .iter()
                 .map(|k| k.to_string())
                 .collect();
-            println!(
+            eprintln!(
                 "  adaptive: {} lattice(s) per level, {} weights; light points by lattice [{}], {} bytes of blocker distances",
                 a.lattices_per_level,
                 a.weights,
                 points.join(", "),
                 a.distance_bytes
             );
-            println!(
+            eprintln!(
                 "  (point, light) pairs: {:.1}% agreed, {:.1}% hard (formula 1), {:.1}% traced near geometry (step 3), {:.1}% near an edge (mean penumbra radius {:.4}); of these: {} unblocked, {} blockers out of the cone, {} narrow and decided by the finest lattice, {} narrow and traced ({} segments), kernels by lattice [{}] ({} empty); {} estimates from every blocked candidate",
                 pct(d.agreed),
                 pct(d.hard),
@@ -671,7 +671,7 @@ pub(crate) fn print_summary(s: &Stats) {
             );
         }
     }
-    println!("wrote {}", s.output);
+    eprintln!("wrote {}", s.output);
 }
 
 /// `--crop X0,Y0,X1,Y1` of a `width x height` image: a non-empty region

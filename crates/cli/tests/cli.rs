@@ -49,7 +49,7 @@ fn render_without_arguments_writes_lightmesh_png() {
     let dir = TempDir::new("default");
     let o = dir.run(&["render"]);
     assert_success(&o);
-    let out = stdout(&o);
+    let out = stderr(&o);
     assert!(out.contains("640x480"), "{out}");
     assert!(out.contains("Mrays/s"), "no rays per second in:\n{out}");
     assert!(out.contains("lightmesh.png"), "{out}");
@@ -103,6 +103,7 @@ fn stats_json_has_resolution_rays_and_times() {
     ]);
     assert_success(&o);
     assert_eq!(stdout(&o), "", "--quiet printed something");
+    assert_eq!(stderr(&o), "", "--quiet printed something");
     let s = dir.json("s.json");
     assert_eq!(s["scene"], "base");
     assert_eq!(
@@ -160,7 +161,7 @@ fn thread_count_does_not_change_the_image() {
                 &out,
             ]);
             assert_success(&o);
-            assert!(stdout(&o).contains(&format!("{threads} thread")));
+            assert!(stderr(&o).contains(&format!("{threads} thread")));
             images.push(fs::read(dir.path(&out)).unwrap());
         }
         assert!(images[0] == images[1], "{scene}: images differ");
@@ -417,14 +418,14 @@ fn light_mesh_methods_report_the_papers_statistics() {
         let mesh = &s["light_mesh"];
         if method == "rrta" {
             assert!(mesh.is_null(), "rrta has no light mesh: {s}");
-            assert!(!stdout(&o).contains("light mesh"));
+            assert!(!stderr(&o).contains("light mesh"));
         } else {
             let n = |k: &str| {
                 mesh[k]
                     .as_f64()
                     .unwrap_or_else(|| panic!("light_mesh.{k} in {s}"))
             };
-            assert!(stdout(&o).contains("light mesh"), "{}", stdout(&o));
+            assert!(stderr(&o).contains("light mesh"), "{}", stderr(&o));
             assert_eq!(
                 n("shading_points") as u64,
                 s["rays"]["shading_points"].as_u64().unwrap()
@@ -570,14 +571,14 @@ fn light_mesh_over_a_scene_without_geometry() {
             "s.json",
         ]);
         assert_success(&o);
-        assert!(stdout(&o).contains("no geometry"), "{}", stdout(&o));
+        assert!(stderr(&o).contains("no geometry"), "{}", stderr(&o));
         // An empty scene is said to be one; no per-point figure of no points.
         assert!(
             stderr(&o).contains("warning: empty.toml: the scene is empty (no objects)"),
             "{}",
             stderr(&o)
         );
-        assert!(stdout(&o).contains("(n/a per point)"), "{}", stdout(&o));
+        assert!(stderr(&o).contains("(n/a per point)"), "{}", stderr(&o));
         let s = dir.json("s.json");
         assert_eq!(s["light_mesh"]["levels"].as_array().map(Vec::len), Some(0));
         assert!(s["light_mesh"]["bytes_per_computed_point"].is_null(), "{s}");
@@ -1031,9 +1032,9 @@ fn the_adaptive_mesh_reports_its_decisions_and_its_flags_are_checked() {
     ]);
     assert_success(&o);
     assert!(
-        stdout(&o).contains("adaptive: 2 lattice(s) per level"),
+        stderr(&o).contains("adaptive: 2 lattice(s) per level"),
         "{}",
-        stdout(&o)
+        stderr(&o)
     );
     let s = dir.json("s.json");
     let a = &s["light_mesh"]["adaptive"];

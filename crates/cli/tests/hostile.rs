@@ -191,7 +191,8 @@ fn names_with_control_characters_are_escaped_in_summaries() {
     ] {
         let o = dir.run(args);
         assert_success(&o);
-        let out = stdout(&o);
+        // render's summary is on stderr, info's text (its data) on stdout.
+        let out = format!("{}{}", stdout(&o), stderr(&o));
         assert!(
             !out.contains('\u{1b}') && !out.contains('\u{202e}'),
             "{args:?}: {out:?}"
