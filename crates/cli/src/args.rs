@@ -419,7 +419,15 @@ impl DevelopArgs {
         background: lightmesh_core::glam::Vec3,
     ) -> Result<(), CliError> {
         self.apply(film, path);
-        if self.alpha {
+        if film.aovs.is_some() {
+            let bg = self.alpha.then(|| {
+                let mut bg = lightmesh_core::film::Film::new(1, 1);
+                bg.pixels[0] = background;
+                self.apply(&mut bg, path);
+                bg.pixels[0]
+            });
+            crate::output::write_exr_layers(film, path, bg)?;
+        } else if self.alpha {
             let mut bg = lightmesh_core::film::Film::new(1, 1);
             bg.pixels[0] = background;
             self.apply(&mut bg, path);

@@ -292,6 +292,52 @@ pub fn write_image_alpha(film: &Film, path: &Path, background: Vec3) -> Result<(
     Ok(())
 }
 
+/// Writes `film` to the EXR `path` atomically with its [`Aovs`] as more
+/// channels of the one layer (albedo.R/G/B, N.X/Y/Z, Z: the names
+/// compositors group), and alpha (premultiplied, `background` taken out)
+/// where `background` is given.
+///
+/// [`Aovs`]: lightmesh_core::film::Aovs
+pub fn write_exr_layers(film: &Film, path: &Path, background: Option<Vec3>) -> Result<()> {
+    use exr::prelude::{AnyChannel, AnyChannels, FlatSamples, Image, WritableImage};
+    let aovs = film.aovs.as_ref().context("no layers were recorded")?;
+    let rgba: Vec<[f32; 4]> = match background {
+        Some(bg) => film.premultiplied(bg),
+        None => film.pixels.iter().map(|p| [p.x, p.y, p.z, 1.0]).collect(),
+    };
+    let plane = |f: &dyn Fn(usize) -> f32| (0..film.pixels.len()).map(f).collect::<Vec<f32>>();
+    let mut list: Vec<(&str, Vec<f32>)> = vec![
+        ("R", plane(&|k| rgba[k][0])),
+        ("G", plane(&|k| rgba[k][1])),
+        ("B", plane(&|k| rgba[k][2])),
+        ("albedo.R", plane(&|k| aovs.albedo[k].x)),
+        ("albedo.G", plane(&|k| aovs.albedo[k].y)),
+        ("albedo.B", plane(&|k| aovs.albedo[k].z)),
+        ("N.X", plane(&|k| aovs.normal[k].x)),
+        ("N.Y", plane(&|k| aovs.normal[k].y)),
+        ("N.Z", plane(&|k| aovs.normal[k].z)),
+        ("Z", plane(&|k| aovs.depth[k])),
+    ];
+    if background.is_some() {
+        list.push(("A", plane(&|k| rgba[k][3])));
+    }
+    let channels = AnyChannels::sort(
+        list.into_iter()
+            .map(|(name, v)| AnyChannel::new(name, FlatSamples::F32(v)))
+            .collect(),
+    );
+    let tmp = TempFile::beside(path);
+    Image::from_channels((film.width as usize, film.height as usize), channels)
+        .write()
+        .non_parallel()
+        .to_file(&tmp.0)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    fs::File::open(&tmp.0)?.sync_all()?;
+    fs::rename(&tmp.0, path)
+        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
+    Ok(())
+}
+
 /// Writes 8-bit RGB rows to a PNG at `path`, atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
     let tmp = TempFile::beside(path);

@@ -51,6 +51,11 @@ pub(crate) struct RenderArgs {
     /// the output is that region, each pixel as in the whole render.
     #[arg(long, value_name = "X0,Y0,X1,Y1")]
     pub(crate) crop: Option<String>,
+    /// EXR only: also write the first surface's albedo (albedo.R/G/B), shading normal
+    /// (N.X/Y/Z, world space) and distance along the camera ray (Z) per pixel, for
+    /// compositing and denoisers.
+    #[arg(long)]
+    pub(crate) layers: bool,
     /// With --frame: the animation's frame rate (default: the scene's; 24 for glTF).
     #[arg(long, requires = "frame")]
     pub(crate) fps: Option<f32>,
@@ -292,6 +297,13 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
     let t_start = Instant::now();
     output::check_output_path(&args.output).map_err(input)?;
     args.develop.check()?;
+    let layers = args.layers;
+    if layers && output::Format::from_path(&args.output) != Some(output::Format::Exr) {
+        return Err(input("--layers: write an .exr (PNG has no room for them)"));
+    }
+    if layers && args.device == "gpu" {
+        return Err(input("--layers: --device gpu writes colours only"));
+    }
     if let Some(stats) = &args.stats {
         output::check_text_path(stats).map_err(|e| input(format!("--stats: {e}")))?;
     }
@@ -401,7 +413,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
         let job = s.spawn(move || {
             let r = pool.install(|| {
                 lightmesh_core::integrator::render_region(
-                    scene, accel, settings, mesh, rows_done, region,
+                    scene, accel, settings, mesh, rows_done, region, layers,
                 )
                 .map_err(|e| e.to_string())
             });

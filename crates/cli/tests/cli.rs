@@ -1219,3 +1219,54 @@ fn alpha_marks_where_the_scene_is() {
     );
     assert!(px.iter().any(|p| p[3] == 1.0));
 }
+
+/// `--layers` adds albedo, normal and depth channels to an EXR: the colours
+/// stay those of the plain render, the albedo is the materials', normals
+/// are unit vectors and depth is finite where the scene was hit.
+#[test]
+fn exr_layers_hold_albedo_normal_and_depth() {
+    let dir = TempDir::new("layers");
+    let base = ["render", "base", "--width", "32", "--spp", "4"];
+    assert_success(&dir.run(&[&base[..], &["-o", "plain.exr"]].concat()));
+    assert_success(&dir.run(&[&base[..], &["-o", "l.exr", "--layers"]].concat()));
+    let img = exr::prelude::read_all_flat_layers_from_file(dir.path("l.exr")).unwrap();
+    let layer = &img.layer_data[0];
+    let channel = |name: &str| -> Vec<f32> {
+        let c = layer
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name.to_string() == name)
+            .unwrap_or_else(|| panic!("no channel {name}"));
+        c.sample_data.values_as_f32().collect()
+    };
+    let (_, _, plain) = read_exr(&dir.path("plain.exr"));
+    let (r, g, b) = (channel("R"), channel("G"), channel("B"));
+    for k in 0..r.len() {
+        assert_eq!([r[k], g[k], b[k]], plain[3 * k..3 * k + 3], "pixel {k}");
+    }
+    let (ar, z) = (channel("albedo.R"), channel("Z"));
+    let (nx, ny, nz) = (channel("N.X"), channel("N.Y"), channel("N.Z"));
+    // The bottom row sees the ground (albedo 0.75, normal up) everywhere.
+    let w = 32;
+    let last = r.len() - w;
+    for k in last..r.len() {
+        assert!((ar[k] - 0.75).abs() < 1e-5, "albedo {} at {k}", ar[k]);
+        assert!((ny[k] - 1.0).abs() < 1e-4, "normal y {} at {k}", ny[k]);
+        assert!(z[k].is_finite() && z[k] > 0.0);
+    }
+    // Means of unit vectors: never longer than 1, about 1 inside surfaces.
+    let len: Vec<f32> = (0..r.len())
+        .filter(|&k| z[k].is_finite())
+        .map(|k| (nx[k].powi(2) + ny[k].powi(2) + nz[k].powi(2)).sqrt())
+        .collect();
+    assert!(len.iter().all(|&l| l <= 1.0001), "a normal longer than 1");
+    let whole = len.iter().filter(|&&l| l > 0.99).count();
+    assert!(
+        whole * 10 > len.len() * 8,
+        "{whole} of {} normals of unit length",
+        len.len()
+    );
+    let o = dir.run(&[&base[..], &["-o", "l.png", "--layers"]].concat());
+    assert_input_error(&o, &["--layers", ".exr"]);
+}

@@ -12,6 +12,20 @@ pub struct Film {
     /// all, 0: only background), where the renderer recorded it. Equality
     /// of films is that of their colours.
     pub alpha: Option<Vec<f32>>,
+    /// Per pixel, what its camera rays first hit, where the renderer was
+    /// asked to record it ([`Aovs`]).
+    pub aovs: Option<Aovs>,
+}
+
+/// Arbitrary output values for compositing and denoisers: per pixel, over
+/// its camera samples, the mean albedo and shading normal (world space) of
+/// the first surface hit (zero where a sample missed), and the nearest
+/// distance along a camera ray to it (infinite where every sample missed).
+#[derive(Clone, Debug, Default)]
+pub struct Aovs {
+    pub albedo: Vec<Vec3>,
+    pub normal: Vec<Vec3>,
+    pub depth: Vec<f32>,
 }
 
 impl PartialEq for Film {
@@ -27,6 +41,7 @@ impl Film {
             height,
             pixels: vec![Vec3::ZERO; width as usize * height as usize],
             alpha: None,
+            aovs: None,
         }
     }
 

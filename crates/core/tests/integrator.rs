@@ -88,6 +88,7 @@ fn calibration_white_plane_under_a_10_w_sr_light_at_2_m() {
         height: 1,
         pixels: vec![l],
         alpha: None,
+        aovs: None,
     };
     assert_eq!(film.to_srgb8(), vec![230, 230, 230]);
     assert_eq!(

@@ -1035,8 +1035,11 @@ impl Groups {
 /// rows, tile by tile).
 #[derive(Default)]
 pub struct Worker {
-    /// Whether the last camera ray hit the scene (for the film's alpha).
+    /// Whether the last camera ray hit the scene (for the film's alpha),
+    /// and the albedo, shading normal and distance of what it hit (zero,
+    /// zero and infinity if nothing) for the film's [`Aovs`].
     pub primary_hit: bool,
+    pub primary: (Vec3, Vec3, f32),
     pub counts: RayCounts,
     pub lmm: LmmStats,
     candidates: Vec<Candidate>,
@@ -1474,6 +1477,7 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         let found = self.accel.intersect(ray, f32::INFINITY);
         if depth == 0 {
             w.primary_hit = found.is_some();
+            w.primary = (Vec3::ZERO, Vec3::ZERO, f32::INFINITY);
         }
         let Some(hit) = found else {
             return self.scene.background;
@@ -1481,6 +1485,9 @@ impl<'a, A: Accelerator> Whitted<'a, A> {
         w.counts.shading_points += 1;
         w.depth = depth as usize;
         let sp = self.shading_point(ray, &hit);
+        if depth == 0 {
+            w.primary = (sp.albedo, sp.n, hit.t);
+        }
         // How far apart neighbouring camera samples land here: their
         // angle times the path's length (through flat mirrors; a curved one
         // spreads them more, and more samples than needed are taken).
@@ -1658,7 +1665,7 @@ pub fn render_with<A: Accelerator>(
         x1: settings.width,
         y1: settings.height,
     };
-    render_region(scene, accel, settings, mesh, rows_done, all)
+    render_region(scene, accel, settings, mesh, rows_done, all, false)
 }
 
 /// A rectangle of an image's pixels: columns `x0..x1`, rows `y0..y1`.
@@ -1672,7 +1679,8 @@ pub struct Region {
 
 /// [`render_with`] of the pixels of `region` alone, into a film of its
 /// size: each the same pixel as in the whole image (camera rays, samples
-/// and seeds are those of its place in the whole image).
+/// and seeds are those of its place in the whole image); with `aovs`, the
+/// film's [`Aovs`] too.
 pub fn render_region<A: Accelerator>(
     scene: &Scene,
     accel: &A,
@@ -1680,6 +1688,7 @@ pub fn render_region<A: Accelerator>(
     mesh: Option<&LightMesh>,
     rows_done: &AtomicUsize,
     region: Region,
+    aovs: bool,
 ) -> Result<(Film, RayCounts, LmmStats), ValidationError> {
     settings.validate()?;
     let Region {
@@ -1723,12 +1732,23 @@ pub fn render_region<A: Accelerator>(
     let weight = 1.0 / (n * n) as f32;
     let width = (x1 - rx) as usize;
     let mut alpha = vec![0.0f32; film.pixels.len()];
+    // Albedo, normal, depth per pixel (empty unless asked for).
+    let aov_len = if aovs { film.pixels.len() } else { 0 };
+    let mut aov = vec![(Vec3::ZERO, Vec3::ZERO, f32::INFINITY); aov_len];
+    let aov_chunk = if aovs { width * TILE } else { 1 };
+    let mut aov_bands: Vec<&mut [(Vec3, Vec3, f32)]> = if aovs {
+        aov.chunks_mut(aov_chunk).collect()
+    } else {
+        Vec::new()
+    };
+    aov_bands.resize_with(film.pixels.len().div_ceil(width * TILE), Default::default);
     let total = film
         .pixels
         .par_chunks_mut(width * TILE)
         .zip(alpha.par_chunks_mut(width * TILE))
+        .zip(aov_bands.into_par_iter())
         .enumerate()
-        .map(|(band, (rows, alpha_rows))| {
+        .map(|(band, ((rows, alpha_rows), aov_rows))| {
             // A band of TILE rows, in tiles of TILE x TILE pixels, each row
             // by row: neighbouring pixels, and the row above, are still in
             // the worker's neighbourhoods and shadow hints.
@@ -1741,6 +1761,7 @@ pub fn render_region<A: Accelerator>(
                         let i = rx as usize + k;
                         let mut sum = Vec3::ZERO;
                         let mut hits = 0u32;
+                        let mut first = (Vec3::ZERO, Vec3::ZERO, f32::INFINITY);
                         for sy in 0..n {
                             for sx in 0..n {
                                 let a = (sx as f32 + 0.5) * inv_n;
@@ -1751,10 +1772,18 @@ pub fn render_region<A: Accelerator>(
                                 w.counts.camera += 1;
                                 sum += tracer.radiance_in(&ray, 0, &mut w);
                                 hits += w.primary_hit as u32;
+                                if aovs {
+                                    first.0 += w.primary.0;
+                                    first.1 += w.primary.1;
+                                    first.2 = first.2.min(w.primary.2);
+                                }
                             }
                         }
                         rows[y * width + k] = sum * weight;
                         alpha_rows[y * width + k] = hits as f32 * weight;
+                        if let Some(a) = aov_rows.get_mut(y * width + k) {
+                            *a = (first.0 * weight, first.1 * weight, first.2);
+                        }
                     }
                 }
             }
@@ -1766,6 +1795,13 @@ pub fn render_region<A: Accelerator>(
             a
         });
     film.alpha = Some(alpha);
+    if aovs {
+        film.aovs = Some(crate::film::Aovs {
+            albedo: aov.iter().map(|a| a.0).collect(),
+            normal: aov.iter().map(|a| a.1).collect(),
+            depth: aov.iter().map(|a| a.2).collect(),
+        });
+    }
     let mut counts = total.counts;
     let mut lmm = total.lmm;
     lmm.time = total.times();
