@@ -336,7 +336,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         args.develop.write(&mut film, &path, base.background)?;
         let write_seconds = t.elapsed().as_secs_f64();
         if !args.quiet {
-            bar.println(format!(
+            let line = format!(
                 "frame {f:>4} ({:6.3} s): render {:.3} s, top level {:.4} s, mesh update {:.4} s; masks reused {} ({} with {} bits retraced), dropped {} ({:.1}%), traced {}; wrote {}",
                 fs.time,
                 fs.render_seconds,
@@ -349,7 +349,14 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
                 100.0 * fs.invalidated_share,
                 fs.masks_computed,
                 path.display()
-            ));
+            );
+            // A hidden bar (stderr not a terminal: a cluster job's log)
+            // prints nothing: the line goes to stderr itself.
+            if bar.is_hidden() {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
+            }
         }
         bar.inc(1);
         stats.frames.push(FrameRecord {

@@ -257,6 +257,14 @@ fn shards_and_resumed_runs_give_the_same_frames() {
         "{}",
         text(&o.stderr)
     );
+    // Not a terminal (a job's log): every frame still has its line.
+    let o = run(&["-o", "sh/f_##.png", "--overwrite", "--frames", "0..2"]);
+    ok(&o);
+    let lines = text(&o.stderr)
+        .lines()
+        .filter(|l| l.starts_with("frame "))
+        .count();
+    assert_eq!(lines, 3, "{}", text(&o.stderr));
     // -q: nothing but errors.
     let mut quiet = base.to_vec();
     quiet.extend_from_slice(&["-o", "sh/f_##.png", "-q"]);

@@ -119,3 +119,29 @@ fn completions_and_the_manual_page_name_the_commands() {
     );
     assert!(man.contains("render"));
 }
+
+/// Counts in the summary take their plural only when not one.
+#[test]
+fn counts_read_as_english() {
+    let dir = TempDir::new("plurals");
+    let o = dir.run(&[
+        "render",
+        "leaves",
+        "--width",
+        "16",
+        "--threads",
+        "1",
+        "-o",
+        "l.png",
+    ]);
+    assert_success(&o);
+    let err = stderr(&o);
+    assert!(
+        err.contains("1 light,") && err.contains("1 thread"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("1 lights") && !err.contains("1 threads"),
+        "{err}"
+    );
+}
