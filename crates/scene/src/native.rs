@@ -300,7 +300,8 @@ pub struct TrackDesc {
     pub values: Spanned<Vec<Vec3OrScalar>>,
 }
 
-/// Most lights one `[[light_grids]]` entry makes.
+/// Most lights one `[[light_grids]]` entry makes, and all of a scene's
+/// `[[lights]]` and `[[light_grids]]` together.
 pub const MAX_GRID_LIGHTS: u64 = 65_536;
 
 /// `[[imports]]`: the objects, materials, lights and cameras of a glTF 2.0
@@ -1490,6 +1491,18 @@ fn light_grid(i: usize, g: &Spanned<LightGridDesc>, lights: &mut Vec<Light>) -> 
         return Err(Invalid::new(
             p("count"),
             format!("{total} lights is not in 1..={MAX_GRID_LIGHTS}"),
+        )
+        .at(g.count.span()));
+    }
+    // The cap is on the scene, not on each grid: many small grids cannot
+    // add up to millions of lights.
+    if lights.len() as u64 + total > MAX_GRID_LIGHTS {
+        return Err(Invalid::new(
+            p("count"),
+            format!(
+                "{total} more lights would make {} in the scene, over the limit of {MAX_GRID_LIGHTS}",
+                lights.len() as u64 + total
+            ),
         )
         .at(g.count.span()));
     }

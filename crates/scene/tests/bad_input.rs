@@ -650,6 +650,14 @@ fn other_semantic_errors() {
             "light_grids[0].radius: -1 is negative",
         ),
         (
+            // Grids under the cap each, over it together.
+            toml_with(
+                &"[[light_grids]]\nmin = [0, 5, 0]\nmax = [1, 5, 1]\ncount = [200, 1, 200]\nintensity = 1\n"
+                    .repeat(2),
+            ),
+            "light_grids[1].count: 40000 more lights would make 80000 in the scene, over the limit of 65536",
+        ),
+        (
             format!("{CAMERA}[light_mesh]\nlevels = 0\n"),
             "scenes/bad.toml:5:10: light_mesh.levels: 0 lattices per level is not in 1..=8",
         ),
