@@ -964,6 +964,11 @@ impl<'a> Doc<'a> {
                 ));
             }
             let v = compact(&v);
+            if v.iter().any(|x| x.length_squared() < 1e-12) {
+                out.warn(
+                    "zero-length normals (NORMAL): where they make the interpolated normal vanish, the triangle's own normal shades",
+                );
+            }
             if v.iter().all(|x| x.is_finite()) {
                 normals = Some(v);
             } else {
@@ -1842,6 +1847,12 @@ impl Builder {
         let pbr = &mat.pbr_metallic_roughness;
         let ext = mat.extensions.as_ref();
         let ior = ext.and_then(|e| e.ior.as_ref()).map_or(1.5, |x| x.ior.0);
+        // KHR_materials_ior: 0 (the metals' convention) or at least 1.
+        if ior.is_finite() && ior != 0.0 && ior < 1.0 {
+            self.out.warn(format!(
+                "{path}: KHR_materials_ior {ior} is below 1 (the extension allows 0 or >= 1): read as given"
+            ));
+        }
         let (specular, specular_color) = ext
             .and_then(|e| e.specular.as_ref())
             .map_or((1.0, [1.0; 3]), |s| {
@@ -2167,10 +2178,17 @@ impl Builder {
                 if !(inner.is_finite() && outer.is_finite()) {
                     return Err(doc.err(format!("{path}.spot"), "cone angles are not finite"));
                 }
-                // 0 <= inner < outer <= pi/2, as the core requires.
+                // 0 <= inner < outer <= pi/2, as the specification and the
+                // core require; what is outside is said, not dropped silently.
+                let (given_inner, given_outer) = (inner, outer);
                 let outer = outer.clamp(1e-4, std::f32::consts::FRAC_PI_2);
                 let inner = inner.clamp(0.0, outer);
                 let inner = if inner >= outer { outer * 0.999 } else { inner };
+                if (inner, outer) != (given_inner, given_outer) {
+                    self.out.warn(format!(
+                        "{path}.spot: innerConeAngle {given_inner} and outerConeAngle {given_outer} are outside 0 <= inner < outer <= pi/2: used {inner} and {outer}"
+                    ));
+                }
                 LightKind::Spot {
                     direction,
                     inner_cone: inner,

@@ -299,12 +299,15 @@ pub fn parse_obj(
             .map(|c| Vec3::new(c[0], c[1], c[2]))
             .collect();
         let nv = positions.len();
-        let normals = (m.normals.len() == m.positions.len()).then(|| {
+        let normals: Option<Vec<Vec3>> = (m.normals.len() == m.positions.len()).then(|| {
             m.normals
                 .chunks_exact(3)
                 .map(|c| Vec3::new(c[0], c[1], c[2]).normalize_or_zero())
                 .collect()
         });
+        if normals.as_ref().is_some_and(|n| n.contains(&Vec3::ZERO)) {
+            out.warn("zero-length normals (vn 0 0 0): where they make the interpolated normal vanish, the triangle's own normal shades");
+        }
         let uvs = (m.texcoords.len() / 2 == nv && nv > 0).then(|| {
             m.texcoords
                 .chunks_exact(2)

@@ -369,6 +369,29 @@ fn gltf_1_is_named() {
     );
 }
 
+/// A value outside what an extension allows is warned about, naming the
+/// element: KHR_materials_ior below 1 (other than 0).
+#[test]
+fn an_ior_below_one_is_warned_about() {
+    let dir = TempDir::new("ior");
+    let path = base_as_gltf(&dir, |json, _| {
+        json["materials"][0]["extensions"]["KHR_materials_ior"] = json!({"ior": 0.5});
+        let used = json["extensionsUsed"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default();
+        let mut used = used;
+        used.push(json!("KHR_materials_ior"));
+        json["extensionsUsed"] = json!(used);
+    });
+    let imported = load(&path);
+    assert!(
+        has_warning(&imported, "materials[0]: KHR_materials_ior 0.5 is below 1"),
+        "{:?}",
+        imported.warnings
+    );
+}
+
 /// What the specification allows is read: `extras` of any JSON type, and a
 /// relative URI with a colon after its first segment (`./a:b.bin`).
 #[test]
@@ -389,7 +412,8 @@ fn extras_of_any_type_and_colons_in_relative_uris() {
 }
 
 /// Spot and directional lights in the photometric units of a file that
-/// Blender did not write; a spot of equal cone angles is nudged apart.
+/// Blender did not write; a spot of equal cone angles is nudged apart, with
+/// a warning.
 #[test]
 fn spot_and_directional_lights() {
     let dir = TempDir::new("lights");
@@ -425,6 +449,15 @@ fn spot_and_directional_lights() {
         }
         k => panic!("{k:?}"),
     }
+    // Equal angles are out of the specification's range: said, not silent.
+    assert!(
+        has_warning(
+            &imported,
+            "innerConeAngle 0.5 and outerConeAngle 0.5 are outside"
+        ),
+        "{:?}",
+        imported.warnings
+    );
     assert!((spot.intensity - 1.0).abs() < 1e-6);
     assert_eq!(spot.range, Some(20.0));
     assert!(

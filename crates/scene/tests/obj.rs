@@ -275,6 +275,21 @@ impl Lcg {
     }
 }
 
+/// `vn 0 0 0` is no direction: said in a warning.
+#[test]
+fn zero_length_normals_are_warned_about() {
+    let text = format!("{QUAD}vn 0 0 0\nf 1//1 2//1 3//1 4//1\n");
+    let imported = parse_obj(text.as_bytes(), "z.obj", None, &opts()).unwrap();
+    assert!(
+        imported
+            .warnings
+            .iter()
+            .any(|w| w.contains("zero-length normals (vn 0 0 0)")),
+        "{:?}",
+        imported.warnings
+    );
+}
+
 #[test]
 fn mutated_obj_files_never_panic() {
     let base = std::fs::read(common::shared_dir().join("assets/bunny.obj")).unwrap();
