@@ -175,3 +175,28 @@ position = [-6, 5, 3]
 color = [0.55, 0.65, 1.0]
 intensity = 70
 "#;
+
+pub fn read_png(path: &Path) -> image::RgbImage {
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8()
+}
+
+/// Width, height and interleaved linear RGB of an EXR file.
+pub fn read_exr(path: &Path) -> (usize, usize, Vec<f32>) {
+    let img = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |size, _| (size.width(), vec![0.0f32; 3 * size.area()]),
+        |(w, px): &mut (usize, Vec<f32>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            let i = 3 * (pos.y() * *w + pos.x());
+            px[i..i + 3].copy_from_slice(&[r, g, b]);
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let size = img.layer_data.size;
+    (
+        size.width(),
+        size.height(),
+        img.layer_data.channel_data.pixels.1,
+    )
+}
