@@ -196,46 +196,66 @@ impl Drop for TempFile {
     }
 }
 
-/// Writes `film` to `path` atomically in the format its extension names.
-pub fn write_image(film: &Film, path: &Path) -> Result<()> {
-    let Some(format) = Format::from_path(path) else {
-        bail!("{}: unsupported output format", path.display());
-    };
+/// Writes `path` atomically: `write` fills (and syncs) a temporary beside
+/// it, which then replaces `path`; a failure leaves `path` as it was.
+fn atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     let tmp = TempFile::beside(path);
-    match format {
-        Format::Png => write_png_to(&tmp.0, path, film.width, film.height, film.to_srgb8())?,
-        Format::Exr => {
-            use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
-            let w = film.width as usize;
-            let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
-                let c = film.pixels[p.y() * w + p.x()];
-                (c.x, c.y, c.z)
-            });
-            // Compressed in order on this thread: the same film gives the
-            // same bytes (parallel compression writes blocks as they finish).
-            Image::from_channels((w, film.height as usize), channels)
-                .write()
-                .non_parallel()
-                .to_file(&tmp.0)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            fs::File::open(&tmp.0)?.sync_all()?;
-        }
-    }
+    write(&tmp.0)?;
     fs::rename(&tmp.0, path)
         .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
     Ok(())
 }
 
-fn write_png_to(tmp: &Path, path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
-    let img = image::RgbImage::from_raw(width, height, rgb)
-        .context("image size does not match its pixels")?;
+/// Encodes `img` as a PNG into `tmp` (for `path`, named in errors), synced.
+fn png_to(tmp: &Path, path: &Path, img: image::DynamicImage) -> Result<()> {
     let file = fs::File::create(tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
     let mut w = std::io::BufWriter::new(file);
     img.write_to(&mut w, image::ImageFormat::Png)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    let file = w.into_inner().map_err(|e| e.into_error())?;
-    file.sync_all()?;
+    w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
     Ok(())
+}
+
+/// Writes the single-layer EXR of `channels` into `tmp` (for `path`),
+/// compressed in order on this thread (the same film gives the same bytes;
+/// parallel compression writes blocks as they finish), synced. A macro: the
+/// image borrows `channels` for a lifetime no function signature can name.
+macro_rules! exr_to {
+    ($tmp:expr, $path:expr, $film:expr, $channels:expr) => {{
+        use exr::prelude::{Image, WritableImage};
+        Image::from_channels(($film.width as usize, $film.height as usize), $channels)
+            .write()
+            .non_parallel()
+            .to_file($tmp)
+            .with_context(|| format!("cannot write {}", $path.display()))?;
+        fs::File::open($tmp)?.sync_all()?;
+        Ok(())
+    }};
+}
+
+fn rgb8(width: u32, height: u32, rgb: Vec<u8>) -> Result<image::DynamicImage> {
+    Ok(image::RgbImage::from_raw(width, height, rgb)
+        .context("image size does not match its pixels")?
+        .into())
+}
+
+/// Writes `film` to `path` atomically in the format its extension names.
+pub fn write_image(film: &Film, path: &Path) -> Result<()> {
+    let Some(format) = Format::from_path(path) else {
+        bail!("{}: unsupported output format", path.display());
+    };
+    atomically(path, |tmp| match format {
+        Format::Png => png_to(tmp, path, rgb8(film.width, film.height, film.to_srgb8())?),
+        Format::Exr => {
+            use exr::prelude::{SpecificChannels, Vec2};
+            let w = film.width as usize;
+            let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+                let c = film.pixels[p.y() * w + p.x()];
+                (c.x, c.y, c.z)
+            });
+            exr_to!(tmp, path, film, channels)
+        }
+    })
 }
 
 /// Writes `film` to `path` atomically with an alpha channel, the share of
@@ -247,8 +267,7 @@ pub fn write_image_alpha(film: &Film, path: &Path, background: Vec3) -> Result<(
         bail!("{}: unsupported output format", path.display());
     };
     let rgba = film.premultiplied(background);
-    let tmp = TempFile::beside(path);
-    match format {
+    atomically(path, |tmp| match format {
         Format::Png => {
             let bytes: Vec<u8> = rgba
                 .iter()
@@ -265,31 +284,18 @@ pub fn write_image_alpha(film: &Film, path: &Path, background: Vec3) -> Result<(
                 .collect();
             let img = image::RgbaImage::from_raw(film.width, film.height, bytes)
                 .context("image size does not match its pixels")?;
-            let file = fs::File::create(&tmp.0)
-                .with_context(|| format!("cannot create {}", tmp.0.display()))?;
-            let mut w = std::io::BufWriter::new(file);
-            img.write_to(&mut w, image::ImageFormat::Png)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+            png_to(tmp, path, img.into())
         }
         Format::Exr => {
-            use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+            use exr::prelude::{SpecificChannels, Vec2};
             let w = film.width as usize;
             let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
                 let [r, g, b, a] = rgba[p.y() * w + p.x()];
                 (r, g, b, a)
             });
-            Image::from_channels((w, film.height as usize), channels)
-                .write()
-                .non_parallel()
-                .to_file(&tmp.0)
-                .with_context(|| format!("cannot write {}", path.display()))?;
-            fs::File::open(&tmp.0)?.sync_all()?;
+            exr_to!(tmp, path, film, channels)
         }
-    }
-    fs::rename(&tmp.0, path)
-        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
-    Ok(())
+    })
 }
 
 /// Writes `film` to the EXR `path` atomically with its [`Aovs`] as more
@@ -299,7 +305,7 @@ pub fn write_image_alpha(film: &Film, path: &Path, background: Vec3) -> Result<(
 ///
 /// [`Aovs`]: lightmesh_core::film::Aovs
 pub fn write_exr_layers(film: &Film, path: &Path, background: Option<Vec3>) -> Result<()> {
-    use exr::prelude::{AnyChannel, AnyChannels, FlatSamples, Image, WritableImage};
+    use exr::prelude::{AnyChannel, AnyChannels, FlatSamples};
     let aovs = film.aovs.as_ref().context("no layers were recorded")?;
     let rgba: Vec<[f32; 4]> = match background {
         Some(bg) => film.premultiplied(bg),
@@ -326,25 +332,12 @@ pub fn write_exr_layers(film: &Film, path: &Path, background: Option<Vec3>) -> R
             .map(|(name, v)| AnyChannel::new(name, FlatSamples::F32(v)))
             .collect(),
     );
-    let tmp = TempFile::beside(path);
-    Image::from_channels((film.width as usize, film.height as usize), channels)
-        .write()
-        .non_parallel()
-        .to_file(&tmp.0)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    fs::File::open(&tmp.0)?.sync_all()?;
-    fs::rename(&tmp.0, path)
-        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
-    Ok(())
+    atomically(path, |tmp| exr_to!(tmp, path, film, channels))
 }
 
 /// Writes 8-bit RGB rows to a PNG at `path`, atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
-    let tmp = TempFile::beside(path);
-    write_png_to(&tmp.0, path, width, height, rgb)?;
-    fs::rename(&tmp.0, path)
-        .with_context(|| format!("cannot move the finished image to {}", path.display()))?;
-    Ok(())
+    atomically(path, |tmp| png_to(tmp, path, rgb8(width, height, rgb)?))
 }
 
 /// The most pixels [`read_image`] reads (and at most
@@ -423,11 +416,11 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
 
 /// Writes `bytes` to `path` atomically.
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = TempFile::beside(path);
-    let mut f =
-        fs::File::create(&tmp.0).with_context(|| format!("cannot create {}", tmp.0.display()))?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
-    fs::rename(&tmp.0, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    atomically(path, |tmp| {
+        let mut f =
+            fs::File::create(tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        Ok(())
+    })
 }
