@@ -1,7 +1,7 @@
 //! `lightmesh experiment`: measurements that compare the methods.
 //!
 //! `cost-model` measures the paper's cost model ("Cost model" in
-//! `shared/docs/PAPER.md`): for every resolution and number of lights it
+//! `docs/PAPER.md`): for every resolution and number of lights it
 //! renders the scene with RRTA, LMM and LMM1 in turn (interleaved, best of
 //! `--repeat`), and sets `dt = time(LMM) - time(RRTA)` beside the paper's
 //! estimate

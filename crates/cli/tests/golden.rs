@@ -1,4 +1,4 @@
-//! Golden images of the reference scenes of `shared/scenes/README.md`
+//! Golden images of the reference scenes of `assets/reference/scenes/README.md`
 //! (`base`, `many`, `leaves`, 640x480, 1 spp), rendered through the library,
 //! plus an analytic check of the base scene that needs no golden.
 //!

@@ -1,23 +1,10 @@
 //! Scenes from other tools through the binary: `lightmesh info`, rendering
 //! an OBJ file, a native scene that imports one, and bad input.
 
-use std::path::PathBuf;
 use std::process::Output;
 
 mod common;
-use common::{TempDir, ok, text};
-
-fn shared() -> PathBuf {
-    let dir = std::env::var_os("LIGHTMESH_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        dir.join("assets/bunny.obj").is_file(),
-        "{} has no assets/bunny.obj (set LIGHTMESH_SHARED)",
-        dir.display()
-    );
-    dir
-}
+use common::{TempDir, ok, reference_model, text};
 
 fn input_error(o: &Output, parts: &[&str]) {
     let err = text(&o.stderr);
@@ -31,7 +18,7 @@ fn input_error(o: &Output, parts: &[&str]) {
 #[test]
 fn info_summarises_an_obj_file_in_text_and_json() {
     let dir = TempDir::new("info-obj");
-    let bunny = shared().join("assets/bunny.obj");
+    let bunny = reference_model("bunny.obj");
     let o = dir.run(&["info", bunny.to_str().unwrap(), "--json", "info.json"]);
     ok(&o);
     let out = text(&o.stdout);
@@ -56,7 +43,7 @@ fn info_summarises_an_obj_file_in_text_and_json() {
 #[test]
 fn an_obj_renders_with_every_method_and_a_native_scene_lights_it_with_a_grid() {
     let dir = TempDir::new("render-obj");
-    let bunny = shared().join("assets/bunny.obj");
+    let bunny = reference_model("bunny.obj");
     for method in ["rrta", "lmm1"] {
         let o = dir.run(&[
             "render",
@@ -180,7 +167,7 @@ fn a_bare_model_gets_a_key_light_and_ground_on_request() {
 #[test]
 fn bad_import_input_exits_2_with_the_file_and_place() {
     let dir = TempDir::new("bad-import");
-    let bunny = shared().join("assets/bunny.obj");
+    let bunny = reference_model("bunny.obj");
     let b = bunny.to_str().unwrap();
     input_error(
         &dir.run(&["info", "missing.obj"]),
@@ -209,7 +196,7 @@ fn bad_import_input_exits_2_with_the_file_and_place() {
 #[test]
 fn a_blender_gltf_renders_through_its_camera_and_units_are_told() {
     let dir = TempDir::new("gltf-cli");
-    let glb = shared().join("assets/base-blender.glb");
+    let glb = reference_model("base-blender.glb");
     let g = glb.to_str().unwrap();
     let o = dir.run(&["info", g, "--json", "info.json"]);
     ok(&o);

@@ -1,4 +1,4 @@
-//! The pinhole camera of `shared/scenes/README.md`.
+//! The pinhole camera of `assets/reference/scenes/README.md`.
 
 use glam::Vec3;
 

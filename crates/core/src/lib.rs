@@ -4,7 +4,7 @@
 //! V. A. Debelov, L. F. Vasilyeva, I. E. Novikov, "Light meshes development:
 //! approximation of ray tracing solution, GPU implementation", Graphicon 2005.
 //! The formula numbers in this crate's docs are the paper's (restated in
-//! `shared/docs/PAPER.md`); `docs/FORMULAS.md` maps each to its function.
+//! `docs/PAPER.md`); `docs/FORMULAS.md` maps each to its function.
 //!
 //! This crate knows nothing of files, serde or GPUs: scenes arrive as
 //! [`scene::Scene`] values and images leave as [`film::Film`]s.

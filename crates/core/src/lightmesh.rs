@@ -36,7 +36,7 @@
 //! still find a whole interpolation sphere.
 //!
 //! # Dynamic scenes
-//! The paper's "Dynamic scenes" (`shared/docs/PAPER.md`): a mask depends only
+//! The paper's "Dynamic scenes" (`docs/PAPER.md`): a mask depends only
 //! on the geometry and on the lights' positions, so the camera, materials and
 //! light colours or intensities can change freely between frames. A moving
 //! light invalidates its own bit, and a moving object the bits whose

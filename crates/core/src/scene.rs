@@ -13,7 +13,7 @@ use crate::shape::{Sphere, TriangleMesh};
 /// Index into [`Scene::materials`].
 pub type MaterialId = u32;
 
-/// The Whitted material of `shared/scenes/README.md`: Lambertian albedo, an
+/// The Whitted material of `assets/reference/scenes/README.md`: Lambertian albedo, an
 /// unnormalised Phong lobe `ks (w . Rv)^n`, and an additive mirror term `kr`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {

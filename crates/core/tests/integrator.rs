@@ -1,6 +1,6 @@
 //! Analytic scenes for the Whitted integrator (pbrt-v4 `integrators_test`):
 //! every expected value follows from the shading model of
-//! `shared/scenes/README.md`,
+//! `assets/reference/scenes/README.md`,
 //! `L = sum Vis Li [albedo max(0, N.w) + ks max(0, w.Rv)^n] + kr L(reflected)`
 //! with `Li = I c / (pi d^2)`.
 

@@ -1,4 +1,4 @@
-//! The light mesh method (LMM, `shared/docs/PAPER.md` steps 1-6, formula 2)
+//! The light mesh method (LMM, `docs/PAPER.md` steps 1-6, formula 2)
 //! and its preview LMM1, tested against RRTA (formula 1) and against analytic
 //! shadow edges:
 //!

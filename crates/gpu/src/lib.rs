@@ -2,7 +2,7 @@
 //!
 //! LMM1 (the light mesh method without step 3) on the GPU with wgpu's Vulkan
 //! backend, after the "GPU implementation" of the paper
-//! (`shared/docs/PAPER.md`), for interactive previews. The CPU's LMM1
+//! (`docs/PAPER.md`), for interactive previews. The CPU's LMM1
 //! (`lightmesh_core::integrator`, [`lightmesh_core::integrator::Method::Lmm1`])
 //! is its oracle: the same camera rays, the same lattice (the paper's mesh,
 //! [`lightmesh_core::lightmesh::LightMesh::paper_for_scene`]: the adaptive

@@ -1,5 +1,5 @@
 //! The built-in scenes, generated in code: the three reference scenes of
-//! `shared/scenes/README.md` (`base`, `many`, `leaves`), equal within `f32`
+//! `assets/reference/scenes/README.md` (`base`, `many`, `leaves`), equal within `f32`
 //! rounding to the JSON beside it, and the procedural [`street`](crate::street::street()).
 //!
 //! Geometry is computed in `f64`, as the README prescribes, and rounded to

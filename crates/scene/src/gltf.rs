@@ -70,7 +70,7 @@
 //! For the default dielectric (ior 1.5, specular 1) `F0 = 0.04` and `ks =
 //! 0.5`; glTF's default material (metallic 1, roughness 1) has `kr = 0` and
 //! `n = 1`. Blender's `base` scene exported with its Principled materials
-//! (`shared/assets/base-blender.glb`) comes back as the built-in `base`
+//! (`assets/reference/models/base-blender.glb`) comes back as the built-in `base`
 //! scene's materials, except the mirror's roughness 0.05, which gives `n` of
 //! about 798 where `base` has 100.
 //!

@@ -14,7 +14,7 @@
 //!   4x4 matrix); point lights; the light mesh's step, `kI`, penumbra
 //!   width, box and regions (`[light_mesh]`).
 //! - **Reference layout, `.json`** ([`reference`](mod@reference)): the plain layout of
-//!   `shared/scenes/*.json`, every value spelt out, meshes and spheres in
+//!   `assets/reference/scenes/*.json`, every value spelt out, meshes and spheres in
 //!   world space, for exchange with other renderers.
 //!
 //! ```toml
@@ -56,7 +56,7 @@
 //!
 //! [`BUILTINS`] lists them; [`builtin()`] builds one ([`builtins`] has the
 //! generators). `base`, `many` and
-//! `leaves` are the reference scenes of `shared/scenes/README.md`, generated
+//! `leaves` are the reference scenes of `assets/reference/scenes/README.md`, generated
 //! in code and equal to the JSON files there within `f32` rounding; `street`
 //! ([`street::street`]) is a procedural night street of about a million
 //! triangles, most of them instances of shared meshes.

@@ -7,7 +7,7 @@ use lightmesh_core::shape::TriangleMesh;
 
 /// The 12 triangles of a box over its 8 corners, corner `4 ix + 2 iy + iz`
 /// lying at `center + (±hx, ±hy, ±hz)` (`i = 0` for minus, `1` for plus):
-/// the layout of the boxes in `shared/scenes/*.json`.
+/// the layout of the boxes in `assets/reference/scenes/*.json`.
 pub const BOX_TRIANGLES: [[u32; 3]; 12] = [
     [0, 1, 3],
     [0, 3, 2],

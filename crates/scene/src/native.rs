@@ -111,7 +111,7 @@ pub struct CameraDesc {
     pub height: Option<Spanned<u32>>,
 }
 
-/// `[materials.NAME]`: a Whitted material, as in `shared/scenes/README.md`:
+/// `[materials.NAME]`: a Whitted material, as in `assets/reference/scenes/README.md`:
 /// diffuse `albedo` (linear RGB, or one number for grey), Phong lobe
 /// `ks (w . Rv)^n`, and mirror reflectivity `kr`. The scene lists materials
 /// sorted by name.

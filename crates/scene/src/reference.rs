@@ -1,4 +1,4 @@
-//! The JSON layout of the reference scenes in `shared/scenes/*.json`: a plain
+//! The JSON layout of the reference scenes in `assets/reference/scenes/*.json`: a plain
 //! description with every value spelt out (no defaults, no transforms), which
 //! any renderer can read. [`ReferenceScene`] is the whole file; it is parsed
 //! with `deny_unknown_fields` everywhere and then converted to a
@@ -72,7 +72,7 @@ pub struct ReferenceCamera {
 }
 
 /// A Whitted material: Lambertian `albedo`, Phong lobe `ks (w . Rv)^n`,
-/// mirror term `kr` (see `shared/scenes/README.md`).
+/// mirror term `kr` (see `assets/reference/scenes/README.md`).
 ///
 /// ```
 /// # use lightmesh_scene::reference::ReferenceMaterial;
@@ -285,7 +285,7 @@ impl ReferenceScene {
 }
 
 /// Writes `scene` in the reference JSON layout (one line, as the files in
-/// `shared/scenes/` are).
+/// `assets/reference/scenes/` are).
 pub fn to_reference_json(scene: &Scene) -> Result<String, ExportError> {
     let doc = ReferenceScene::from_scene(scene)?;
     Ok(serde_json::to_string(&doc).expect("a ReferenceScene always serialises"))

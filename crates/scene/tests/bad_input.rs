@@ -808,7 +808,7 @@ fn mangled_files_never_panic() {
          [[light_mesh.regions]]\nname = \"a \\\" { b\"\nmin = [0, 0, 0]\nmax = [1, 1, 1]\nk = 3\n",
     );
     parse_toml(&toml_text, "m.toml").unwrap_or_else(|e| panic!("{e}"));
-    let json_text = std::fs::read_to_string(common::shared_dir().join("scenes/base.json")).unwrap();
+    let json_text = std::fs::read_to_string(common::reference_scene("base.json")).unwrap();
     let replacements = [
         '0', '-', '"', '[', ']', '=', '\n', 'x', '9', ',', '{', '}', '.', 'e',
     ];

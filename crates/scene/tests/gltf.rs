@@ -17,7 +17,7 @@ use lightmesh_scene::{ImportOptions, Imported, LightUnits, SceneError, builtin};
 use serde_json::{Value, json};
 
 fn base_glb() -> PathBuf {
-    common::shared_dir().join("assets").join("base-blender.glb")
+    common::reference_model("base-blender.glb")
 }
 
 fn load(path: &Path) -> Imported {

@@ -133,7 +133,7 @@ fn scene_format_guide_snippets_parse() {
                 std::env::temp_dir().join(format!("lightmesh-guide-{}-{line}", std::process::id()));
             std::fs::create_dir_all(&dir).unwrap();
             for a in ["bunny.obj", "base-blender.glb"] {
-                std::fs::copy(common::shared_dir().join("assets").join(a), dir.join(a)).unwrap();
+                std::fs::copy(common::reference_model(a), dir.join(a)).unwrap();
             }
             let scene = dir.join("guide.toml");
             std::fs::write(&scene, &full).unwrap();

@@ -53,7 +53,7 @@ fn triangles(part: &lightmesh_scene::Imported) -> usize {
 
 #[test]
 fn the_shared_bunny_loads_whole() {
-    let path = common::shared_dir().join("assets/bunny.obj");
+    let path = common::reference_model("bunny.obj");
     let part = load_obj(&path, &opts()).unwrap();
     assert_eq!(part.objects.len(), 1);
     let Shape::Mesh(m) = &part.objects[0].shape else {
@@ -292,7 +292,7 @@ fn zero_length_normals_are_warned_about() {
 
 #[test]
 fn mutated_obj_files_never_panic() {
-    let base = std::fs::read(common::shared_dir().join("assets/bunny.obj")).unwrap();
+    let base = std::fs::read(common::reference_model("bunny.obj")).unwrap();
     let seeds: Vec<Vec<u8>> = vec![
         base[..base.len().min(4000)].to_vec(),
         format!("{QUAD}vn 0 0 1\nf 1/1/1 2/2/1 3/3/1 4/4/1\nf -1 -2 -3\n").into_bytes(),
@@ -349,11 +349,7 @@ fn mutated_obj_files_never_panic() {
 #[test]
 fn native_scenes_import_obj_files_with_transforms_overrides_and_many_lights() {
     let dir = temp("native");
-    std::fs::copy(
-        common::shared_dir().join("assets/bunny.obj"),
-        dir.join("bunny.obj"),
-    )
-    .unwrap();
+    std::fs::copy(common::reference_model("bunny.obj"), dir.join("bunny.obj")).unwrap();
     let scene = write(
         &dir,
         "lit.toml",
@@ -448,7 +444,7 @@ intensity = 1
 fn lights_take_radii_from_their_own_key_their_grid_their_import_or_the_scene() {
     let dir = temp("radii");
     std::fs::copy(
-        common::shared_dir().join("assets/base-blender.glb"),
+        common::reference_model("base-blender.glb"),
         dir.join("base.glb"),
     )
     .unwrap();

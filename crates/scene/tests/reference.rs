@@ -1,16 +1,16 @@
-//! The built-in reference scenes against `shared/scenes/*.json` and the check
-//! values of `shared/scenes/README.md`.
+//! The built-in reference scenes against `assets/reference/scenes/*.json` and the check
+//! values of its README.
 
 mod common;
 
-use common::{assert_same_scene, shared_dir};
+use common::{assert_same_scene, reference_scene};
 use lightmesh_core::glam::DVec3;
 use lightmesh_core::scene::Shape;
 use lightmesh_scene::builtins::leaf_corners;
 use lightmesh_scene::{builtin, load_reference_json, parse_reference_json, to_reference_json};
 
 fn reference(name: &str) -> lightmesh_core::scene::Scene {
-    let path = shared_dir().join("scenes").join(format!("{name}.json"));
+    let path = reference_scene(&format!("{name}.json"));
     load_reference_json(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 

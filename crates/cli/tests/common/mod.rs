@@ -1,11 +1,16 @@
 //! What the CLI's integration tests share: a scratch folder that runs the
-//! binary.
+//! binary, and where the reference data is.
 #![allow(dead_code)] // each test file uses its own part
 
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+#[path = "../../../scene/tests/common/reference.rs"]
+mod reference;
+#[allow(unused_imports)] // each test file uses its own part
+pub use reference::{reference_dir, reference_model, reference_scene};
 
 /// A fresh, empty folder, removed again when the test is done.
 pub struct TempDir(pub PathBuf);

@@ -1,5 +1,5 @@
 //! The integrators: Whitted's backward recursive ray tracer with the exact
-//! shading model of `shared/scenes/README.md`, and three ways to get its direct
+//! shading model of `assets/reference/scenes/README.md`, and three ways to get its direct
 //! light ([`Method`]): RRTA's sharp shadows (formula 1), and the light mesh
 //! method LMM (steps 1-6, formula 2) with its preview variant LMM1 (no step 3).
 //! Every shading point, primary or reached by a mirror, uses the chosen method.
@@ -33,7 +33,7 @@ pub enum Method {
     Lmm1,
     /// Ground truth for soft shadows: each point light becomes a sphere of
     /// its radius ([`Scene::light_radius`]) and direct light is the integral of
-    /// `shared/scenes/README.md` ("Soft-shadow ground truth"), estimated with
+    /// `assets/reference/scenes/README.md` ("Soft-shadow ground truth"), estimated with
     /// `samples` stratified directions per light and shading point.
     Reference { samples: u32 },
 }

@@ -1,28 +1,16 @@
-//! Helpers shared by the integration tests: where the shared reference files
-//! are, and a world-space comparison of two scenes.
+//! Helpers shared by the integration tests: where the reference files are
+//! (`reference.rs`), and a world-space comparison of two scenes.
 
 #![allow(dead_code)]
 
 use std::path::PathBuf;
 
+mod reference;
+#[allow(unused_imports)] // each test file uses its own part
+pub use reference::{reference_dir, reference_model, reference_scene};
+
 use lightmesh_core::glam::{DVec3, Vec3};
 use lightmesh_core::scene::{Object, Scene, Shape};
-
-/// The project's shared folder (holding `scenes/*.json`): `$LIGHTMESH_SHARED`,
-/// else `shared/` beside the workspace. Panics, rather than skipping, when it
-/// is not there: these tests must not pass without their reference data.
-pub fn shared_dir() -> PathBuf {
-    let dir = std::env::var_os("LIGHTMESH_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        dir.join("scenes").join("base.json").is_file(),
-        "the reference scenes are missing: {} has no scenes/base.json \
-         (set LIGHTMESH_SHARED to the shared folder that holds scenes/*.json)",
-        dir.display()
-    );
-    dir
-}
 
 /// The workspace root (holding `scenes/` and `docs/`).
 pub fn workspace_dir() -> PathBuf {
