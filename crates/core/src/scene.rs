@@ -170,8 +170,9 @@ pub struct Texture {
     pub name: String,
     pub width: u32,
     pub height: u32,
-    /// `width * height` texels, row by row.
-    pub texels: Vec<Vec3>,
+    /// `width * height` texels, row by row; textures of one image (with
+    /// other samplers, in other materials or files) share them.
+    pub texels: Arc<[Vec3]>,
     pub wrap_u: Wrap,
     pub wrap_v: Wrap,
     pub filter: Filter,

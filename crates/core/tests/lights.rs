@@ -218,7 +218,7 @@ fn albedo_textures_are_sampled_at_the_mesh_uvs() {
         name: "rb".into(),
         width: 2,
         height: 1,
-        texels: vec![Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0)],
+        texels: vec![Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 1.0)].into(),
         wrap_u: Wrap::ClampToEdge,
         wrap_v: Wrap::ClampToEdge,
         filter: Filter::Nearest,
@@ -248,7 +248,7 @@ fn albedo_textures_are_sampled_at_the_mesh_uvs() {
     // A texture of the wrong size is refused by validation.
     let mut bad = scene.clone();
     let mut t = (**bad.materials[0].albedo_texture.as_ref().unwrap()).clone();
-    t.texels.pop();
+    t.texels = t.texels[..1].into();
     bad.materials[0].albedo_texture = Some(Arc::new(t));
     let e = bad.validate().unwrap_err();
     assert!(e.to_string().contains("has 1 texels for 2x1"), "{e}");

@@ -244,13 +244,13 @@ impl SceneGeometry {
             g.instances.extend_from_slice(objects);
             g.triangles += m.indices.len() as u64 * objects.len() as u64;
         }
-        // Textures, each once.
+        // Textures, each image once (textures of one image share its texels).
         let mut placed: HashMap<usize, (u32, u32, u32)> = HashMap::new();
         for m in &scene.materials {
             let at = m.albedo_texture.as_ref().map(|t: &Arc<Texture>| {
-                *placed.entry(Arc::as_ptr(t) as usize).or_insert_with(|| {
+                *placed.entry(t.texels.as_ptr() as usize).or_insert_with(|| {
                     let first = (g.texels.len() / 3) as u32;
-                    for c in &t.texels {
+                    for c in t.texels.iter() {
                         g.texels.extend_from_slice(&c.to_array());
                     }
                     (first, t.width, t.height)

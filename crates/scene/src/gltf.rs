@@ -127,6 +127,7 @@ use crate::error::Location;
 use crate::import::{
     DEFAULT_FPS, DEFAULT_WIDTH, ImportOptions, Imported, LightUnits, NamedCamera, resolve_inside,
 };
+use crate::input::{Budget, Decoded};
 
 /// Extensions this importer honours; any other in `extensionsRequired` is
 /// refused.
@@ -146,19 +147,27 @@ pub use crate::texture::MAX_TEXELS;
 /// Reads a `.gltf` or `.glb` file; external buffers and images are read from
 /// the file's folder (never outside it).
 pub fn load_gltf(path: &Path, opts: &ImportOptions) -> Result<Imported, SceneError> {
-    let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| match source.kind() {
-        std::io::ErrorKind::NotFound => SceneError::NotFound { file: file.clone() },
-        _ => SceneError::Read {
-            file: file.clone(),
-            source,
-        },
-    })?;
+    load_gltf_in(path, opts, &Budget::default())
+}
+
+/// [`load_gltf`] within the budget of the scene it is part of.
+pub(crate) fn load_gltf_in(
+    path: &Path,
+    opts: &ImportOptions,
+    budget: &Budget,
+) -> Result<Imported, SceneError> {
+    let bytes = crate::read_in(budget, path)?;
     let base = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    parse_gltf(&bytes, &file, Some(base), opts)
+    parse_gltf_in(
+        &bytes,
+        &path.display().to_string(),
+        Some(base),
+        opts,
+        budget,
+    )
 }
 
 /// Reads glTF (JSON or GLB) from `bytes`; `file` names it in errors.
@@ -169,9 +178,21 @@ pub fn parse_gltf(
     base: Option<&Path>,
     opts: &ImportOptions,
 ) -> Result<Imported, SceneError> {
+    let budget = Budget::default();
+    budget.count_input(bytes.len() as u64);
+    parse_gltf_in(bytes, file, base, opts, &budget)
+}
+
+fn parse_gltf_in(
+    bytes: &[u8],
+    file: &str,
+    base: Option<&Path>,
+    opts: &ImportOptions,
+    budget: &Budget,
+) -> Result<Imported, SceneError> {
     let ::gltf::Gltf { document, blob } = parse_container(bytes, file)?;
     let root = document.into_json();
-    let doc = Doc::new(file, base, &root, blob);
+    let doc = Doc::new(file, base, &root, blob, budget);
     let mut builder = Builder::default();
     builder.run(&doc, opts)?;
     Ok(builder.finish())
@@ -288,6 +309,34 @@ struct Doc<'a> {
     /// The BIN chunk of a .glb: the data of the first buffer if that has no uri.
     bin: Option<Vec<u8>>,
     buffers: Vec<OnceCell<Vec<u8>>>,
+    /// The scene's: files read, meshes and images held.
+    budget: &'a Budget,
+}
+
+/// What a primitive's mesh is made of: its mode (as a GL enum) and its
+/// POSITION, NORMAL, TEXCOORD_0 (where read) and indices accessors.
+type MeshKey = (
+    u32,
+    Option<usize>,
+    Option<usize>,
+    Option<usize>,
+    Option<usize>,
+);
+
+fn mesh_key(prim: &json::mesh::Primitive, want_uvs: bool) -> MeshKey {
+    use json::mesh::Semantic;
+    let mode = match prim.mode {
+        Checked::Valid(m) => m.as_gl_enum(),
+        Checked::Invalid => u32::MAX,
+    };
+    let attribute = |s: Semantic| prim.attributes.get(&Checked::Valid(s)).map(|a| a.value());
+    (
+        mode,
+        attribute(Semantic::Positions),
+        attribute(Semantic::Normals),
+        attribute(Semantic::TexCoords(0)).filter(|_| want_uvs),
+        prim.indices.map(|a| a.value()),
+    )
 }
 
 /// A primitive's mesh, or why it has none.
@@ -506,6 +555,7 @@ impl<'a> Doc<'a> {
         base: Option<&'a Path>,
         root: &'a json::Root,
         bin: Option<Vec<u8>>,
+        budget: &'a Budget,
     ) -> Self {
         Self {
             file,
@@ -513,6 +563,7 @@ impl<'a> Doc<'a> {
             root,
             bin,
             buffers: root.buffers.iter().map(|_| OnceCell::new()).collect(),
+            budget,
         }
     }
 
@@ -545,7 +596,7 @@ impl<'a> Doc<'a> {
             })
             .map_err(|m| self.err(path, m))?;
         let file = resolve_inside(base, &relative).map_err(|m| self.err(path, m))?;
-        std::fs::read(&file).map_err(|e| match e.kind() {
+        self.budget.read(&file).map_err(|e| match e.kind() {
             std::io::ErrorKind::NotFound => {
                 self.err(path, format!("{}: file not found", file.display()))
             }
@@ -1087,7 +1138,11 @@ struct Builder {
     meshes: HashMap<(usize, usize), Option<Arc<TriangleMesh>>>,
     materials: HashMap<Option<usize>, MaterialId>,
     textures: HashMap<usize, Option<Arc<Texture>>>,
-    images: HashMap<usize, Arc<(u32, u32, Vec<Vec3>)>>,
+    /// Decoded images by glTF index (the budget shares equal contents).
+    images: HashMap<usize, Arc<Decoded>>,
+    /// Meshes by what they are made of (mode and accessors), so that
+    /// primitives naming the same accessors share one mesh.
+    by_accessors: HashMap<MeshKey, Option<Arc<TriangleMesh>>>,
     /// `opts.light_units` with `Auto` resolved.
     units: LightUnits,
     not_triangles: usize,
@@ -1802,8 +1857,18 @@ impl Builder {
             return Ok(mesh.clone());
         }
         let want_uvs = Self::wants_uvs(doc, Self::material_index(doc, m, p)?);
+        let key = mesh_key(&doc.root.meshes[m].primitives[p], want_uvs);
+        if let Some(mesh) = self.by_accessors.get(&key) {
+            let mesh = mesh.clone();
+            self.meshes.insert((m, p), mesh.clone());
+            return Ok(mesh);
+        }
         let mesh = match doc.primitive(m, p, want_uvs, &mut self.out)? {
-            Primitive::Mesh(mesh) => Some(Arc::new(mesh)),
+            Primitive::Mesh(mesh) => {
+                (doc.budget.charge_mesh(&mesh))
+                    .map_err(|e| doc.err(format!("meshes[{m}].primitives[{p}]"), e))?;
+                Some(Arc::new(mesh))
+            }
             Primitive::NotTriangles => {
                 self.not_triangles += 1;
                 None
@@ -1811,6 +1876,7 @@ impl Builder {
             Primitive::Empty => None,
         };
         self.meshes.insert((m, p), mesh.clone());
+        self.by_accessors.insert(key, mesh.clone());
         Ok(mesh)
     }
 
@@ -1994,13 +2060,12 @@ impl Builder {
                 (wrap(sampler.wrap_s), wrap(sampler.wrap_t), filter)
             }
         };
-        let texels = match self.images.get(&i) {
-            Some(t) => t.clone(),
+        let decoded = match self.images.get(&i) {
+            Some(d) => d.clone(),
             None => {
                 let bytes = doc.image_bytes(i)?;
-                let decoded = crate::texture::decode_srgb(&bytes)
-                    .map_err(|m| doc.err(format!("images[{i}]"), m))?;
-                let decoded = Arc::new(decoded);
+                let decoded =
+                    (doc.budget.image(&bytes)).map_err(|m| doc.err(format!("images[{i}]"), m))?;
                 self.images.insert(i, decoded.clone());
                 decoded
             }
@@ -2016,15 +2081,12 @@ impl Builder {
                     .map(|u| u.rsplit('/').next().unwrap_or(u).to_string())
             })
             .unwrap_or_else(|| format!("images[{i}]"));
-        let texture = Some(Arc::new(Texture {
-            name,
-            width: texels.0,
-            height: texels.1,
-            texels: texels.2.clone(),
-            wrap_u,
-            wrap_v,
+        let texture = Some(Arc::new(crate::texture::texture(
+            &decoded,
+            &name,
+            [wrap_u, wrap_v],
             filter,
-        }));
+        )));
         self.textures.insert(t, texture.clone());
         Ok(texture)
     }

@@ -69,6 +69,7 @@ pub mod builtins;
 mod error;
 pub mod gltf;
 pub mod import;
+pub mod input;
 pub mod mesh;
 pub mod native;
 pub mod obj;
@@ -124,36 +125,21 @@ pub struct LoadOptions {
     pub import: ImportOptions,
 }
 
-/// Largest scene file read into memory (4 GiB).
-pub const MAX_FILE_BYTES: u64 = 1 << 32;
+pub use input::MAX_FILE_BYTES;
 
-/// Reads `path` as bytes; a missing file is [`SceneError::NotFound`].
+/// Reads `path` as bytes through [`input::read_file`]; a missing file is
+/// [`SceneError::NotFound`].
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>, SceneError> {
+    read_in(&input::Budget::default(), path)
+}
+
+/// [`read_bytes`], counted in `budget`.
+fn read_in(budget: &input::Budget, path: &Path) -> Result<Vec<u8>, SceneError> {
     let file = path.display().to_string();
-    let io = |source: std::io::Error| match source.kind() {
-        std::io::ErrorKind::NotFound => SceneError::NotFound { file: file.clone() },
-        _ => SceneError::Read {
-            file: file.clone(),
-            source,
-        },
-    };
-    let meta = std::fs::metadata(path).map_err(io)?;
-    if meta.is_dir() {
-        return Err(SceneError::Read {
-            file: file.clone(),
-            source: std::io::Error::other("is a directory"),
-        });
-    }
-    if meta.len() > MAX_FILE_BYTES {
-        return Err(SceneError::Read {
-            file: file.clone(),
-            source: std::io::Error::other(format!(
-                "{} bytes exceed the limit of {MAX_FILE_BYTES}",
-                meta.len()
-            )),
-        });
-    }
-    std::fs::read(path).map_err(io)
+    budget.read(path).map_err(|source| match source.kind() {
+        std::io::ErrorKind::NotFound => SceneError::NotFound { file },
+        _ => SceneError::Read { file, source },
+    })
 }
 
 /// The extension of `path`, lower case.
@@ -165,35 +151,52 @@ fn extension(path: &Path) -> Option<String> {
 /// Reads a file made by another tool (`.obj`, `.gltf`, `.glb`) as parts to
 /// place in a scene.
 pub fn load_part(path: &Path, opts: &ImportOptions) -> Result<Imported, SceneError> {
+    load_part_in(path, opts, &input::Budget::default())
+}
+
+/// [`load_part`] within the budget of the scene it is part of.
+pub(crate) fn load_part_in(
+    path: &Path,
+    opts: &ImportOptions,
+    budget: &input::Budget,
+) -> Result<Imported, SceneError> {
     let file = path.display().to_string();
     let part = match extension(path).as_deref() {
-        Some("obj") => obj::load_obj(path, opts)?,
-        Some("gltf" | "glb") => gltf::load_gltf(path, opts)?,
+        Some("obj") => obj::load_obj_in(path, opts, budget)?,
+        Some("gltf" | "glb") => gltf::load_gltf_in(path, opts, budget)?,
         _ => return Err(SceneError::UnsupportedExtension { file }),
     };
     part.check(&file)?;
     Ok(part)
 }
 
-/// Reads `path` as text; a missing file is [`SceneError::NotFound`].
-fn read(path: &Path) -> Result<String, SceneError> {
-    let file = path.display().to_string();
-    std::fs::read_to_string(path).map_err(|source| match source.kind() {
-        std::io::ErrorKind::NotFound => SceneError::NotFound { file },
-        _ => SceneError::Read { file, source },
+/// Reads `path` as UTF-8 text; a missing file is [`SceneError::NotFound`].
+fn read(budget: &input::Budget, path: &Path) -> Result<String, SceneError> {
+    String::from_utf8(read_in(budget, path)?).map_err(|_| SceneError::Read {
+        file: path.display().to_string(),
+        source: std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        ),
     })
 }
 
 /// Loads a scene file in the native TOML format.
 pub fn load_toml(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
     let path = path.as_ref();
-    parse_toml(&read(path)?, &path.display().to_string())
+    parse_toml(
+        &read(&input::Budget::default(), path)?,
+        &path.display().to_string(),
+    )
 }
 
 /// Loads a scene file in the reference JSON layout.
 pub fn load_reference_json(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
     let path = path.as_ref();
-    parse_reference_json(&read(path)?, &path.display().to_string())
+    parse_reference_json(
+        &read(&input::Budget::default(), path)?,
+        &path.display().to_string(),
+    )
 }
 
 /// Loads a scene file, choosing the format by extension (either case):
@@ -218,9 +221,10 @@ pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Loaded, S
     };
     match extension(path).as_deref() {
         Some("toml") => {
-            let text = read(path)?;
+            let budget = input::Budget::default();
+            let text = read(&budget, path)?;
             let base = path.parent().unwrap_or(Path::new("."));
-            native::parse_toml_with(&text, &file, Some(base), opts)
+            native::parse_toml_in(&text, &file, Some(base), opts, &budget)
         }
         Some("json") if opts.camera.is_some() => no_cameras("the reference layout"),
         Some("json") => load_reference_json(path).map(Loaded::plain),

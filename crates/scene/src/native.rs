@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 pub use toml::Spanned;
 
 use crate::error::{Invalid, Location, SceneError, fmt3, key, num as fmt_num, to_f32};
+use crate::input::Budget;
 use crate::mesh::MeshBuilder;
 use crate::reference::unknown_material;
 use crate::validation::{MeshKey, Section, map_validation};
@@ -910,6 +911,18 @@ pub fn parse_toml_with(
     doc.to_scene_with(text, file, base, opts)
 }
 
+/// [`parse_toml_with`] of a file read through `budget`.
+pub(crate) fn parse_toml_in(
+    text: &str,
+    file: &str,
+    base: Option<&Path>,
+    opts: &LoadOptions,
+    budget: &Budget,
+) -> Result<Loaded, SceneError> {
+    let doc: SceneFile = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;
+    doc.to_scene_in(text, file, base, opts, budget)
+}
+
 fn toml_error(e: &toml::de::Error, text: &str, file: &str) -> SceneError {
     let span = e.span();
     let mut message = crate::error::plain_message(e.message().trim_end(), "table");
@@ -1663,6 +1676,21 @@ impl SceneFile {
         base: Option<&Path>,
         opts: &LoadOptions,
     ) -> Result<Loaded, SceneError> {
+        let budget = Budget::default();
+        budget.count_input(text.len() as u64);
+        self.to_scene_in(text, file, base, opts, &budget)
+    }
+
+    /// [`SceneFile::to_scene_with`] within `budget` (the scene file's own
+    /// bytes already counted).
+    fn to_scene_in(
+        &self,
+        text: &str,
+        file: &str,
+        base: Option<&Path>,
+        opts: &LoadOptions,
+        budget: &Budget,
+    ) -> Result<Loaded, SceneError> {
         let mut scene = self.native_scene(text, file)?;
         let mut loaded = Loaded {
             scene: scene.clone(),
@@ -1676,13 +1704,14 @@ impl SceneFile {
         // under a root holding its import's transform.
         let mut graph: Option<NodeGraph> = None;
         let mut imported_duration = 0.0f32;
-        // A file imported several times is read once, and its meshes are
-        // shared (instances of the two-level structure).
+        // A file imported several times (by any spelling of its path) is
+        // read once, and its meshes are shared (instances of the two-level
+        // structure).
         let mut cache = HashMap::new();
         for (i, import) in self.imports.iter().enumerate() {
             let at = |e: Invalid| e.into_error(file, text);
             let mut part = self
-                .import(i, import, base, &mut cache, &mut scene)
+                .import(i, import, base, &mut cache, budget, &mut scene)
                 .map_err(at)??;
             match part
                 .animation
@@ -1800,6 +1829,7 @@ impl SceneFile {
         import: &Spanned<ImportDesc>,
         base: Option<&Path>,
         cache: &mut HashMap<(std::path::PathBuf, crate::LightUnits), crate::Imported>,
+        budget: &Budget,
         scene: &mut Scene,
     ) -> R<Result<crate::import::Placed, SceneError>> {
         let d = import.get_ref();
@@ -1850,7 +1880,11 @@ impl SceneFile {
             );
         }
         let path = base.join(d.file.get_ref());
-        let part = match cache.get(&(path.clone(), options.light_units)) {
+        let cache_key = (
+            std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone()),
+            options.light_units,
+        );
+        let part = match cache.get(&cache_key) {
             Some(part) => {
                 // Warnings and notes were reported with the first placement.
                 let mut p = part.clone();
@@ -1858,9 +1892,9 @@ impl SceneFile {
                 p.notes.clear();
                 p
             }
-            None => match crate::load_part(&path, &options) {
+            None => match crate::load_part_in(&path, &options, budget) {
                 Ok(part) => {
-                    cache.insert((path.clone(), options.light_units), part.clone());
+                    cache.insert(cache_key, part.clone());
                     part
                 }
                 Err(e) => return Ok(Err(e)),

@@ -40,14 +40,30 @@ use lightmesh_core::shape::TriangleMesh;
 
 use crate::error::Location;
 use crate::import::{ImportOptions, Imported, resolve_inside};
+use crate::input::Budget;
 use crate::texture::read_texture;
-use crate::{SceneError, read_bytes};
+use crate::{SceneError, read_in};
 
 /// Loads an OBJ file and the MTL files it names.
 pub fn load_obj(path: &Path, opts: &ImportOptions) -> Result<Imported, SceneError> {
-    let bytes = read_bytes(path)?;
+    load_obj_in(path, opts, &Budget::default())
+}
+
+/// [`load_obj`] within the budget of the scene it is part of.
+pub(crate) fn load_obj_in(
+    path: &Path,
+    opts: &ImportOptions,
+    budget: &Budget,
+) -> Result<Imported, SceneError> {
+    let bytes = read_in(budget, path)?;
     let base = path.parent().unwrap_or(Path::new("."));
-    parse_obj(&bytes, &path.display().to_string(), Some(base), opts)
+    parse_obj_in(
+        &bytes,
+        &path.display().to_string(),
+        Some(base),
+        opts,
+        budget,
+    )
 }
 
 /// Counts the lines a reader hands out, so that an error can say where it
@@ -197,7 +213,19 @@ pub fn parse_obj(
     bytes: &[u8],
     file: &str,
     base: Option<&Path>,
+    opts: &ImportOptions,
+) -> Result<Imported, SceneError> {
+    let budget = Budget::default();
+    budget.count_input(bytes.len() as u64);
+    parse_obj_in(bytes, file, base, opts, &budget)
+}
+
+fn parse_obj_in(
+    bytes: &[u8],
+    file: &str,
+    base: Option<&Path>,
     _opts: &ImportOptions,
+    budget: &Budget,
 ) -> Result<Imported, SceneError> {
     let mut out = Imported::default();
     let text = normalize(bytes, file)?;
@@ -231,7 +259,7 @@ pub fn parse_obj(
             Ok(p) => p,
             Err(e) => return fail(e),
         };
-        let bytes = match read_bytes(&path) {
+        let bytes = match read_in(budget, &path) {
             Ok(b) => b,
             Err(e) => return fail(e.to_string()),
         };
@@ -270,7 +298,7 @@ pub fn parse_obj(
         .or_else(|| base.map(Path::to_path_buf));
     let mut ids: HashMap<usize, u32> = HashMap::new();
     for (mi, m) in materials.iter().enumerate() {
-        let material = convert_material(m, file, texture_base.as_deref(), &mut out)?;
+        let material = convert_material(m, file, texture_base.as_deref(), budget, &mut out)?;
         ids.insert(mi, out.materials.len() as u32);
         out.materials.push(material);
     }
@@ -336,14 +364,18 @@ pub fn parse_obj(
                 out.materials.len() as u32 - 1
             }),
         };
+        let mesh = TriangleMesh {
+            positions,
+            normals,
+            indices,
+            uvs,
+        };
+        budget
+            .charge_mesh(&mesh)
+            .map_err(|e| invalid(file, &element, e))?;
         out.objects.push(Object {
             name,
-            shape: Shape::Mesh(Arc::new(TriangleMesh {
-                positions,
-                normals,
-                indices,
-                uvs,
-            })),
+            shape: Shape::Mesh(Arc::new(mesh)),
             material,
             world_from_object: Affine3A::IDENTITY,
         });
@@ -359,6 +391,7 @@ fn convert_material(
     m: &tobj::Material,
     file: &str,
     base: Option<&Path>,
+    budget: &Budget,
     out: &mut Imported,
 ) -> Result<Material, SceneError> {
     let path = format!("materials ({})", m.name);
@@ -421,7 +454,7 @@ fn convert_material(
             };
             let p =
                 resolve_inside(base, &portable(name)).map_err(|e| invalid(file, &element, e))?;
-            let tex = read_texture(&p, name, [Wrap::Repeat; 2], Filter::Linear)
+            let tex = read_texture(budget, &p, name, [Wrap::Repeat; 2], Filter::Linear)
                 .map_err(|e| invalid(file, &element, e))?;
             Some(Arc::new(tex))
         }

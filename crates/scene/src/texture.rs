@@ -6,32 +6,58 @@ use std::path::Path;
 use lightmesh_core::glam::Vec3;
 use lightmesh_core::scene::{Filter, MAX_TEXTURE_SIDE, Texture, Wrap};
 
+use crate::input::{Budget, Decoded};
+
 /// Most texels of one texture (8192 x 8192), checked before decoding.
 pub const MAX_TEXELS: u64 = 1 << 26;
+
+/// Why an image was not decoded.
+pub enum DecodeError {
+    /// Its texels (the number given) exceed what the scene has left.
+    OverBudget(u64),
+    /// Not PNG or JPEG, too large, or corrupt: a message.
+    Other(String),
+}
 
 /// Decodes a PNG or JPEG image of sRGB colour into linear texels, refusing
 /// images over [`MAX_TEXTURE_SIDE`] a side or [`MAX_TEXELS`] in all before
 /// decoding them. Errors are messages for the caller to place.
 pub fn decode_srgb(bytes: &[u8]) -> Result<(u32, u32, Vec<Vec3>), String> {
+    decode_srgb_within(bytes, MAX_TEXELS).map_err(|e| match e {
+        DecodeError::OverBudget(n) => format!("{n} texels is more than the limit of {MAX_TEXELS}"),
+        DecodeError::Other(m) => m,
+    })
+}
+
+/// [`decode_srgb`], also refusing (before decoding) an image of more than
+/// `left` texels.
+pub fn decode_srgb_within(bytes: &[u8], left: u64) -> Result<(u32, u32, Vec<Vec3>), DecodeError> {
     use image::{DynamicImage, ImageDecoder, ImageFormat, ImageReader, Limits};
+    let other = |e: image::ImageError| DecodeError::Other(e.to_string());
     let mut reader = ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| DecodeError::Other(e.to_string()))?;
     if !matches!(reader.format(), Some(ImageFormat::Png | ImageFormat::Jpeg)) {
-        return Err("is neither PNG nor JPEG (the formats lightmesh reads)".into());
+        return Err(DecodeError::Other(
+            "is neither PNG nor JPEG (the formats lightmesh reads)".into(),
+        ));
     }
     let mut limits = Limits::default();
     limits.max_image_width = Some(MAX_TEXTURE_SIDE);
     limits.max_image_height = Some(MAX_TEXTURE_SIDE);
     reader.limits(limits);
-    let decoder = reader.into_decoder().map_err(|e| e.to_string())?;
+    let decoder = reader.into_decoder().map_err(other)?;
     let (w, h) = decoder.dimensions();
-    if w == 0 || h == 0 || w as u64 * h as u64 > MAX_TEXELS {
-        return Err(format!(
+    let n = w as u64 * h as u64;
+    if n == 0 || n > MAX_TEXELS {
+        return Err(DecodeError::Other(format!(
             "{w}x{h} texels is empty or more than the limit of {MAX_TEXELS}"
-        ));
+        )));
     }
-    let image = DynamicImage::from_decoder(decoder).map_err(|e| e.to_string())?;
+    if n > left {
+        return Err(DecodeError::OverBudget(n));
+    }
+    let image = DynamicImage::from_decoder(decoder).map_err(other)?;
     let srgb = |c: f32| {
         if c <= 0.04045 {
             c / 12.92
@@ -63,6 +89,19 @@ pub fn decode_srgb(bytes: &[u8]) -> Result<(u32, u32, Vec<Vec3>), String> {
     Ok((w, h, texels))
 }
 
+/// A texture of the decoded image `image` with its sampler's settings.
+pub fn texture(image: &Decoded, name: &str, wrap: [Wrap; 2], filter: Filter) -> Texture {
+    Texture {
+        name: name.to_string(),
+        width: image.width,
+        height: image.height,
+        texels: image.texels.clone(),
+        wrap_u: wrap[0],
+        wrap_v: wrap[1],
+        filter,
+    }
+}
+
 /// Decodes an image file's bytes (PNG or JPEG, told apart by their
 /// content) into a texture of sRGB-encoded colour made linear
 /// ([`decode_srgb`]).
@@ -73,29 +112,31 @@ pub fn decode_texture(
     filter: Filter,
 ) -> Result<Texture, String> {
     let (width, height, texels) = decode_srgb(bytes)?;
-    Ok(Texture {
-        name: name.to_string(),
+    let image = Decoded {
         width,
         height,
-        texels,
-        wrap_u: wrap[0],
-        wrap_v: wrap[1],
-        filter,
-    })
+        texels: texels.into(),
+    };
+    Ok(texture(&image, name, wrap, filter))
 }
 
-/// [`decode_texture`] of a file; a missing file says so.
-pub fn read_texture(
+/// The texture of an image file, read and decoded through the scene's
+/// `budget` (each distinct image once); a missing file says so.
+pub(crate) fn read_texture(
+    budget: &Budget,
     path: &Path,
     name: &str,
     wrap: [Wrap; 2],
     filter: Filter,
 ) -> Result<Texture, String> {
-    let bytes = std::fs::read(path).map_err(|e| match e.kind() {
+    let bytes = budget.read(path).map_err(|e| match e.kind() {
         std::io::ErrorKind::NotFound => format!("{}: file not found", path.display()),
         _ => format!("{}: cannot read the file: {e}", path.display()),
     })?;
-    decode_texture(&bytes, name, wrap, filter).map_err(|e| format!("{}: {e}", path.display()))
+    let image = budget
+        .image(&bytes)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(texture(&image, name, wrap, filter))
 }
 
 #[cfg(test)]
