@@ -457,6 +457,24 @@ impl Instance {
             .fold(Aabb::EMPTY, |b, (_, e)| b.union(*e));
     }
 
+    /// Equal for instances that are the same structure at the same
+    /// placement, bit for bit (see [`SceneAccel::rebuild_top`]).
+    fn coincidence_key(&self) -> (usize, [u32; 4], [u32; 12]) {
+        let shape = match &self.blas {
+            Blas::Mesh(m) => (Arc::as_ptr(m) as usize, [0; 4]),
+            Blas::Sphere(s) => (
+                0,
+                [s.center.x, s.center.y, s.center.z, s.radius].map(f32::to_bits),
+            ),
+        };
+        let place = self
+            .placement
+            .world_from_object
+            .to_cols_array()
+            .map(f32::to_bits);
+        (shape.0, shape.1, place)
+    }
+
     /// What the top level holds for this instance: each child of its BVH's root,
     /// with the child's box in world space, or the whole shape (`start` 0).
     /// Most segments that enter an instance's box miss every child of the root
@@ -642,18 +660,48 @@ pub fn build_blas(objects: &[Object]) -> Vec<Blas> {
         .collect()
 }
 
-/// The distinct meshes of `objects` (one per `Arc`, in first-use order) and,
-/// for each object, the index of its mesh among them (`None` for spheres).
+/// The distinct meshes of `objects` (in first-use order) and, for each
+/// object, the index of its mesh among them (`None` for spheres). Meshes are
+/// told apart by `Arc` and then by content: meshes equal in every array (an
+/// OBJ's groups drawn over one another, copies of one mesh in a file) share
+/// one entry, so one structure.
 pub fn distinct_meshes(objects: &[Object]) -> (Vec<Arc<TriangleMesh>>, Vec<Option<usize>>) {
-    let mut index_of: std::collections::HashMap<*const TriangleMesh, usize> = Default::default();
-    let mut meshes = Vec::new();
+    use std::collections::HashMap;
+    use std::hash::{Hash, Hasher};
+    let mut by_arc: HashMap<*const TriangleMesh, usize> = HashMap::new();
+    let mut by_content: HashMap<u64, Vec<usize>> = HashMap::new();
+    let mut meshes: Vec<Arc<TriangleMesh>> = Vec::new();
     let slots = objects
         .iter()
         .map(|o| match &o.shape {
-            Shape::Mesh(m) => Some(*index_of.entry(Arc::as_ptr(m)).or_insert_with(|| {
-                meshes.push(m.clone());
-                meshes.len() - 1
-            })),
+            Shape::Mesh(m) => {
+                if let Some(&i) = by_arc.get(&Arc::as_ptr(m)) {
+                    return Some(i);
+                }
+                let mut h = std::collections::hash_map::DefaultHasher::new();
+                let bits = |v: &[Vec3], h: &mut std::collections::hash_map::DefaultHasher| {
+                    v.len().hash(h);
+                    for p in v {
+                        p.to_array().map(f32::to_bits).hash(h);
+                    }
+                };
+                bits(&m.positions, &mut h);
+                m.indices.hash(&mut h);
+                if let Some(n) = &m.normals {
+                    bits(n, &mut h);
+                }
+                let same = by_content.entry(h.finish()).or_default();
+                let i = match same.iter().find(|&&i| *meshes[i] == **m) {
+                    Some(&i) => i,
+                    None => {
+                        meshes.push(m.clone());
+                        same.push(meshes.len() - 1);
+                        meshes.len() - 1
+                    }
+                };
+                by_arc.insert(Arc::as_ptr(m), i);
+                Some(i)
+            }
             Shape::Sphere(_) => None,
         })
         .collect();
@@ -684,10 +732,20 @@ impl SceneAccel {
     }
 
     /// Rebuilds the top level from the instances' current world bounds.
+    ///
+    /// An instance that coincides exactly with an earlier one (the same
+    /// bottom-level structure at the same placement, bit for bit) is left
+    /// out: every hit on it would be the same hit, at the same distance, as
+    /// on the earlier one. So n objects drawn over one another cost one per
+    /// ray, not n, and the first of them (in scene order) is the one seen.
     pub fn rebuild_top(&mut self) {
         let mut items = Vec::with_capacity(self.instances.len());
         let mut bounds = Vec::with_capacity(self.instances.len());
+        let mut seen = std::collections::HashSet::with_capacity(self.instances.len());
         for (i, inst) in self.instances.iter().enumerate() {
+            if !seen.insert(inst.coincidence_key()) {
+                continue;
+            }
             for (start, b) in inst.top_entries() {
                 items.push((i as u32, start));
                 bounds.push(b);
@@ -728,6 +786,12 @@ impl SceneAccel {
         self.top.bounds
     }
 
+    /// Entries of the top level (an instance's root children, or one per
+    /// sphere; coincident instances once), for tests and statistics.
+    pub fn top_len(&self) -> usize {
+        self.top_order.len()
+    }
+
     /// Validates both levels (see [`Bvh::validate`]) and that every triangle and
     /// instance sits in exactly one leaf.
     pub fn validate(&self) -> Result<(), String> {
@@ -737,13 +801,16 @@ impl SceneAccel {
                 seen[self.top_order[k as usize].0 as usize] += 1;
             }
         })?;
+        let mut keys = std::collections::HashSet::new();
         for (i, (inst, n)) in self.instances.iter().zip(&seen).enumerate() {
             // One entry per child of the root (or one for a sphere); the build
-            // leaves out entries whose bounds are empty or not finite.
+            // leaves out entries whose bounds are empty or not finite, and
+            // instances that coincide with an earlier one.
+            let first = keys.insert(inst.coincidence_key());
             let expected = inst
                 .top_entries()
                 .iter()
-                .filter(|(_, b)| !b.is_empty() && b.min.is_finite() && b.max.is_finite())
+                .filter(|(_, b)| first && !b.is_empty() && b.min.is_finite() && b.max.is_finite())
                 .count() as u32;
             if *n != expected {
                 return Err(format!(

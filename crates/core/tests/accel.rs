@@ -303,6 +303,67 @@ fn random_triangle_soups_match_brute_force() {
     }
 }
 
+/// Objects drawn over one another (an OBJ's groups on the same vertices,
+/// duplicated objects): meshes equal in content share one structure, and
+/// instances that coincide bit for bit enter the top level once, the first
+/// in scene order being the one hit; n of them cost one per ray, not n.
+#[test]
+fn coincident_objects_enter_the_top_level_once() {
+    let n = 2000;
+    let square = || {
+        Arc::new(quad(
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(-1.0, 1.0, 0.0),
+        ))
+    };
+    let lift = Affine3A::from_translation(Vec3::new(0.0, 0.0, 0.5));
+    let mut objects: Vec<Object> = (0..n)
+        // A mesh of its own each (as an OBJ's groups are), equal in content.
+        .map(|i| mesh_object(&format!("g{i}"), &square(), 0, Affine3A::IDENTITY))
+        .collect();
+    // Not coincident: the same mesh elsewhere, and a sphere twice.
+    objects.push(mesh_object("lifted", &square(), 0, lift));
+    objects.push(sphere_object(
+        "s",
+        Vec3::new(3.0, 0.0, 0.0),
+        0.5,
+        0,
+        Affine3A::IDENTITY,
+    ));
+    objects.push(sphere_object(
+        "s again",
+        Vec3::new(3.0, 0.0, 0.0),
+        0.5,
+        0,
+        Affine3A::IDENTITY,
+    ));
+    let scene = geometry_scene(objects);
+    let (meshes, _) = lightmesh_core::accel::distinct_meshes(&scene.objects);
+    assert_eq!(meshes.len(), 1, "equal meshes share one structure");
+    let accel = SceneAccel::build(&scene);
+    accel.validate().unwrap();
+    let single = SceneAccel::build(&geometry_scene(scene.objects[..1].to_vec()));
+    // The stack of n squares once, the lifted square, one sphere.
+    assert_eq!(accel.top_len(), 2 * single.top_len() + 1);
+
+    let down = Ray::new(Vec3::new(0.2, 0.3, 5.0), Vec3::NEG_Z);
+    let hit = accel.intersect(&down, f32::INFINITY).unwrap();
+    assert_eq!(hit.instance, n as u32, "the lifted square is nearer");
+    let up = Ray::new(Vec3::new(0.2, 0.3, -5.0), Vec3::Z);
+    let hit = accel.intersect(&up, f32::INFINITY).unwrap();
+    assert_eq!(hit.instance, 0, "the first of the stack is the one seen");
+    let side = Ray::new(Vec3::new(3.0, 0.0, 5.0), Vec3::NEG_Z);
+    assert_eq!(
+        accel.intersect(&side, f32::INFINITY).unwrap().instance,
+        n as u32 + 1
+    );
+    let mut rng = Rng::new(12);
+    let rays = rays_for(&scene, &mut rng, 300);
+    check_all("coincident squares", &scene, &rays);
+}
+
 #[test]
 fn long_slivers_match_brute_force() {
     // Needle-like triangles: huge boxes around tiny areas.
