@@ -2135,8 +2135,18 @@ impl Builder {
                 format!("{} radians is not in (0, pi)", p.yfov),
             ));
         }
+        // An aspect whose image would be under a pixel or over the largest
+        // side at the default width is out of any renderable range.
+        let sides = |a: f32| (1.0..=MAX_IMAGE_SIDE as f32).contains(&(DEFAULT_WIDTH as f32 / a));
         let aspect = match p.aspect_ratio {
-            Some(a) if a.is_finite() && a > 0.0 => a,
+            Some(a) if a.is_finite() && a > 0.0 && sides(a) => a,
+            Some(a) if a.is_finite() && a > 0.0 => {
+                self.out.warn(format!(
+                    "{path}.perspective.aspectRatio: {a} would make a {DEFAULT_WIDTH}-pixel-wide image {} pixels high, outside 1..={MAX_IMAGE_SIDE}: 4:3 used",
+                    DEFAULT_WIDTH as f32 / a
+                ));
+                4.0 / 3.0
+            }
             _ => {
                 self.out.notes.push(format!(
                     "camera {name:?}: no valid aspectRatio, 4:3 assumed"

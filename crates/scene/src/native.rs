@@ -1253,6 +1253,38 @@ fn animation(a: &Spanned<AnimationDesc>, scene: &Scene) -> R<Animation> {
             let v = crate::error::to_f32x3(v.0)
                 .map_err(|m| Invalid::new(p(&format!("values[{k}]")), m).at(t.values.span()))?;
             let v = Vec3::from_array(v);
+            // What the static value may not be, a key may not be either.
+            let what = match target {
+                Target::LightIntensity(_) if v.x < 0.0 => Some("a light's intensity"),
+                Target::LightColor(_) if v.min_element() < 0.0 => Some("a light's colour"),
+                Target::MaterialAlbedo(_) if v.min_element() < 0.0 => Some("an albedo"),
+                Target::MaterialKs(_) | Target::MaterialKr(_) | Target::MaterialN(_)
+                    if v.x < 0.0 =>
+                {
+                    Some("a material's ks, kr or n")
+                }
+                Target::CameraHfov if !(v.x > 0.0 && v.x < 180.0) => {
+                    return Err(Invalid::new(
+                        p(&format!("values[{k}]")),
+                        format!("{} degrees is not in (0, 180)", fmt_num(v.x as f64)),
+                    )
+                    .at(t.values.span()));
+                }
+                _ => None,
+            };
+            if let Some(what) = what {
+                let shown = match target {
+                    Target::LightColor(_) | Target::MaterialAlbedo(_) => {
+                        fmt3(v.as_dvec3().to_array())
+                    }
+                    _ => fmt_num(v.x as f64),
+                };
+                return Err(Invalid::new(
+                    p(&format!("values[{k}]")),
+                    format!("{shown} is negative, which {what} may not be"),
+                )
+                .at(t.values.span()));
+            }
             values.push(if target.is_rotation() {
                 let r = v * (std::f32::consts::PI / 180.0);
                 Value::Rotation(

@@ -147,6 +147,8 @@ fn normalize(bytes: &[u8], file: &str) -> Result<String, SceneError> {
 /// (an error, with their line), and points and lines (warned about).
 fn prescan(text: &str, file: &str, out: &mut Imported) -> Result<(), SceneError> {
     let (mut points, mut lines) = (0usize, 0usize);
+    // Faces of fewer than 3 vertices: how many, and the first one's line.
+    let (mut short, mut first_short) = (0usize, 0usize);
     let total = text.lines().filter(|l| l.starts_with("v ")).count() as i64;
     let mut so_far = 0i64;
     for (i, line) in text.lines().enumerate() {
@@ -154,6 +156,12 @@ fn prescan(text: &str, file: &str, out: &mut Imported) -> Result<(), SceneError>
         let first = words.next();
         if first == Some("v") {
             so_far += 1;
+        }
+        if first == Some("f") && words.clone().count() < 3 {
+            short += 1;
+            if short == 1 {
+                first_short = i + 1;
+            }
         }
         if first == Some("f") {
             // Vertex references: `i`, `i/t`, `i//n`, `i/t/n`; negative ones
@@ -197,6 +205,15 @@ fn prescan(text: &str, file: &str, out: &mut Imported) -> Result<(), SceneError>
     if points + lines > 0 {
         out.warn(format!(
             "points and lines: {points} `p` and {lines} `l` elements ignored (only faces are rendered)"
+        ));
+    }
+    if short > 0 {
+        let others = match short {
+            1 => String::new(),
+            n => format!(" and {} more", n - 1),
+        };
+        out.warn(format!(
+            "faces of fewer than 3 vertices (line {first_short}{others}): dropped"
         ));
     }
     Ok(())

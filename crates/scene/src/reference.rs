@@ -43,12 +43,48 @@ pub struct ReferenceScene {
     pub camera: ReferenceCamera,
     pub background: [f64; 3],
     pub max_depth: u32,
+    /// By name; a name given twice is refused (JSON allows it, and the
+    /// later would silently win).
+    #[serde(deserialize_with = "unique_keys")]
     pub materials: BTreeMap<String, ReferenceMaterial>,
     pub objects: Vec<ReferenceObject>,
     pub lights: Vec<ReferenceLight>,
     /// May be left out (no soft-shadow ground truth).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub soft_light_radius: Option<f64>,
+}
+
+/// A JSON object as a map, refusing a key given twice (serde's maps keep the
+/// last silently).
+fn unique_keys<'de, D, V>(d: D) -> Result<BTreeMap<String, V>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    V: Deserialize<'de>,
+{
+    struct Unique<V>(std::marker::PhantomData<V>);
+    impl<'de, V: Deserialize<'de>> serde::de::Visitor<'de> for Unique<V> {
+        type Value = BTreeMap<String, V>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("an object")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut a: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut map = BTreeMap::new();
+            while let Some(k) = a.next_key::<String>()? {
+                if map.contains_key(&k) {
+                    return Err(serde::de::Error::custom(format!(
+                        "{k:?} is given twice (names must be unique)"
+                    )));
+                }
+                let v = a.next_value()?;
+                map.insert(k, v);
+            }
+            Ok(map)
+        }
+    }
+    d.deserialize_map(Unique(std::marker::PhantomData))
 }
 
 /// The pinhole camera; `hfov_deg` is the horizontal field of view.
