@@ -203,3 +203,62 @@ fn names_with_control_characters_are_escaped_in_summaries() {
         );
     }
 }
+
+/// `diff`'s image loading on mutated files (a bounded, deterministic fuzz
+/// that runs on every `cargo test`; docs/FUZZING.md): bytes of a small EXR
+/// and PNG overwritten or the file cut short, each compared with the
+/// original. Every run ends with metrics or a clear error naming the file,
+/// never a panic or an abort.
+#[test]
+fn mutated_images_never_panic_diff() {
+    let dir = TempDir::new("diff-mutated");
+    for f in ["a.exr", "a.png"] {
+        assert_success(&dir.run(&["render", "base", "--width", "8", "-o", f]));
+    }
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        // xorshift64*: enough to spread the mutations.
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        state.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    };
+    let (mut read, mut refused) = (0, 0);
+    for ext in ["exr", "png"] {
+        let original = fs::read(dir.path(&format!("a.{ext}"))).unwrap();
+        for m in 0..120 {
+            let mut b = original.clone();
+            if m % 10 == 9 {
+                b.truncate(next() as usize % b.len());
+            } else {
+                // The headers hold what a loader trusts: two in three there.
+                let span = if m % 3 == 0 {
+                    b.len()
+                } else {
+                    b.len().min(400)
+                };
+                for _ in 0..1 + m % 4 {
+                    let at = next() as usize % span;
+                    b[at] = match next() % 3 {
+                        0 => b[at] ^ (1 << (next() % 8)),
+                        1 => 0xff,
+                        _ => next() as u8,
+                    };
+                }
+            }
+            let name = format!("m.{ext}");
+            fs::write(dir.path(&name), &b).unwrap();
+            let o = dir.run(&["diff", &format!("a.{ext}"), &name]);
+            let err = stderr(&o);
+            assert!(!err.contains("panicked"), "{ext} mutation {m}: {err}");
+            match o.status.code() {
+                Some(0) => read += 1,
+                Some(2) if err.contains(&name) => refused += 1,
+                c => panic!("{ext} mutation {m}: exit {c:?}: {err}"),
+            }
+        }
+    }
+    eprintln!("{read} mutated images read, {refused} refused");
+    // Both outcomes happen: the mutations reach past the checks.
+    assert!(read > 0 && refused > 0, "{read} read, {refused} refused");
+}
