@@ -667,7 +667,6 @@ pub fn build_blas(objects: &[Object]) -> Vec<Blas> {
 /// one entry, so one structure.
 pub fn distinct_meshes(objects: &[Object]) -> (Vec<Arc<TriangleMesh>>, Vec<Option<usize>>) {
     use std::collections::HashMap;
-    use std::hash::{Hash, Hasher};
     let mut by_arc: HashMap<*const TriangleMesh, usize> = HashMap::new();
     let mut by_content: HashMap<u64, Vec<usize>> = HashMap::new();
     let mut meshes: Vec<Arc<TriangleMesh>> = Vec::new();
@@ -678,19 +677,7 @@ pub fn distinct_meshes(objects: &[Object]) -> (Vec<Arc<TriangleMesh>>, Vec<Optio
                 if let Some(&i) = by_arc.get(&Arc::as_ptr(m)) {
                     return Some(i);
                 }
-                let mut h = std::collections::hash_map::DefaultHasher::new();
-                let bits = |v: &[Vec3], h: &mut std::collections::hash_map::DefaultHasher| {
-                    v.len().hash(h);
-                    for p in v {
-                        p.to_array().map(f32::to_bits).hash(h);
-                    }
-                };
-                bits(&m.positions, &mut h);
-                m.indices.hash(&mut h);
-                if let Some(n) = &m.normals {
-                    bits(n, &mut h);
-                }
-                let same = by_content.entry(h.finish()).or_default();
+                let same = by_content.entry(m.content_hash()).or_default();
                 let i = match same.iter().find(|&&i| *meshes[i] == **m) {
                     Some(&i) => i,
                     None => {

@@ -72,6 +72,32 @@ pub enum Target {
 }
 
 impl Target {
+    /// Whether `v` is a value this target may take: what a static value
+    /// may not be (a negative intensity, colour, albedo, `ks`, `n` or `kr`,
+    /// a field of view outside (0, 180) degrees), a key may not be either.
+    /// The error is a message for the caller to place.
+    pub fn check(self, v: Vec3) -> Result<(), String> {
+        let what = match self {
+            Target::LightIntensity(_) if v.x < 0.0 => "a light's intensity",
+            Target::LightColor(_) if v.min_element() < 0.0 => "a light's colour",
+            Target::MaterialAlbedo(_) if v.min_element() < 0.0 => "an albedo",
+            Target::MaterialKs(_) | Target::MaterialKr(_) | Target::MaterialN(_) if v.x < 0.0 => {
+                "a material's ks, kr or n"
+            }
+            Target::CameraHfov if !(v.x > 0.0 && v.x < 180.0) => {
+                return Err(format!("{} degrees is not in (0, 180)", v.x));
+            }
+            _ => return Ok(()),
+        };
+        let shown = match self {
+            Target::LightColor(_) | Target::MaterialAlbedo(_) => {
+                format!("[{}, {}, {}]", v.x, v.y, v.z)
+            }
+            _ => v.x.to_string(),
+        };
+        Err(format!("{shown} is negative, which {what} may not be"))
+    }
+
     /// Rotations take quaternion values; everything else vectors (scalars
     /// in `x`).
     pub fn is_rotation(self) -> bool {

@@ -17,6 +17,25 @@ pub struct TriangleMesh {
 }
 
 impl TriangleMesh {
+    /// A hash of the positions, triangles and normals, bit for bit: equal
+    /// meshes hash equal (what [`crate::accel::distinct_meshes`] merges).
+    pub fn content_hash(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        let mut bits = |v: &[Vec3]| {
+            v.len().hash(&mut h);
+            for p in v {
+                p.to_array().map(f32::to_bits).hash(&mut h);
+            }
+        };
+        bits(&self.positions);
+        if let Some(n) = &self.normals {
+            bits(n);
+        }
+        self.indices.hash(&mut h);
+        h.finish()
+    }
+
     pub fn new(positions: Vec<Vec3>, indices: Vec<[u32; 3]>) -> Self {
         Self {
             positions,

@@ -178,9 +178,7 @@ pub fn parse_gltf(
     base: Option<&Path>,
     opts: &ImportOptions,
 ) -> Result<Imported, SceneError> {
-    let budget = Budget::default();
-    budget.count_input(bytes.len() as u64);
-    parse_gltf_in(bytes, file, base, opts, &budget)
+    parse_gltf_in(bytes, file, base, opts, &Budget::of_bytes(bytes.len()))
 }
 
 fn parse_gltf_in(

@@ -132,6 +132,14 @@ impl Budget {
         Ok(bytes)
     }
 
+    /// A budget for a scene given in memory, `bytes` long (a buffer parsed
+    /// rather than a file read).
+    pub fn of_bytes(bytes: usize) -> Self {
+        let b = Self::default();
+        b.count_input(bytes as u64);
+        b
+    }
+
     /// Counts bytes given in memory (a file parsed from a buffer).
     pub fn count_input(&self, bytes: u64) {
         self.input.set(self.input.get().saturating_add(bytes));

@@ -907,8 +907,7 @@ pub fn parse_toml_with(
     base: Option<&Path>,
     opts: &LoadOptions,
 ) -> Result<Loaded, SceneError> {
-    let doc: SceneFile = toml::from_str(text).map_err(|e| toml_error(&e, text, file))?;
-    doc.to_scene_with(text, file, base, opts)
+    parse_toml_in(text, file, base, opts, &Budget::of_bytes(text.len()))
 }
 
 /// [`parse_toml_with`] of a file read through `budget`.
@@ -1253,38 +1252,9 @@ fn animation(a: &Spanned<AnimationDesc>, scene: &Scene) -> R<Animation> {
             let v = crate::error::to_f32x3(v.0)
                 .map_err(|m| Invalid::new(p(&format!("values[{k}]")), m).at(t.values.span()))?;
             let v = Vec3::from_array(v);
-            // What the static value may not be, a key may not be either.
-            let what = match target {
-                Target::LightIntensity(_) if v.x < 0.0 => Some("a light's intensity"),
-                Target::LightColor(_) if v.min_element() < 0.0 => Some("a light's colour"),
-                Target::MaterialAlbedo(_) if v.min_element() < 0.0 => Some("an albedo"),
-                Target::MaterialKs(_) | Target::MaterialKr(_) | Target::MaterialN(_)
-                    if v.x < 0.0 =>
-                {
-                    Some("a material's ks, kr or n")
-                }
-                Target::CameraHfov if !(v.x > 0.0 && v.x < 180.0) => {
-                    return Err(Invalid::new(
-                        p(&format!("values[{k}]")),
-                        format!("{} degrees is not in (0, 180)", fmt_num(v.x as f64)),
-                    )
-                    .at(t.values.span()));
-                }
-                _ => None,
-            };
-            if let Some(what) = what {
-                let shown = match target {
-                    Target::LightColor(_) | Target::MaterialAlbedo(_) => {
-                        fmt3(v.as_dvec3().to_array())
-                    }
-                    _ => fmt_num(v.x as f64),
-                };
-                return Err(Invalid::new(
-                    p(&format!("values[{k}]")),
-                    format!("{shown} is negative, which {what} may not be"),
-                )
-                .at(t.values.span()));
-            }
+            target
+                .check(v)
+                .map_err(|m| Invalid::new(p(&format!("values[{k}]")), m).at(t.values.span()))?;
             values.push(if target.is_rotation() {
                 let r = v * (std::f32::consts::PI / 180.0);
                 Value::Rotation(
@@ -1708,9 +1678,7 @@ impl SceneFile {
         base: Option<&Path>,
         opts: &LoadOptions,
     ) -> Result<Loaded, SceneError> {
-        let budget = Budget::default();
-        budget.count_input(text.len() as u64);
-        self.to_scene_in(text, file, base, opts, &budget)
+        self.to_scene_in(text, file, base, opts, &Budget::of_bytes(text.len()))
     }
 
     /// [`SceneFile::to_scene_with`] within `budget` (the scene file's own

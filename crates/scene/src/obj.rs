@@ -232,9 +232,7 @@ pub fn parse_obj(
     base: Option<&Path>,
     opts: &ImportOptions,
 ) -> Result<Imported, SceneError> {
-    let budget = Budget::default();
-    budget.count_input(bytes.len() as u64);
-    parse_obj_in(bytes, file, base, opts, &budget)
+    parse_obj_in(bytes, file, base, opts, &Budget::of_bytes(bytes.len()))
 }
 
 fn parse_obj_in(
