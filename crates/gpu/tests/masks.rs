@@ -2,7 +2,8 @@
 //! reference scenes. The GPU fills whole bricks, so it computes more light
 //! points than the CPU's LMM1 looks up (those under the ground or inside
 //! objects too, which no shading point uses): on the points the CPU computed
-//! for the same image the masks agree at least 99% of the time; over every
+//! for the same image the masks agree at least 99% of the time (98% on `many`
+//! at 1024-texel faces); over every
 //! filled point the agreement is reported; and everywhere, every bit that
 //! differs is one a depth map cannot resolve: the scene's depth, traced from
 //! the light through the texel the GPU read and its eight neighbours,
@@ -157,7 +158,8 @@ fn compare(name: &str, scene: &Scene, res: u32) -> Option<Agreement> {
     })
 }
 
-fn assert_agree(name: &str, res: u32) {
+/// At least `share` of the masks of the points the CPU computed agree.
+fn assert_agree(name: &str, res: u32, share: f64) {
     if let Some(a) = compare(name, &without_mirrors(name), res) {
         assert!(
             a.points > 1000,
@@ -165,7 +167,7 @@ fn assert_agree(name: &str, res: u32) {
             a.points
         );
         assert!(
-            a.agree as f64 >= 0.99 * a.points as f64,
+            a.agree as f64 >= share * a.points as f64,
             "{name}: {} of {} masks agree",
             a.agree,
             a.points
@@ -198,15 +200,18 @@ fn seventy_light_masks_agree_with_the_cpu_bit_by_bit() {
 
 #[test]
 fn base_masks_agree_with_the_cpu() {
-    assert_agree("base", 512);
+    assert_agree("base", 512, 0.99);
 }
 
+/// `many`'s masks agree on 98.4 % of the points at 1024-texel faces and on
+/// 99.3 % at 2048 (every differing bit within a texel at both); 2048 took
+/// 107 s of CI on lavapipe, 1024 takes 27.
 #[test]
 fn many_masks_agree_with_the_cpu() {
-    assert_agree("many", 2048);
+    assert_agree("many", 1024, 0.98);
 }
 
 #[test]
 fn leaves_masks_agree_with_the_cpu() {
-    assert_agree("leaves", 1024);
+    assert_agree("leaves", 1024, 0.99);
 }
