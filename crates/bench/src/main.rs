@@ -12,9 +12,10 @@
 //! measures criterion (*) of the paper: the cost of an occlusion test against
 //! the segment's length. `methods` renders each scene with RRTA, LMM and LMM1
 //! in turn on the same BVH and prints times, ratios, the light mesh's
-//! statistics and where LMM's time goes. `gpu` renders LMM1 on the GPU
-//! (`lightmesh-gpu`, the mesh refilled every frame) and prints each phase's
-//! time and frames per second.
+//! statistics and where LMM's time goes. `gpu` renders LMM1 (the mesh
+//! refilled every frame) and RRTA (rays through the BVH) on the GPU
+//! (`lightmesh-gpu`) and prints each phase's time, frames per second and
+//! RRTA's rays per second.
 
 #[cfg(feature = "embree")]
 mod embree;
@@ -110,6 +111,12 @@ enum Cmd {
         /// Built-in scenes, comma-separated.
         #[arg(long, default_value = "base,many,street")]
         scenes: String,
+        /// Methods, comma-separated: lmm1 (depth maps fill the light mesh), lmm1-rays
+        /// (the masks by shadow segments through the BVH), rrta (rays through the BVH;
+        /// its Mrays/s counts the rays the CPU's RRTA traces for the same image, over
+        /// the GPU time).
+        #[arg(long, default_value = "lmm1,lmm1-rays,rrta")]
+        methods: String,
         /// Light counts: `street` gets that many street lamps, other scenes a ring of lights.
         #[arg(long, default_value = "1,8,32,128")]
         lights: String,
@@ -158,11 +165,12 @@ fn main() {
         } => animate(&scene, width, height, frames, method, threads),
         Cmd::Gpu {
             scenes,
+            methods,
             lights,
             sizes,
             cube,
             frames,
-        } => gpu::run(&scenes, &lights, &sizes, cube, frames),
+        } => gpu::run(&scenes, &methods, &lights, &sizes, cube, frames),
     }
 }
 

@@ -8,6 +8,8 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use lightmesh_core::animation::{Animation, FrameStats, Sequence, Target};
+use lightmesh_core::film::Film;
+use lightmesh_core::scene::Scene;
 use serde::Serialize;
 
 use crate::{CliError, LoadArgs, ShadeArgs, input, output, thread_pool};
@@ -49,9 +51,8 @@ pub struct AnimateArgs {
     shade: ShadeArgs,
     #[command(flatten)]
     develop: crate::args::DevelopArgs,
-    /// Only `cpu` so far: the GPU path is the subject of its own issue.
-    #[arg(long, default_value = "cpu")]
-    device: String,
+    #[command(flatten)]
+    gpu: crate::args::GpuArgs,
     /// Worker threads (default: all cores). The frames are the same for any count.
     #[arg(long)]
     threads: Option<usize>,
@@ -188,13 +189,14 @@ fn keep_tracks(animation: &mut Animation, spec: &str) -> Result<(), String> {
     Ok(())
 }
 
-pub fn run(args: AnimateArgs) -> Result<(), CliError> {
-    if args.device != "cpu" {
-        return Err(input(format!(
-            "--device {}: only `cpu` renders animations so far (the GPU light mesh is not built yet)",
-            args.device
-        )));
+impl AnimateArgs {
+    /// Whether `--device gpu` was asked for.
+    pub(crate) fn on_gpu(&self) -> bool {
+        self.gpu.on_gpu()
     }
+}
+
+pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     let t_start = Instant::now();
     let pool = thread_pool(args.threads)?;
     args.develop.check()?;
@@ -241,8 +243,17 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     if let Some(spec) = &args.tracks {
         keep_tracks(&mut animation, spec).map_err(input)?;
     }
-    let (settings, notes) = args.shade.apply(&mut base, &args.scene, false)?;
+    let on_gpu = args.gpu.on_gpu();
+    let (settings, notes) = args.shade.apply(&mut base, &args.scene, on_gpu)?;
     crate::print_notes(&notes, args.quiet);
+    args.gpu.warn_unused();
+    // On the GPU every frame is rendered alone (its light mesh filled from
+    // scratch; the BVH's top level follows the moved objects).
+    let mut gpu = if on_gpu {
+        Some(args.gpu.renderer(&base, &settings, &args.scene)?)
+    } else {
+        None
+    };
     let (width, height, method, spp) = (
         settings.width,
         settings.height,
@@ -327,28 +338,41 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
                 CliError::Other(anyhow::anyhow!("cannot create {}: {e}", dir.display()))
             })?;
         }
-        let rows = AtomicUsize::new(0);
-        let (mut film, fs) = pool
-            .install(|| sequence.render(f, &rows))
-            .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+        let (mut film, fs) = match gpu.as_mut() {
+            Some(renderer) => gpu_frame(renderer, &base, &animation, f, width, height)?,
+            None => {
+                let rows = AtomicUsize::new(0);
+                pool.install(|| sequence.render(f, &rows))
+                    .map_err(|e| input(format!("{}: {e}", args.scene)))?
+            }
+        };
         let t = Instant::now();
         args.develop.write(&mut film, &path, base.background)?;
         let write_seconds = t.elapsed().as_secs_f64();
         if !args.quiet {
-            let line = format!(
-                "frame {f:>4} ({:6.3} s): render {:.3} s, top level {:.4} s, mesh update {:.4} s; masks reused {} ({} with {} bits retraced), dropped {} ({:.1}%), traced {}; wrote {}",
-                fs.time,
-                fs.render_seconds,
-                fs.accel_seconds,
-                fs.mesh_update_seconds,
-                fs.masks_reused,
-                fs.masks_retraced,
-                fs.bits_retraced,
-                fs.masks_invalidated,
-                100.0 * fs.invalidated_share,
-                fs.masks_computed,
-                path.display()
-            );
+            let line = if gpu.is_some() {
+                format!(
+                    "frame {f:>4} ({:6.3} s): gpu {:.3} s; wrote {}",
+                    fs.time,
+                    fs.render_seconds,
+                    path.display()
+                )
+            } else {
+                format!(
+                    "frame {f:>4} ({:6.3} s): render {:.3} s, top level {:.4} s, mesh update {:.4} s; masks reused {} ({} with {} bits retraced), dropped {} ({:.1}%), traced {}; wrote {}",
+                    fs.time,
+                    fs.render_seconds,
+                    fs.accel_seconds,
+                    fs.mesh_update_seconds,
+                    fs.masks_reused,
+                    fs.masks_retraced,
+                    fs.bits_retraced,
+                    fs.masks_invalidated,
+                    100.0 * fs.invalidated_share,
+                    fs.masks_computed,
+                    path.display()
+                )
+            };
             // A hidden bar (stderr not a terminal: a cluster job's log)
             // prints nothing: the line goes to stderr itself.
             if bar.is_hidden() {
@@ -402,6 +426,31 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         output::write_text(s, &(json + "\n"))?;
     }
     Ok(())
+}
+
+/// Frame `f` of `animation` on the GPU, rendered alone.
+fn gpu_frame(
+    renderer: &mut lightmesh_gpu::GpuRenderer,
+    base: &Scene,
+    animation: &Animation,
+    f: u32,
+    width: u32,
+    height: u32,
+) -> Result<(Film, FrameStats), CliError> {
+    let time = animation.time(f);
+    let scene = animation.scene_at(base, time);
+    let (film, t) = renderer
+        .render(&scene, width, height)
+        .map_err(|e| CliError::Other(anyhow::anyhow!("frame {f}: {e}")))?;
+    Ok((
+        film,
+        FrameStats {
+            frame: f,
+            time,
+            render_seconds: t.total,
+            ..Default::default()
+        },
+    ))
 }
 
 /// Where `animate` keeps the settings its frames of `pattern` were rendered

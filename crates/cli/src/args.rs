@@ -372,6 +372,101 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, C
     b.build().map_err(|e| CliError::Other(e.into()))
 }
 
+/// Where a render runs, and the GPU's settings (`render` and `animate`).
+#[derive(Args, Clone, Debug)]
+pub(crate) struct GpuArgs {
+    /// Where to render: cpu (every method), or gpu (a Vulkan device through wgpu): lmm1
+    /// (depth cube maps or rays fill the light mesh) or rrta (rays through the BVH); both
+    /// follow mirrors.
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
+    pub(crate) device: String,
+    /// --device gpu: side of each depth cube-map face, in texels (default 1024).
+    #[arg(long)]
+    pub(crate) cube_resolution: Option<u32>,
+    /// --device gpu --method lmm1: where the masks come from: depth-maps (the paper's
+    /// cube maps: fast on a GPU, within a texel of the CPU's) or rays (shadow segments
+    /// through the BVH: the CPU's masks bit for bit).
+    #[arg(long, value_parser = ["depth-maps", "rays"])]
+    pub(crate) gpu_masks: Option<String>,
+}
+
+impl GpuArgs {
+    /// Whether `--device gpu` was asked for.
+    pub(crate) fn on_gpu(&self) -> bool {
+        self.device == "gpu"
+    }
+
+    /// Warnings for the GPU flags given with `--device cpu`.
+    pub(crate) fn warn_unused(&self) {
+        if self.on_gpu() {
+            return;
+        }
+        if self.cube_resolution.is_some() {
+            eprintln!("warning: --cube-resolution has no effect with --device cpu");
+        }
+        if self.gpu_masks.is_some() {
+            eprintln!("warning: --gpu-masks has no effect with --device cpu");
+        }
+    }
+
+    /// The GPU renderer for `scene` with `settings` (LMM1 or RRTA, one
+    /// sample per pixel), its notes printed; errors name `path`.
+    pub(crate) fn renderer(
+        &self,
+        scene: &Scene,
+        settings: &RenderSettings,
+        path: &str,
+    ) -> Result<lightmesh_gpu::GpuRenderer, CliError> {
+        let method = match settings.method {
+            Method::Lmm1 => lightmesh_gpu::GpuMethod::Lmm1,
+            Method::Rrta => lightmesh_gpu::GpuMethod::Rrta,
+            other => {
+                return Err(input(format!(
+                    "--device gpu renders --method lmm1 or rrta (asked for {other}); use \
+                     --device cpu for the others"
+                )));
+            }
+        };
+        if settings.spp != 1 {
+            return Err(input(format!(
+                "--device gpu traces one ray per pixel centre (asked for --spp {})",
+                settings.spp
+            )));
+        }
+        let cube_resolution = self
+            .cube_resolution
+            .unwrap_or(lightmesh_gpu::GpuSettings::default().cube_resolution);
+        if cube_resolution == 0 || cube_resolution > 16_384 {
+            return Err(input(format!(
+                "--cube-resolution: {cube_resolution} is not in 1..=16384"
+            )));
+        }
+        for n in lightmesh_gpu::notes(scene, method) {
+            eprintln!("note: {n}");
+        }
+        let masks = match self.gpu_masks.as_deref() {
+            Some("rays") => lightmesh_gpu::Masks::Rays,
+            _ => lightmesh_gpu::Masks::DepthMaps,
+        };
+        if self.gpu_masks.is_some() && method == lightmesh_gpu::GpuMethod::Rrta {
+            eprintln!("warning: --gpu-masks has no effect with --method rrta (no light mesh)");
+        }
+        let gpu_settings = lightmesh_gpu::GpuSettings {
+            method,
+            masks,
+            cube_resolution,
+            ..Default::default()
+        };
+        lightmesh_gpu::GpuRenderer::new(scene, gpu_settings).map_err(|e| match e {
+            lightmesh_gpu::GpuError::Scene(v) => input(format!("{path}: {v}")),
+            lightmesh_gpu::GpuError::Unsupported(_) | lightmesh_gpu::GpuError::TooLarge(_) => {
+                input(format!("{path}: {e}"))
+            }
+            other => CliError::Other(anyhow::anyhow!("{other}")),
+        })
+    }
+}
+
 /// How the rendered radiance is developed into the output image.
 #[derive(Args, Clone, Copy, Debug)]
 pub(crate) struct DevelopArgs {

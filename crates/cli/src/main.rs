@@ -173,7 +173,8 @@ fn main() -> ExitCode {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
-    if matches!(&cli.command, Command::Render(a) if a.device == "gpu")
+    if matches!(&cli.command, Command::Render(a) if a.gpu.on_gpu())
+        || matches!(&cli.command, Command::Animate(a) if a.on_gpu())
         || matches!(&cli.command, Command::View(_))
     {
         private_runtime_dir();

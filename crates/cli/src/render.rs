@@ -13,7 +13,7 @@ use lightmesh_core::lightmesh::Lattice;
 use lightmesh_core::prelude::*;
 use serde::Serialize;
 
-use crate::args::{DevelopArgs, LoadArgs, ShadeArgs, thread_pool};
+use crate::args::{DevelopArgs, GpuArgs, LoadArgs, ShadeArgs, thread_pool};
 use crate::terminal::{count, print_notes, printable};
 use crate::{CliError, input, output};
 
@@ -32,13 +32,8 @@ pub(crate) struct RenderArgs {
     pub(crate) shade: ShadeArgs,
     #[command(flatten)]
     pub(crate) develop: DevelopArgs,
-    /// Where to render: cpu (every method), or gpu (LMM1 on a Vulkan device through wgpu:
-    /// depth cube maps fill the light mesh; mirror reflections are not rendered there).
-    #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
-    pub(crate) device: String,
-    /// --device gpu: side of each depth cube-map face, in texels (default 512).
-    #[arg(long)]
-    pub(crate) cube_resolution: Option<u32>,
+    #[command(flatten)]
+    pub(crate) gpu: GpuArgs,
     /// Worker threads (default: all cores). The image is the same for any count.
     #[arg(long)]
     pub(crate) threads: Option<usize>,
@@ -66,49 +61,15 @@ pub(crate) struct RenderArgs {
     pub(crate) quiet: bool,
 }
 
-/// `render --device gpu`: LMM1 through `lightmesh-gpu`.
+/// `render --device gpu`: LMM1 or RRTA through `lightmesh-gpu`.
 pub(crate) fn render_gpu(
     args: &RenderArgs,
     scene: &Scene,
     settings: &RenderSettings,
     t_start: Instant,
 ) -> Result<(), CliError> {
-    if settings.method != Method::Lmm1 {
-        return Err(input(format!(
-            "--device gpu renders --method lmm1 only (asked for {}); use --device cpu for the others",
-            settings.method
-        )));
-    }
-    if settings.spp != 1 {
-        return Err(input(format!(
-            "--device gpu traces one ray per pixel centre (asked for --spp {})",
-            settings.spp
-        )));
-    }
-    let cube_resolution = args
-        .cube_resolution
-        .unwrap_or(lightmesh_gpu::GpuSettings::default().cube_resolution);
-    if cube_resolution == 0 || cube_resolution > 16_384 {
-        return Err(input(format!(
-            "--cube-resolution: {} is not in 1..=16384",
-            cube_resolution
-        )));
-    }
-    for n in lightmesh_gpu::notes(scene) {
-        eprintln!("note: {n}");
-    }
-    let gpu_settings = lightmesh_gpu::GpuSettings {
-        cube_resolution,
-        ..Default::default()
-    };
-    let mut renderer =
-        lightmesh_gpu::GpuRenderer::new(scene, gpu_settings).map_err(|e| match e {
-            lightmesh_gpu::GpuError::Scene(v) => input(format!("{}: {v}", args.scene)),
-            lightmesh_gpu::GpuError::Unsupported(_) | lightmesh_gpu::GpuError::TooLarge(_) => {
-                input(format!("{}: {e}", args.scene))
-            }
-            other => CliError::Other(anyhow::anyhow!("{other}")),
-        })?;
+    let mut renderer = args.gpu.renderer(scene, settings, &args.scene)?;
+    let method = renderer.settings().method;
     let (mut film, t) = renderer
         .render(scene, settings.width, settings.height)
         .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
@@ -123,27 +84,35 @@ pub(crate) fn render_gpu(
     }
     if !args.quiet {
         eprintln!(
-            "{}: {}x{} px, lmm1 on {} ({:?}), {}",
+            "{}: {}x{} px, {} on {} ({:?}), {}",
             printable(&scene.name),
             settings.width,
             settings.height,
+            settings.method,
             info.name,
             info.device_type,
             count(scene.lights.len(), "light")
         );
-        eprintln!(
-            "gpu ({}): g-buffer {:.4} s, cube maps {:.4} s, fill {:.4} s, shade {:.4} s, readback {:.4} s; frame {:.4} s; {} light points in {} bricks, {} fallback points",
-            t.source,
-            t.gbuffer,
-            t.cube_maps,
-            t.fill,
-            t.shade,
-            t.readback,
-            t.total,
-            t.stats.light_points,
-            t.stats.bricks,
-            t.stats.fallback_points
-        );
+        if method == lightmesh_gpu::GpuMethod::Rrta {
+            eprintln!(
+                "gpu ({}): rays {:.4} s, readback {:.4} s; frame {:.4} s",
+                t.source, t.shade, t.readback, t.total
+            );
+        } else {
+            eprintln!(
+                "gpu ({}): g-buffer {:.4} s, cube maps {:.4} s, fill {:.4} s, shade {:.4} s, readback {:.4} s; frame {:.4} s; {} light points in {} bricks, {} fallback points",
+                t.source,
+                t.gbuffer,
+                t.cube_maps,
+                t.fill,
+                t.shade,
+                t.readback,
+                t.total,
+                t.stats.light_points,
+                t.stats.bricks,
+                t.stats.fallback_points
+            );
+        }
         eprintln!(
             "total {:.3} s; wrote {}",
             t_start.elapsed().as_secs_f64(),
@@ -155,7 +124,7 @@ pub(crate) fn render_gpu(
             "scene": scene.name,
             "device": "gpu",
             "adapter": info.name,
-            "method": "lmm1",
+            "method": settings.method.name(),
             "width": settings.width,
             "height": settings.height,
             "lights": scene.lights.len(),
@@ -303,7 +272,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
     if layers && output::Format::from_path(&args.output) != Some(output::Format::Exr) {
         return Err(input("--layers: write an .exr (PNG has no room for them)"));
     }
-    if layers && args.device == "gpu" {
+    if layers && args.gpu.on_gpu() {
         return Err(input("--layers: --device gpu writes colours only"));
     }
     if let Some(stats) = &args.stats {
@@ -347,12 +316,10 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
             animation.scene_at(&loaded.scene, animation.time(f))
         }
     };
-    let gpu = args.device == "gpu";
+    let gpu = args.gpu.on_gpu();
     let (settings, notes) = args.shade.apply(&mut scene, &args.scene, gpu)?;
     print_notes(&notes, args.quiet);
-    if args.cube_resolution.is_some() && !gpu {
-        eprintln!("warning: --cube-resolution has no effect with --device cpu");
-    }
+    args.gpu.warn_unused();
     // One rule for every format: an empty scene renders, with a warning.
     if scene.objects.is_empty() {
         eprintln!(
@@ -390,7 +357,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
     }
     let (width, height) = (region.x1 - region.x0, region.y1 - region.y0);
     let t_load = t_start.elapsed();
-    if args.device == "gpu" {
+    if args.gpu.on_gpu() {
         return render_gpu(&args, &scene, &settings, t_start);
     }
 

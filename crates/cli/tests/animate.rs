@@ -6,7 +6,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{TempDir, ok, text};
+use common::{TempDir, no_gpu_adapter, ok, text};
 
 /// A ball that moves over a floor, a second ball that stays, a light that
 /// moves, a light that blinks, and a camera that moves: 13 frames (0.5 s at 24 fps, both ends).
@@ -597,8 +597,8 @@ fn bad_animation_input_exits_2() {
         "--tracks: unknown kind \"sky\"",
     );
     err(
-        &["animate", "anim.toml", "--device", "gpu"],
-        "--device gpu: only `cpu`",
+        &["animate", "anim.toml", "--device", "gpu", "--method", "lmm"],
+        "--device gpu renders --method lmm1 or rrta",
     );
     err(
         &["animate", "anim.toml", "-o", "f_#.jpg"],
@@ -682,4 +682,44 @@ fn render_frame_is_animates_frame() {
         "{}",
         text(&o.stderr)
     );
+}
+
+/// `animate --device gpu`: frames 0 to 3 of `base` (its ball and light
+/// move), with RRTA and with LMM1 by rays, each the image `render --frame N
+/// --device gpu` writes, and the CPU's but for a level here and there.
+#[test]
+fn animate_on_the_gpu_renders_each_frame_as_render_does() {
+    let dir = TempDir::new("animate-gpu");
+    for (name, args) in [
+        ("rrta", &["--method", "rrta"][..]),
+        ("lmm1", &["--method", "lmm1", "--gpu-masks", "rays"][..]),
+    ] {
+        let pattern = format!("{name}/f_#.png");
+        let mut all = vec!["animate", "base", "--device", "gpu", "--frames", "0..3"];
+        all.extend(["--width", "40", "-o", &pattern, "-q"]);
+        all.extend(args);
+        let o = dir.run(&all);
+        if no_gpu_adapter(&o) {
+            return;
+        }
+        ok(&o);
+        for f in 0..=3 {
+            let alone = format!("{name}-{f}.png");
+            let mut all = vec!["render", "base", "--device", "gpu", "--frame"];
+            let frame = f.to_string();
+            all.extend([frame.as_str(), "--width", "40", "-o", &alone, "-q"]);
+            all.extend(args);
+            ok(&dir.run(&all));
+            let seq = std::fs::read(dir.path(&format!("{name}/f_{f}.png"))).unwrap();
+            assert!(
+                seq == std::fs::read(dir.path(&alone)).unwrap(),
+                "{name}: frame {f} differs between animate and render"
+            );
+        }
+        assert_ne!(
+            std::fs::read(dir.path(&format!("{name}/f_0.png"))).unwrap(),
+            std::fs::read(dir.path(&format!("{name}/f_3.png"))).unwrap(),
+            "{name}: the scene moves between frames 0 and 3"
+        );
+    }
 }

@@ -4,7 +4,7 @@
 use std::process::Output;
 
 mod common;
-use common::{TempDir, ok, reference_model, text};
+use common::{TempDir, no_gpu_adapter, ok, reference_model, text};
 
 fn input_error(o: &Output, parts: &[&str]) {
     let err = text(&o.stderr);
@@ -286,19 +286,12 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
         .current_dir(dir.path(""))
         .output()
         .unwrap();
-    if !o.status.success() {
-        let err = text(&o.stderr);
-        assert!(!err.contains("panicked"), "{err}");
-        assert!(err.contains("mesa-vulkan-drivers"), "{err}");
-        assert!(
-            std::env::var_os("LIGHTMESH_REQUIRE_GPU").is_none(),
-            "LIGHTMESH_REQUIRE_GPU is set but: {err}"
-        );
-        eprintln!("skipped: no GPU adapter ({err})");
+    if no_gpu_adapter(&o) {
         return;
     }
+    ok(&o);
     let err = text(&o.stderr);
-    assert!(err.contains("mirror reflections are not rendered"), "{err}");
+    assert!(err.contains("paper's LMM1"), "{err}");
     assert!(
         err.contains("note: --device gpu implies --method lmm1"),
         "{err}"
@@ -317,7 +310,7 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
     for (args, want) in [
         (
             ["--method", "lmm", "--spp", "1"],
-            "renders --method lmm1 only",
+            "renders --method lmm1 or rrta",
         ),
         (
             ["--method", "lmm1", "--spp", "4"],
@@ -329,5 +322,47 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
         let o = dir.run(&all);
         assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
         assert!(text(&o.stderr).contains(want), "{}", text(&o.stderr));
+    }
+}
+
+/// `render --device gpu --method rrta` (rays through the BVH) writes the
+/// CPU's RRTA image of `base`, mirror sphere included, and `--gpu-masks
+/// rays` the CPU's LMM1 image over the paper's mesh: no pixel more than one
+/// 8-bit level apart.
+#[test]
+fn gpu_rays_render_the_cpus_images() {
+    let dir = TempDir::new("gpu-rays");
+    for (name, gpu_args, cpu_args) in [
+        ("rrta", &["--method", "rrta"][..], &["--method", "rrta"][..]),
+        (
+            "lmm1",
+            &["--method", "lmm1", "--gpu-masks", "rays"][..],
+            &["--method", "lmm1", "--mesh-adaptive", "off"][..],
+        ),
+    ] {
+        let gpu_png = format!("{name}-gpu.png");
+        let cpu_png = format!("{name}-cpu.png");
+        let mut args = vec![
+            "render", "base", "--width", "48", "--device", "gpu", "-o", &gpu_png,
+        ];
+        args.extend(gpu_args);
+        let o = dir.run(&args);
+        if no_gpu_adapter(&o) {
+            return;
+        }
+        ok(&o);
+        let mut args = vec!["render", "base", "--width", "48", "-o", &cpu_png];
+        args.extend(cpu_args);
+        let o = dir.run(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let g = image::open(dir.path(&gpu_png)).unwrap().into_rgb8();
+        let c = image::open(dir.path(&cpu_png)).unwrap().into_rgb8();
+        assert_eq!(g.dimensions(), c.dimensions());
+        let off = g
+            .pixels()
+            .zip(c.pixels())
+            .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b[k]) > 1))
+            .count();
+        assert_eq!(off, 0, "{name}: {off} pixels differ by more than one level");
     }
 }

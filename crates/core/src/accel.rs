@@ -794,6 +794,15 @@ impl SceneAccel {
         self.top.bounds
     }
 
+    /// The top level as built: its tree, and for each leaf index the item
+    /// `(instance, start)`, where `start` is the child of the instance's
+    /// root it stands for (or 0: the whole shape). With one instance,
+    /// traversal goes to it directly. For uploads, such as the GPU's
+    /// traversal (`lightmesh-gpu`).
+    pub fn top_level(&self) -> (&crate::bvh::Bvh, &[(u32, u32)]) {
+        (&self.top, &self.top_order)
+    }
+
     /// Entries of the top level (an instance's root children, or one per
     /// sphere; coincident instances once), for tests and statistics.
     pub fn top_len(&self) -> usize {

@@ -17,9 +17,11 @@ struct Frame {
     // Width, height, lights, mask words (ceil(lights / 32)).
     size: vec4<u32>,
     // Mesh levels, brick capacity of the pool, fallback capacity, mode
-    // (0: LMM1, 1: formula (1) with cube-map shadows everywhere).
+    // (0: LMM1, 1: formula (1) with cube-map shadows everywhere, 2: LMM1
+    // with masks and fallback points by rays).
     mesh: vec4<u32>,
-    // Cube-map resolution, lights per batch, 0, 0.
+    // Cube-map resolution, lights per batch, shading points per pixel (the
+    // scene's max depth where a material reflects, else 1), 0.
     cube: vec4<u32>,
 }
 
@@ -151,31 +153,32 @@ fn camera_dir(frame: Frame, centre: vec2<f32>) -> vec3<f32> {
     return normalize_cpu(frame.cam_f.xyz + frame.cam_r.xyz * (x * frame.cam_f.w) + frame.cam_u.xyz * (y * frame.cam_r.w));
 }
 
-// `Sphere::intersect` with t_max = infinity (Ray Tracing Gems ch. 7); a
-// negative result is a miss.
-fn sphere_hit(o: vec3<f32>, d: vec3<f32>, center: vec3<f32>, radius: f32) -> f32 {
+// Both roots of the ray's meeting with a sphere, nearer first (-1, -1 on a
+// miss): `Sphere::intersect`'s arithmetic.
+fn sphere_hit_both(o: vec3<f32>, d: vec3<f32>, center: vec3<f32>, radius: f32) -> vec2<f32> {
     let oc = o - center;
     let a = dot3(d, d);
     let b = dot3(oc, d);
     let perp = oc - d * (b / a);
     let disc = a * (radius * radius - dot3(perp, perp));
     if disc < 0.0 {
-        return -1.0;
+        return vec2<f32>(-1.0);
     }
     let c = dot3(oc, oc) - radius * radius;
     let q = -b - select(sqrt(disc), -sqrt(disc), b < 0.0);
-    var t0 = c / q;
-    var t1 = q / a;
-    if t0 > t1 {
-        let s = t0;
-        t0 = t1;
-        t1 = s;
+    let t0 = c / q;
+    let t1 = q / a;
+    return select(vec2<f32>(t0, t1), vec2<f32>(t1, t0), t0 > t1);
+}
+
+// `Sphere::intersect` with t_max = infinity; a negative result is a miss.
+fn sphere_hit(o: vec3<f32>, d: vec3<f32>, center: vec3<f32>, radius: f32) -> f32 {
+    let t = sphere_hit_both(o, d, center, radius);
+    if t.x > 0.0 {
+        return t.x;
     }
-    if t0 > 0.0 {
-        return t0;
-    }
-    if t1 > 0.0 {
-        return t1;
+    if t.y > 0.0 {
+        return t.y;
     }
     return -1.0;
 }

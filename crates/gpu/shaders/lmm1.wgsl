@@ -63,6 +63,12 @@ struct Counters {
 // Bound only by dispatch_args (the fills read it as their indirect buffer).
 @group(3) @binding(0) var<storage, read_write> args: array<u32>;
 
+// Whether the touch and shade passes may trace rays (masks by rays, and
+// mirrors): a pipeline constant, so that the passes of a frame that traces
+// none are compiled without the traversal (on lavapipe, compiling it takes
+// seconds per pipeline).
+override TRACE_RAYS: bool = true;
+
 const BRICK_FULL: u32 = 0xffffffffu;
 // Workgroups along x of an indirect dispatch; more go along y.
 const DISPATCH_X: u32 = 32768u;
@@ -76,6 +82,9 @@ struct Surf {
     rv: vec3<f32>,
     uv: vec2<f32>,
     material: u32,
+    // `Surface::offset_scale`: how far from the origin the surface's
+    // geometry reaches, for the offset of rays that leave it.
+    scale: f32,
 }
 
 fn vertex(v: u32) -> vec3<f32> {
@@ -91,18 +100,27 @@ fn vertex_uv(v: u32) -> vec2<f32> {
 }
 
 // The shading point seen through pixel `px`: the camera ray through its
-// centre meets the object and triangle of the visibility buffer, and the
-// surface is rebuilt as `accel::surface_at` does.
+// centre meets the object and triangle of the visibility buffer.
 fn surface(px: vec2<u32>) -> Surf {
-    var s: Surf;
-    s.hit = false;
-    let id = textureLoad(vis, vec2<i32>(px), 0).xy;
-    if id.x == 0u {
-        return s;
-    }
-    let o = objects[id.x - 1u];
     let eye = frame.cam_origin.xyz;
     let d = camera_dir(frame, vec2<f32>(px) + vec2<f32>(0.5));
+    let id = textureLoad(vis, vec2<i32>(px), 0).xy;
+    if id.x == 0u {
+        var s: Surf;
+        s.hit = false;
+        return s;
+    }
+    return surface_of(eye, d, id.x - 1u, id.y, vec4<f32>(-1.0, 0.0, 0.0, 0.0));
+}
+
+// The shading point where the ray o + t d meets object `obj`, triangle `tri`
+// of the global index array, rebuilt as `accel::surface_at` does. With
+// hit.x >= 0 the traversal's hit (t, b1, b2) places it; else (the
+// visibility buffer names only the triangle) the ray is met again.
+fn surface_of(eye: vec3<f32>, d: vec3<f32>, obj: u32, tri: u32, hit: vec4<f32>) -> Surf {
+    var s: Surf;
+    s.hit = false;
+    let o = objects[obj];
     var ro = eye;
     var rd = d;
     if o.info.z == 0u {
@@ -113,8 +131,12 @@ fn surface(px: vec2<u32>) -> Surf {
     var ng: vec3<f32>;
     var ns: vec3<f32>;
     var uv = vec2<f32>(0.0);
+    var scale = 0.0;
     if o.info.x == 1u {
-        let t = sphere_hit(ro, rd, o.sphere.xyz, o.sphere.w);
+        var t = hit.x;
+        if t < 0.0 {
+            t = sphere_hit(ro, rd, o.sphere.xyz, o.sphere.w);
+        }
         if t <= 0.0 {
             return s;
         }
@@ -122,26 +144,33 @@ fn surface(px: vec2<u32>) -> Surf {
         p = o.sphere.xyz + n * o.sphere.w;
         ng = n;
         ns = n;
+        let m = o.world_from_object;
+        let c = column_lengths(m);
+        let stretch = max(c.x, max(c.y, c.z));
+        scale = world_scale(o, o.sphere.xyz) + o.sphere.w * stretch;
     } else {
-        let tri = id.y;
         let i0 = indices[3u * tri];
         let i1 = indices[3u * tri + 1u];
         let i2 = indices[3u * tri + 2u];
         let v0 = vertex(i0);
         let v1 = vertex(i1);
         let v2 = vertex(i2);
-        // Barycentrics of the ray's meeting with the triangle's plane.
         let e1 = v1 - v0;
         let e2 = v2 - v0;
-        let pv = cross(rd, e2);
-        let det = dot3(e1, pv);
-        var b1 = 0.0;
-        var b2 = 0.0;
-        if det != 0.0 {
-            let inv = 1.0 / det;
-            let tv = ro - v0;
-            b1 = dot3(tv, pv) * inv;
-            b2 = dot3(rd, cross(tv, e1)) * inv;
+        var b1 = hit.y;
+        var b2 = hit.z;
+        if hit.x < 0.0 {
+            // Barycentrics of the ray's meeting with the triangle's plane.
+            let pv = cross(rd, e2);
+            let det = dot3(e1, pv);
+            b1 = 0.0;
+            b2 = 0.0;
+            if det != 0.0 {
+                let inv = 1.0 / det;
+                let tv = ro - v0;
+                b1 = dot3(tv, pv) * inv;
+                b2 = dot3(rd, cross(tv, e1)) * inv;
+            }
         }
         let b0 = 1.0 - b1 - b2;
         p = v0 * b0 + v1 * b1 + v2 * b2;
@@ -149,6 +178,7 @@ fn surface(px: vec2<u32>) -> Surf {
         let nsi = normalize_or_zero(vertex_normal(i0) * b0 + vertex_normal(i1) * b1 + vertex_normal(i2) * b2);
         ns = select(nsi, ng, all(nsi == vec3<f32>(0.0)));
         uv = vertex_uv(i0) * b0 + vertex_uv(i1) * b1 + vertex_uv(i2) * b2;
+        scale = max(world_scale(o, v0), max(world_scale(o, v1), world_scale(o, v2)));
     }
     if o.info.z == 0u {
         p = transform_point(o.world_from_object, p);
@@ -156,7 +186,7 @@ fn surface(px: vec2<u32>) -> Surf {
         ns = normalize_or_zero(transform_vector(o.normal_from_object, ns));
     }
     if all(ng == vec3<f32>(0.0)) {
-        ng = -d;
+        ng = -normalize_or_zero(d);
     }
     if all(ns == vec3<f32>(0.0)) {
         ns = ng;
@@ -176,7 +206,27 @@ fn surface(px: vec2<u32>) -> Surf {
     s.rv = ns * (2.0 * dot3(ns, v)) - v;
     s.uv = uv;
     s.material = o.info.y;
+    s.scale = scale;
     return s;
+}
+
+// Lengths of the columns of the linear part of a placement's rows.
+fn column_lengths(m: array<vec4<f32>, 3>) -> vec3<f32> {
+    let a = m[0].xyz;
+    let b = m[1].xyz;
+    let c = m[2].xyz;
+    return sqrt(a * a + b * b + c * c);
+}
+
+// `surface_at`'s `world_scale`: the largest coordinate of object point `p`
+// in world space.
+fn world_scale(o: Object, p: vec3<f32>) -> f32 {
+    var w = p;
+    if o.info.z == 0u {
+        w = transform_point(o.world_from_object, p);
+    }
+    let a = abs(w);
+    return max(a.x, max(a.y, a.z));
 }
 
 // `LightMesh::level_at`: the first level (smallest region first, the outer
@@ -315,14 +365,30 @@ fn touch(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let pix = gid.y * frame.size.x + gid.x;
-    fb_slot[pix] = NONE;
-    let s = surface(gid.xy);
-    if !s.hit {
-        return;
+    let pixels = frame.size.x * frame.size.y;
+    // The camera's shading point and each mirror's reflection (as shade
+    // finds them), slot depth * pixels + pix each.
+    var s: Surf;
+    for (var depth = 0u; depth < frame.cube.z; depth++) {
+        s = chain_surface(gid.xy, depth, s);
+        let slot = depth * pixels + pix;
+        fb_slot[slot] = NONE;
+        if !s.hit {
+            break;
+        }
+        touch_point(slot, s);
+        if !reflects(s, depth) {
+            break;
+        }
     }
+}
+
+// Steps 1-2 at shading point s: allocates the bricks of its light points,
+// or a fallback slot (for slot `slot`) where it has none.
+fn touch_point(slot: u32, s: Surf) {
     let li = level_at(s.p);
     if frame.mesh.w == 1u || li == NONE {
-        add_fallback(pix, s.p);
+        add_fallback(slot, s.p);
         return;
     }
     let l = levels[li];
@@ -344,7 +410,7 @@ fn touch(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     if m == 0u {
-        add_fallback(pix, s.p);
+        add_fallback(slot, s.p);
     }
 }
 
@@ -402,6 +468,52 @@ fn batch_bits(x: vec3<f32>) -> u32 {
         }
     }
     return bits;
+}
+
+// N^x(i) = V(i, x) by a shadow segment from x to light i through the BVH,
+// as the CPU traces it (`masks::light_visible`): a ray without end towards a
+// directional light; a light at x itself is visible.
+fn visible_ray(x: vec3<f32>, i: u32) -> bool {
+    let l = lights[i];
+    var dir = l.origin.xyz;
+    var t_max = F32_MAX;
+    if l.origin.w != 0.0 {
+        let v = l.origin.xyz - x;
+        t_max = sqrt(dot3(v, v));
+        if t_max == 0.0 {
+            return true;
+        }
+        dir = v / t_max;
+    }
+    return !trace_any(x, dir, t_max);
+}
+
+// Mask word `w` of x by rays: lights 32 w to 32 w + 31.
+fn ray_bits(x: vec3<f32>, w: u32) -> u32 {
+    var bits = 0u;
+    let first = 32u * w;
+    for (var b = 0u; b < 32u && first + b < frame.size.z; b++) {
+        if visible_ray(x, first + b) {
+            bits |= 1u << b;
+        }
+    }
+    return bits;
+}
+
+// The allocated bricks' masks by rays, every word at once (no batches).
+@compute @workgroup_size(64)
+fn fill_bricks_rays(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) cell: u32) {
+    let slot = wg.y * DISPATCH_X + wg.x;
+    if slot >= min(atomicLoad(&counters.bricks), frame.mesh.y) {
+        return;
+    }
+    let info = brick_info[slot];
+    let l = levels[info.x];
+    let c = info.yzw * 4u + vec3<u32>(cell & 3u, (cell >> 2u) & 3u, cell >> 4u);
+    let x = lattice_point(l, c);
+    for (var w = 0u; w < frame.size.w; w++) {
+        pool[(slot * frame.size.w + w) * 64u + cell] = ray_bits(x, w);
+    }
 }
 
 @compute @workgroup_size(64)
@@ -525,115 +637,162 @@ fn pool_word(li: u32, l: Level, c: vec3<u32>, w: u32) -> vec2<u32> {
     return vec2<u32>(pool[((e - 2u) * frame.size.w + w) * 64u + cell_index(c)], 1u);
 }
 
+// The direct light at shading point s (LMM1): formula (2) over its light
+// points, or formula (1) at a fallback point (fallback slot `fb`, NONE if
+// it has none).
+fn direct_lmm1(s: Surf, fb: u32) -> vec3<f32> {
+    var sum = vec3<f32>(0.0);
+    let mat = materials[s.material];
+    var albedo = mat.albedo.xyz;
+    if (mat.tex.w & 1u) != 0u {
+        albedo = albedo * sample_texture(mat.tex, s.uv);
+    }
+    let words = frame.size.w;
+    let nl = frame.size.z;
+    if TRACE_RAYS && fb != NONE && frame.mesh.w == 2u {
+        // Step 6 with ray-traced masks: formula (1) by shadow segments
+        // from P, as the CPU's RRTA lights it.
+        sum = direct_rays(s);
+    } else if fb != NONE {
+        // Step 6: formula (1), V(i, P) from the depth maps at P.
+        for (var w = 0u; w < words; w++) {
+            let bits = fb_masks[fb * words + w];
+            for (var b = 0u; b < 32u && w * 32u + b < nl; b++) {
+                if ((bits >> b) & 1u) != 0u {
+                    sum += light_q(mat, albedo, s, w * 32u + b);
+                }
+            }
+        }
+    } else {
+        let li = level_at(s.p);
+        if li == NONE {
+            // The touch pass found no fallback slot for it: unshadowed.
+            for (var i = 0u; i < nl; i++) {
+                sum += light_q(mat, albedo, s, i);
+            }
+        } else {
+            // Step 5: formula (2) regrouped, word by word in light order.
+            // Per word, the candidates' masks are summed in bit-sliced
+            // counters (plane k holds bit k of every light's c_i), with
+            // their AND and OR, as `Whitted::formula2` does per mask.
+            let l = levels[li];
+            let r2 = l.params.y * l.params.y;
+            let b = ball(l, s.p);
+            var m = 0u;
+            var missing = false;
+            for (var w = 0u; w < words; w++) {
+                var planes: array<u32, 16>;
+                var all_bits = 0xffffffffu;
+                var any_bits = 0u;
+                var count = 0u;
+                if !b.empty {
+                    for (var z = b.lo.z; z <= b.hi.z; z++) {
+                        for (var y = b.lo.y; y <= b.hi.y; y++) {
+                            let row = ball_row(l, b, y, z);
+                            for (var x = row.x; x <= row.y; x++) {
+                                let c = vec3<u32>(x, y, z);
+                                if candidate(lattice_point(l, c), s.p, s.ng, r2) {
+                                    let word = pool_word(li, l, c, w);
+                                    if word.y == 0u {
+                                        missing = true;
+                                        continue;
+                                    }
+                                    count += 1u;
+                                    all_bits &= word.x;
+                                    any_bits |= word.x;
+                                    var carry = word.x;
+                                    for (var k = 0u; k < 16u && carry != 0u; k++) {
+                                        let t = planes[k] & carry;
+                                        planes[k] ^= carry;
+                                        carry = t;
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                m = count;
+                if m == 0u {
+                    break;
+                }
+                let inv_m = 1.0 / f32(m);
+                for (var bit = 0u; bit < 32u; bit++) {
+                    if ((any_bits >> bit) & 1u) == 0u {
+                        continue;
+                    }
+                    let q = light_q(mat, albedo, s, w * 32u + bit);
+                    if ((all_bits >> bit) & 1u) != 0u {
+                        sum += q;
+                    } else {
+                        var c = 0u;
+                        for (var k = 0u; k < 16u; k++) {
+                            c |= ((planes[k] >> bit) & 1u) << k;
+                        }
+                        sum += q * (f32(c) * inv_m);
+                    }
+                }
+            }
+            if m == 0u {
+                // No light point and no fallback slot (the list was
+                // full; counted by the touch pass): unshadowed.
+                for (var i = 0u; i < nl; i++) {
+                    sum += light_q(mat, albedo, s, i);
+                }
+            }
+            if missing {
+                atomicAdd(&counters.overflow, 1u);
+            }
+        }
+    }
+    return sum;
+}
+
+// Shading point `depth` of pixel px's chain (`Whitted::radiance_in`'s
+// recursion): the camera's (from the visibility buffer, or with masks by
+// rays traced, the CPU's hit exactly), then the one the mirror at `prev`
+// reflects; s.hit false where the ray leaves the scene. One call site of
+// the traversal per kernel: the shader compiler inlines each.
+fn chain_surface(px: vec2<u32>, depth: u32, prev: Surf) -> Surf {
+    if !TRACE_RAYS || (depth == 0u && frame.mesh.w != 2u) {
+        return surface(px);
+    }
+    var o = frame.cam_origin.xyz;
+    var d = camera_dir(frame, vec2<f32>(px) + vec2<f32>(0.5));
+    if depth > 0u {
+        o = offset_origin(prev, prev.rv);
+        d = prev.rv;
+    }
+    return trace_surface(o, d);
+}
+
+// Whether the surface at s reflects a further ray at recursion `depth`.
+fn reflects(s: Surf, depth: u32) -> bool {
+    return TRACE_RAYS && materials[s.material].params.y > 0.0 && depth + 1u < frame.cube.z;
+}
+
 @compute @workgroup_size(8, 8)
 fn shade(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= frame.size.x || gid.y >= frame.size.y {
         return;
     }
     let pix = gid.y * frame.size.x + gid.x;
-    let s = surface(gid.xy);
-    var sum = frame.background.xyz;
-    if s.hit {
-        sum = vec3<f32>(0.0);
-        let mat = materials[s.material];
-        var albedo = mat.albedo.xyz;
-        if (mat.tex.w & 1u) != 0u {
-            albedo = albedo * sample_texture(mat.tex, s.uv);
+    let pixels = frame.size.x * frame.size.y;
+    // The camera's shading point, then each mirror's reflection, weighted
+    // by the product of the mirrors' kr, as the CPU's recursion sums them.
+    var s: Surf;
+    var sum = vec3<f32>(0.0);
+    var weight = vec3<f32>(1.0);
+    for (var depth = 0u; depth < frame.cube.z; depth++) {
+        s = chain_surface(gid.xy, depth, s);
+        if !s.hit {
+            sum += weight * frame.background.xyz;
+            break;
         }
-        let words = frame.size.w;
-        let nl = frame.size.z;
-        let fb = fb_slot[pix];
-        if fb != NONE {
-            // Step 6: formula (1), V(i, P) from the depth maps at P.
-            for (var w = 0u; w < words; w++) {
-                let bits = fb_masks[fb * words + w];
-                for (var b = 0u; b < 32u && w * 32u + b < nl; b++) {
-                    if ((bits >> b) & 1u) != 0u {
-                        sum += light_q(mat, albedo, s, w * 32u + b);
-                    }
-                }
-            }
-        } else {
-            let li = level_at(s.p);
-            if li == NONE {
-                // The touch pass found no fallback slot for it: unshadowed.
-                for (var i = 0u; i < nl; i++) {
-                    sum += light_q(mat, albedo, s, i);
-                }
-            } else {
-                // Step 5: formula (2) regrouped, word by word in light order.
-                // Per word, the candidates' masks are summed in bit-sliced
-                // counters (plane k holds bit k of every light's c_i), with
-                // their AND and OR, as `Whitted::formula2` does per mask.
-                let l = levels[li];
-                let r2 = l.params.y * l.params.y;
-                let b = ball(l, s.p);
-                var m = 0u;
-                var missing = false;
-                for (var w = 0u; w < words; w++) {
-                    var planes: array<u32, 16>;
-                    var all_bits = 0xffffffffu;
-                    var any_bits = 0u;
-                    var count = 0u;
-                    if !b.empty {
-                        for (var z = b.lo.z; z <= b.hi.z; z++) {
-                            for (var y = b.lo.y; y <= b.hi.y; y++) {
-                                let row = ball_row(l, b, y, z);
-                                for (var x = row.x; x <= row.y; x++) {
-                                    let c = vec3<u32>(x, y, z);
-                                    if candidate(lattice_point(l, c), s.p, s.ng, r2) {
-                                        let word = pool_word(li, l, c, w);
-                                        if word.y == 0u {
-                                            missing = true;
-                                            continue;
-                                        }
-                                        count += 1u;
-                                        all_bits &= word.x;
-                                        any_bits |= word.x;
-                                        var carry = word.x;
-                                        for (var k = 0u; k < 16u && carry != 0u; k++) {
-                                            let t = planes[k] & carry;
-                                            planes[k] ^= carry;
-                                            carry = t;
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    }
-                    m = count;
-                    if m == 0u {
-                        break;
-                    }
-                    let inv_m = 1.0 / f32(m);
-                    for (var bit = 0u; bit < 32u; bit++) {
-                        if ((any_bits >> bit) & 1u) == 0u {
-                            continue;
-                        }
-                        let q = light_q(mat, albedo, s, w * 32u + bit);
-                        if ((all_bits >> bit) & 1u) != 0u {
-                            sum += q;
-                        } else {
-                            var c = 0u;
-                            for (var k = 0u; k < 16u; k++) {
-                                c |= ((planes[k] >> bit) & 1u) << k;
-                            }
-                            sum += q * (f32(c) * inv_m);
-                        }
-                    }
-                }
-                if m == 0u {
-                    // No light point and no fallback slot (the list was
-                    // full; counted by the touch pass): unshadowed.
-                    for (var i = 0u; i < nl; i++) {
-                        sum += light_q(mat, albedo, s, i);
-                    }
-                }
-                if missing {
-                    atomicAdd(&counters.overflow, 1u);
-                }
-            }
+        sum += weight * direct_lmm1(s, fb_slot[depth * pixels + pix]);
+        if !reflects(s, depth) {
+            break;
         }
+        weight *= materials[s.material].params.y;
     }
     film[3u * pix] = sum.x;
     film[3u * pix + 1u] = sum.y;

@@ -194,6 +194,19 @@ pub fn material_records(scene: &Scene, geometry: &SceneGeometry) -> Vec<layout::
 }
 
 impl SceneGeometry {
+    /// Each of the scene's `objects` objects' first triangle in
+    /// [`SceneGeometry::indices`] (its mesh's, or the sphere proxy's).
+    pub fn first_triangles(&self, objects: usize) -> Vec<u32> {
+        let mut first = vec![0; objects];
+        for g in &self.groups {
+            let range = g.first_instance as usize..(g.first_instance + g.instances) as usize;
+            for &o in &self.instances[range] {
+                first[o as usize] = g.first_triangle;
+            }
+        }
+        first
+    }
+
     /// Every distinct mesh of `scene` once, the sphere proxy if there are
     /// spheres, and the draw groups.
     pub fn build(scene: &Scene) -> Self {

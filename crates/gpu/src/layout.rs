@@ -21,7 +21,7 @@ pub struct Frame {
     pub size: [u32; 4],
     /// Levels, brick capacity, fallback capacity, mode (0 LMM1, 1 shadow maps only).
     pub mesh: [u32; 4],
-    /// Cube-map resolution, lights per batch.
+    /// Cube-map resolution, lights per batch, shading points per pixel.
     pub cube: [u32; 4],
 }
 
@@ -113,7 +113,43 @@ pub struct Batch {
     pub lights: [u32; 4],
 }
 
+/// A node of the scene's BVH (`bvh::Node`): bounds row `r`, child `c` at
+/// `b[2 r + c / 4][c % 4]`; the child references as the CPU encodes them.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BvhNode {
+    pub b: [[f32; 4]; 12],
+    pub child: [[u32; 4]; 2],
+}
+
+/// A block of eight triangles (`accel::TriBlock`): vertex `v`, axis `a`, lane
+/// `l` at `p[2 (3 v + a) + l / 4][l % 4]`; `prim` is `u32::MAX` on unused lanes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct TriBlock {
+    pub p: [[f32; 4]; 18],
+    pub prim: [[u32; 4]; 2],
+}
+
+/// Per instance: first node of its mesh's tree, first block, first triangle
+/// of its mesh in the global index array, 0.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BvhInstance {
+    pub info: [u32; 4],
+}
+
+/// First node of the top level (`u32::MAX`: the single instance is the
+/// scene), instances (0: nothing to hit), 0, 0.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BvhInfo {
+    pub info: [u32; 4],
+}
+
 const _: () = {
+    assert!(size_of::<BvhNode>() == 224);
+    assert!(size_of::<TriBlock>() == 320);
     assert!(size_of::<Frame>() == 128);
     assert!(size_of::<Object>() == 176);
     assert!(size_of::<Material>() == 48);
@@ -190,5 +226,9 @@ pub fn layouts() -> Vec<StructLayout> {
             info
         }),
         layout!(Batch { lights }),
+        layout!(BvhNode { b, child }),
+        layout!(TriBlock { p, prim }),
+        layout!(BvhInstance { info }),
+        layout!(BvhInfo { info }),
     ]
 }

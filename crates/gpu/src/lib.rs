@@ -1,40 +1,51 @@
 //! # lightmesh-gpu
 //!
-//! LMM1 (the light mesh method without step 3) on the GPU with wgpu's Vulkan
-//! backend, after the "GPU implementation" of the paper
-//! (`docs/PAPER.md`), for interactive previews. The CPU's LMM1
-//! (`lightmesh_core::integrator`, [`lightmesh_core::integrator::Method::Lmm1`])
-//! is its oracle: the same camera rays, the same lattice (the paper's mesh,
+//! Rendering on a Vulkan device with wgpu: the paper's LMM1 (the light mesh
+//! method without step 3) after its "GPU implementation" (`docs/PAPER.md`),
+//! and RRTA, both with the scene's BVH traversed in a compute shader
+//! (`shaders/trace.wgsl`, over the structure the CPU builds: [`bvh`]). The
+//! CPU's renderer (`lightmesh_core::integrator`) is the oracle: the same
+//! camera rays, the same lattice (the paper's mesh,
 //! [`lightmesh_core::lightmesh::Lattice::paper_for_scene`]: the adaptive
 //! mesh's penumbrae from the lights' sizes are CPU-only for now), the same
-//! steps 1-2 and the same `Q(i, P)`; only `V(i, x)` comes from depth maps
-//! instead of shadow rays. `docs/GPU.md` describes the pipeline, the bias policy, the
-//! storage layout and the limits.
+//! steps 1-2 and the same `Q(i, P)`. `docs/GPU.md` describes the pipeline,
+//! the bias policy, the storage layout, the traversal and the limits.
 //!
-//! Each frame:
-//! 1. **G-buffer**: the scene is rasterised from the camera into a
-//!    visibility buffer (object, triangle); a compute pass rebuilds each
-//!    pixel's shading point exactly as the CPU does.
-//! 2. **Touch**: each shading point gathers its light points (steps 1-2) and
-//!    allocates the 4x4x4-cell bricks that hold them (a brick table over each
-//!    level's brick grid, a pool filled by an atomic counter).
-//! 3. **Cube maps and fill**: per batch of lights, a depth cube map per point
-//!    or spot light (an orthographic map per directional light) stores the
-//!    distance to the light; a compute pass sets the batch's bits of every
-//!    light point of the allocated bricks (`ceil(nL / 32)` words per point).
-//! 4. **Shade**: formula (2), regrouped as `sum_i (c_i / m) Q(i, P)`; where
-//!    no light point remains (m = 0) formula (1), with `V(i, P)` from the
-//!    depth maps.
+//! [`GpuSettings::method`] picks:
+//! - [`GpuMethod::Lmm1`], each frame:
+//!   1. **G-buffer**: the scene is rasterised from the camera into a
+//!      visibility buffer (object, triangle); a compute pass rebuilds each
+//!      pixel's shading point exactly as the CPU does (with
+//!      [`Masks::Rays`], the camera rays are traced instead).
+//!   2. **Touch**: each shading point gathers its light points (steps 1-2)
+//!      and allocates the 4x4x4-cell bricks that hold them (a brick table
+//!      over each level's brick grid, a pool filled by an atomic counter).
+//!   3. **Fill**: with [`Masks::DepthMaps`], per batch of lights, a depth
+//!      cube map per point or spot light (an orthographic map per
+//!      directional light) stores the distance to the light, and a compute
+//!      pass sets the batch's bits of every light point of the allocated
+//!      bricks (`ceil(nL / 32)` words per point); with [`Masks::Rays`], one
+//!      pass traces a shadow segment per light point and light.
+//!   4. **Shade**: formula (2), regrouped as `sum_i (c_i / m) Q(i, P)`;
+//!      where no light point remains (m = 0) formula (1), with `V(i, P)`
+//!      from the depth maps (or shadow segments).
+//! - [`GpuMethod::Rrta`]: one pass traces per pixel the camera ray, a
+//!   shadow segment per light and the mirror reflections to the scene's
+//!   `max_depth`.
 //!
-//! Mirror reflections are not followed (the CPU renders them); see
-//! [`notes`].
+//! Both follow mirror reflections through the BVH, to the scene's
+//! `max_depth`, as the CPU does. [`notes`] says what still differs from the
+//! CPU. [`GpuTracer`] traces lists of rays, for tests and benchmarks.
 
+pub mod bvh;
 pub mod geometry;
 pub mod layout;
 pub mod mirror;
 mod renderer;
+mod tracer;
 
 pub use renderer::{GpuRenderer, PointMask};
+pub use tracer::GpuTracer;
 
 use lightmesh_core::scene::{Scene, ValidationError};
 
@@ -45,16 +56,55 @@ pub const RASTER_WGSL: &str = concat!(
     include_str!("../shaders/raster.wgsl")
 );
 
-/// The WGSL of the compute passes: `shaders/common.wgsl` then
-/// `shaders/lmm1.wgsl`.
+/// The WGSL of the compute passes: `shaders/common.wgsl`,
+/// `shaders/trace.wgsl` (the BVH traversal), `shaders/lmm1.wgsl` and
+/// `shaders/rrta.wgsl`.
 pub const LMM1_WGSL: &str = concat!(
     include_str!("../shaders/common.wgsl"),
-    include_str!("../shaders/lmm1.wgsl")
+    include_str!("../shaders/trace.wgsl"),
+    include_str!("../shaders/lmm1.wgsl"),
+    include_str!("../shaders/rrta.wgsl")
 );
+
+/// The WGSL of [`GpuTracer`]'s kernels: `shaders/common.wgsl`,
+/// `shaders/trace.wgsl` and `shaders/trace_rays.wgsl`.
+pub const TRACE_RAYS_WGSL: &str = concat!(
+    include_str!("../shaders/common.wgsl"),
+    include_str!("../shaders/trace.wgsl"),
+    include_str!("../shaders/trace_rays.wgsl")
+);
+
+/// What a [`GpuRenderer`] computes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GpuMethod {
+    /// The paper's LMM1: the light mesh filled from depth maps, formula (2).
+    #[default]
+    Lmm1,
+    /// RRTA by rays through the BVH: formula (1) with a shadow segment per
+    /// light, and mirrors followed to the scene's max depth.
+    Rrta,
+}
+
+/// Where LMM1's masks `V(i, x)` come from on the GPU.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Masks {
+    /// The paper's depth cube maps, one per light (docs/GPU.md's bias
+    /// policy): fast on a GPU, within a texel of the CPU's bits.
+    #[default]
+    DepthMaps,
+    /// A shadow segment per light point and light through the BVH, as the
+    /// CPU traces them (and formula (1) at fallback points by shadow
+    /// segments, as the CPU's step 6).
+    Rays,
+}
 
 /// Settings of a [`GpuRenderer`]; they travel as a value.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GpuSettings {
+    /// The method.
+    pub method: GpuMethod,
+    /// LMM1's masks: depth maps or rays.
+    pub masks: Masks,
     /// Side of each cube-map face (and of a directional light's map), texels.
     pub cube_resolution: u32,
     /// Bytes of depth maps held at once: the lights of a batch are at most
@@ -74,12 +124,26 @@ pub struct GpuSettings {
 impl Default for GpuSettings {
     fn default() -> Self {
         Self {
+            method: GpuMethod::Lmm1,
+            masks: Masks::DepthMaps,
             cube_resolution: 1024,
             batch_bytes: 192 << 20,
             max_pool_bytes: 1 << 30,
             shadow_maps_only: false,
             timestamps: true,
         }
+    }
+}
+
+impl GpuSettings {
+    /// Whether a frame traces rays through the BVH (RRTA, or masks by rays).
+    pub fn traces_rays(&self) -> bool {
+        self.method == GpuMethod::Rrta || self.masks == Masks::Rays
+    }
+
+    /// Whether a frame draws depth maps (LMM1 with the paper's masks).
+    pub fn draws_maps(&self) -> bool {
+        self.method == GpuMethod::Lmm1 && (self.masks == Masks::DepthMaps || self.shadow_maps_only)
     }
 }
 
@@ -166,24 +230,13 @@ pub struct FrameStats {
     pub map_triangles: u64,
 }
 
-/// What the GPU renderer draws differently from the CPU for `scene`, one
-/// line each (empty when it draws the same): mirror reflections.
-pub fn notes(scene: &Scene) -> Vec<String> {
-    let mirrors: Vec<&str> = scene
-        .materials
-        .iter()
-        .filter(|m| m.kr > 0.0)
-        .map(|m| m.name.as_str())
-        .collect();
+/// What the GPU renderer draws differently from the CPU for `scene` with
+/// `method`, one line each (empty when it draws the same): LMM1's paper's
+/// mesh where the scene asks for the adaptive one. RRTA draws what the CPU
+/// draws; both follow mirrors.
+pub fn notes(scene: &Scene, method: GpuMethod) -> Vec<String> {
     let mut out = Vec::new();
-    if !mirrors.is_empty() {
-        out.push(format!(
-            "mirror reflections are not rendered by --device gpu (materials with kr > 0: {}); \
-             their direct light is",
-            mirrors.join(", ")
-        ));
-    }
-    if scene.light_mesh.adaptive != Some(false) {
+    if method == GpuMethod::Lmm1 && scene.light_mesh.adaptive != Some(false) {
         out.push(
             "--device gpu renders the paper's LMM1 (penumbrae 2 r wide, not the lights' sizes; \
              the CPU's default is the adaptive mesh)"

@@ -98,13 +98,15 @@ fn the_no_adapter_error_says_how_to_get_one() {
 }
 
 #[test]
-fn mirrors_and_the_papers_mesh_are_noted() {
-    let notes = lightmesh_gpu::notes(&lightmesh_scene::builtin("base").unwrap());
-    assert_eq!(notes.len(), 2);
-    assert!(notes[0].contains("mirror reflections are not rendered by --device gpu"));
-    assert!(notes[1].contains("paper's LMM1"));
-    let mut plain = without_mirrors("base");
-    assert_eq!(lightmesh_gpu::notes(&plain).len(), 1);
+fn the_papers_mesh_is_noted() {
+    use lightmesh_gpu::GpuMethod::{Lmm1, Rrta};
+    let base = lightmesh_scene::builtin("base").unwrap();
+    let notes = lightmesh_gpu::notes(&base, Lmm1);
+    assert_eq!(notes.len(), 1, "{notes:?}");
+    assert!(notes[0].contains("paper's LMM1"));
+    // RRTA has no mesh.
+    assert!(lightmesh_gpu::notes(&base, Rrta).is_empty());
+    let mut plain = base.clone();
     plain.light_mesh.adaptive = Some(false);
-    assert!(lightmesh_gpu::notes(&plain).is_empty());
+    assert!(lightmesh_gpu::notes(&plain, Lmm1).is_empty());
 }

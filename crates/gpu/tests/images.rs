@@ -87,6 +87,15 @@ fn base_matches_the_cpu() {
     agree("base", &without_mirrors("base"), small());
 }
 
+/// With its mirror sphere: the reflected shading points are traced through
+/// the BVH, touched and shaded as the camera's are.
+#[test]
+fn base_with_its_mirror_matches_the_cpu() {
+    let scene = lightmesh_scene::builtin("base").unwrap();
+    assert!(scene.materials.iter().any(|m| m.kr > 0.0));
+    agree("base with its mirror", &scene, small());
+}
+
 #[test]
 fn many_matches_the_cpu() {
     agree("many", &without_mirrors("many"), small());

@@ -32,6 +32,11 @@ fn every_shader_parses_and_validates() {
                 "shade",
             ][..],
         ),
+        (
+            "trace rays",
+            lightmesh_gpu::TRACE_RAYS_WGSL,
+            &["closest_rays", "any_rays"][..],
+        ),
     ] {
         let (module, _) = parse(name, src);
         let found: Vec<&str> = module

@@ -92,6 +92,24 @@ pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
+/// Whether a `--device gpu` command failed for want of a Vulkan adapter
+/// (then it says how to get one, and the caller skips with a message);
+/// with `LIGHTMESH_REQUIRE_GPU` set, such a failure fails the test. Any
+/// other outcome is for the caller to check.
+pub fn no_gpu_adapter(o: &Output) -> bool {
+    let err = text(&o.stderr);
+    if o.status.success() || !err.contains("mesa-vulkan-drivers") {
+        return false;
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        std::env::var_os("LIGHTMESH_REQUIRE_GPU").is_none(),
+        "LIGHTMESH_REQUIRE_GPU is set but: {err}"
+    );
+    eprintln!("skipped: no GPU adapter ({err})");
+    true
+}
+
 /// Fails with the command's exit code, stdout and stderr unless it succeeded.
 pub fn ok(o: &Output) {
     assert!(

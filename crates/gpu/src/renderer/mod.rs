@@ -1,7 +1,11 @@
 //! The wgpu side: device, pipelines, buffers, and the frame's passes.
 
+pub(crate) use readback::map_copy;
+pub(crate) use resources::upload;
+
 mod passes;
 mod pipelines;
+mod rays;
 mod readback;
 mod records;
 mod resources;
@@ -20,10 +24,10 @@ use self::resources::{Buffers, DepthMaps, GeometryBuffers, Targets};
 use self::timing::{PassTimer, Phase};
 use crate::geometry::Signature;
 use crate::layout;
-use crate::{FrameStats, GpuError, GpuSettings, GpuTimings, TimingSource};
+use crate::{FrameStats, GpuError, GpuMethod, GpuSettings, GpuTimings, TimingSource};
 
 /// Storage buffers the compute passes bind at once (scene and frame groups).
-const STORAGE_BUFFERS_NEEDED: u32 = 18;
+const STORAGE_BUFFERS_NEEDED: u32 = 21;
 /// Bytes of the counters buffer: bricks, fallback, overflow, pad.
 const COUNTER_BYTES: u64 = 16;
 /// Most attempts at a frame while the pool grows.
@@ -58,6 +62,20 @@ struct Plan {
     table_entries: u64,
     view_stride: u64,
     batch_stride: u64,
+    /// Shading points per pixel: the scene's `max_depth` where a material
+    /// reflects (the camera's point and each mirror's), else 1.
+    depth: u32,
+    /// Whether touch and shade trace rays (masks by rays, or mirrors).
+    traced: bool,
+}
+
+/// [`Plan::depth`] for `scene`.
+fn chain_depth(scene: &Scene) -> u32 {
+    if scene.materials.iter().any(|m| m.kr > 0.0) {
+        scene.max_depth.max(1)
+    } else {
+        1
+    }
 }
 
 /// The GPU LMM1 renderer: a device with its pipelines and the scene's
@@ -86,6 +104,24 @@ pub struct GpuRenderer {
     last: Option<Plan>,
     last_levels: Vec<[u32; 3]>,
     query_set: Option<(u32, wgpu::QuerySet)>,
+    /// The BVH, for the methods that trace rays.
+    rays: Option<rays::RayScene>,
+    /// An empty BVH, bound where a frame traces no ray.
+    no_rays: wgpu::BindGroup,
+}
+
+/// The Vulkan adapter the GPU code runs on: the highest-performance one (a
+/// GPU, or lavapipe on the CPU).
+pub(crate) fn open_adapter() -> Result<wgpu::Adapter, GpuError> {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+        backends: wgpu::Backends::VULKAN,
+        ..wgpu::InstanceDescriptor::new_without_display_handle()
+    });
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        ..Default::default()
+    }))
+    .map_err(|e| GpuError::NoAdapter(e.to_string()))
 }
 
 impl GpuRenderer {
@@ -99,15 +135,7 @@ impl GpuRenderer {
                 settings.cube_resolution
             )));
         }
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::VULKAN,
-            ..wgpu::InstanceDescriptor::new_without_display_handle()
-        });
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..Default::default()
-        }))
-        .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let adapter = open_adapter()?;
         let info = adapter.get_info();
         let limits = adapter.limits();
         if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_NEEDED {
@@ -147,6 +175,8 @@ impl GpuRenderer {
         .map_err(|e| GpuError::Device(e.to_string()))?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipelines = Pipelines::new(&device);
+        let no_rays =
+            crate::tracer::bvh_group(&device, &pipelines.bvh_bgl, &crate::bvh::BvhUpload::empty());
         let geometry = GeometryBuffers::new(&device, scene, &limits);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Wgpu(e.to_string()));
@@ -169,7 +199,14 @@ impl GpuRenderer {
             last: None,
             last_levels: Vec::new(),
             query_set: None,
+            rays: None,
+            no_rays,
         })
+    }
+
+    /// The settings it renders with.
+    pub fn settings(&self) -> &GpuSettings {
+        &self.settings
     }
 
     /// The adapter in use (name, backend, device type).
@@ -239,6 +276,7 @@ impl GpuRenderer {
             .limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size);
+        let depth = chain_depth(scene);
         let pixels = width as u64 * height as u64;
         let check = |what: &str, bytes: u64| -> Result<(), GpuError> {
             if bytes > max_binding {
@@ -260,7 +298,7 @@ impl GpuRenderer {
         let most_bricks = (max_binding.min(self.settings.max_pool_bytes) / brick_bytes).max(1);
         // First guesses, grown by `frame` when a frame asks for more.
         let capacity = if self.capacity == 0 {
-            (pixels / 32).max(1024)
+            (pixels * depth as u64 / 32).max(1024)
         } else {
             self.capacity as u64
         }
@@ -270,7 +308,8 @@ impl GpuRenderer {
         } else {
             self.fallback_capacity as u64
         }
-        .min(self.most_fallback(pixels, words)) as u32;
+        .min(self.most_fallback(pixels * depth as u64, words))
+            as u32;
         let align = self.limits.min_uniform_buffer_offset_alignment as u64;
         Ok(Plan {
             width,
@@ -284,10 +323,13 @@ impl GpuRenderer {
             table_entries,
             view_stride: (size_of::<layout::View>() as u64).next_multiple_of(align),
             batch_stride: (size_of::<layout::Batch>() as u64).next_multiple_of(align),
+            depth,
+            traced: depth > 1 || self.settings.masks == crate::Masks::Rays,
         })
     }
 
-    /// Most fallback points: one per pixel, within the binding limit.
+    /// Most fallback points: one per shading point (`pixels` of them), within
+    /// the binding limit.
     fn most_fallback(&self, pixels: u64, words: u32) -> u64 {
         let max_binding = self
             .limits
@@ -316,6 +358,12 @@ impl GpuRenderer {
     ) -> Result<(Film, GpuTimings), GpuError> {
         if self.geometry.geometry.signature != Signature::of(scene) {
             self.geometry = GeometryBuffers::new(&self.device, scene, &self.limits)?;
+            self.rays = None;
+        }
+        // Rays for RRTA and masks by rays, and for mirrors (LMM1 follows
+        // them through the BVH).
+        if self.settings.traces_rays() || chain_depth(scene) > 1 {
+            self.ensure_rays(scene)?;
         }
         // The paper's LMM1 (the adaptive mesh is not on the GPU yet): its
         // lattice alone, no CPU storage.
@@ -334,7 +382,8 @@ impl GpuRenderer {
                 .iter()
                 .map(|l| [l.dims[0], l.dims[1], l.dims[2]])
                 .collect();
-            let most_fallback = self.most_fallback(width as u64 * height as u64, plan.words);
+            let points = width as u64 * height as u64 * plan.depth as u64;
+            let most_fallback = self.most_fallback(points, plan.words);
             let fallback_short = asked_fallback > plan.fallback_capacity
                 && (plan.fallback_capacity as u64) < most_fallback;
             if fallback_short {
@@ -376,8 +425,15 @@ impl GpuRenderer {
         self.capacity = plan.capacity;
         self.fallback_capacity = plan.fallback_capacity;
         self.ensure_targets(plan.width, plan.height);
-        let res = self.settings.cube_resolution;
-        self.ensure_depth_maps(res, plan.batch);
+        let rays = self.settings.method == GpuMethod::Rrta;
+        let maps = self.settings.draws_maps();
+        // Without depth maps a 1-texel one is bound.
+        let (res, batch) = if maps {
+            (self.settings.cube_resolution, plan.batch)
+        } else {
+            (1, 1)
+        };
+        self.ensure_depth_maps(res, batch);
         let (film_bytes, lists) = self.upload_frame(scene, plan, levels, lights, views);
         let bg = self.bind_groups();
         self.ensure_query_set(plan);
@@ -387,22 +443,36 @@ impl GpuRenderer {
         encoder.clear_buffer(self.buffers.table.buffer(), 0, None);
         encoder.clear_buffer(self.buffers.counters.buffer(), 0, None);
         timer.cut(&mut encoder, Phase::Fill)?;
-        // 1. The visibility buffer.
-        self.gbuffer_pass(&mut encoder, &mut timer, &bg, &lists, plan, views);
-        timer.cut(&mut encoder, Phase::GBuffer)?;
-        // 2. Steps 1-2 and brick allocation.
-        self.touch_pass(&mut encoder, &mut timer, &bg, plan);
-        timer.cut(&mut encoder, Phase::Fill)?;
-        // 3. Per batch: the depth maps, then the fill.
-        for k in 0..plan.batches {
-            self.depth_map_passes(&mut encoder, &mut timer, scene, &bg, &lists, plan, k);
-            timer.cut(&mut encoder, Phase::Maps)?;
-            self.fill_pass(&mut encoder, &mut timer, &bg, plan, k);
+        if rays {
+            // RRTA: every ray through the BVH, in one pass.
+            self.rrta_pass(&mut encoder, &mut timer, &bg, plan);
+            timer.cut(&mut encoder, Phase::Shade)?;
+        } else {
+            // 1. The visibility buffer (with masks by rays, camera rays
+            // find the surfaces instead).
+            if maps {
+                self.gbuffer_pass(&mut encoder, &mut timer, &bg, &lists, plan, views);
+                timer.cut(&mut encoder, Phase::GBuffer)?;
+            }
+            // 2. Steps 1-2 and brick allocation.
+            self.touch_pass(&mut encoder, &mut timer, &bg, plan);
             timer.cut(&mut encoder, Phase::Fill)?;
+            // 3. Per batch: the depth maps, then the fill; or every mask by rays.
+            if maps {
+                for k in 0..plan.batches {
+                    self.depth_map_passes(&mut encoder, &mut timer, scene, &bg, &lists, plan, k);
+                    timer.cut(&mut encoder, Phase::Maps)?;
+                    self.fill_pass(&mut encoder, &mut timer, &bg, plan, k);
+                    timer.cut(&mut encoder, Phase::Fill)?;
+                }
+            } else {
+                self.fill_rays_pass(&mut encoder, &mut timer, &bg);
+                timer.cut(&mut encoder, Phase::Fill)?;
+            }
+            // 4. Formula (2), or (1) where m = 0.
+            self.shade_pass(&mut encoder, &mut timer, &bg, plan);
+            timer.cut(&mut encoder, Phase::Shade)?;
         }
-        // 4. Formula (2), or (1) where m = 0.
-        self.shade_pass(&mut encoder, &mut timer, &bg, plan);
-        timer.cut(&mut encoder, Phase::Shade)?;
         timer.resolve(&mut encoder, &mut self.buffers.query_resolve);
         let work = queue.submit([encoder.finish()]);
         device
@@ -431,11 +501,11 @@ impl GpuRenderer {
                 light_points: bricks as u64 * 64,
                 fallback_points: counters[1].min(plan.fallback_capacity),
                 overflow: counters[2],
-                batches: plan.batches,
-                lights_per_batch: plan.batch,
+                batches: if maps { plan.batches } else { 0 },
+                lights_per_batch: if maps { plan.batch } else { 0 },
                 attempts: 0,
                 triangles: self.geometry.geometry.triangles,
-                map_triangles: lists.map_triangles(),
+                map_triangles: if maps { lists.map_triangles() } else { 0 },
             },
         };
         Ok((film, timings, counters[0], counters[1]))

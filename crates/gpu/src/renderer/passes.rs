@@ -3,6 +3,7 @@
 
 use lightmesh_core::scene::Scene;
 
+use super::pipelines::TracedEntry;
 use super::resources::BindGroups;
 use super::timing::{PassTimer, Phase};
 use super::{GpuRenderer, Plan};
@@ -87,15 +88,19 @@ impl GpuRenderer {
     ) {
         let p = &self.pipelines;
         let q = timer.begin(Phase::Fill);
-        let mut pass = compute_pass(
+        let mut pass = self.rays_pass(
             encoder,
             "touch",
             timer.compute_writes(Some(q), Some(q + 1)),
-            bg.compute(),
-            0,
+            bg,
         );
-        pass.set_pipeline(&p.touch);
+        pass.set_pipeline(if plan.traced {
+            p.traced.get(&self.device, TracedEntry::Touch)
+        } else {
+            &p.touch
+        });
         pass.dispatch_workgroups(plan.width.div_ceil(8), plan.height.div_ceil(8), 1);
+        pass.set_bind_group(2, &bg.batch, &[0]);
         pass.set_pipeline(&p.args);
         pass.set_bind_group(3, &bg.args, &[]);
         pass.dispatch_workgroups(1, 1, 1);
@@ -194,14 +199,83 @@ impl GpuRenderer {
     ) {
         let p = &self.pipelines;
         let q = timer.begin(Phase::Shade);
-        let mut pass = compute_pass(
+        let mut pass = self.rays_pass(
             encoder,
             "shade",
             timer.compute_writes(Some(q), Some(q + 1)),
-            bg.compute(),
-            0,
+            bg,
         );
-        pass.set_pipeline(&p.shade);
+        pass.set_pipeline(if plan.traced {
+            p.traced.get(&self.device, TracedEntry::Shade)
+        } else {
+            &p.shade
+        });
+        pass.dispatch_workgroups(plan.width.div_ceil(8), plan.height.div_ceil(8), 1);
+    }
+
+    /// The BVH's bind group: the scene's, or an empty one where the frame
+    /// traces no ray.
+    fn bvh_group(&self) -> &wgpu::BindGroup {
+        self.rays.as_ref().map_or(&self.no_rays, |r| &r.group)
+    }
+
+    /// A compute pass with the scene, frame and BVH bind groups bound: the
+    /// passes that may trace rays (touch, fill by rays, shade, RRTA).
+    fn rays_pass<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        label: &str,
+        timestamp_writes: Option<wgpu::ComputePassTimestampWrites<'_>>,
+        bg: &BindGroups,
+    ) -> wgpu::ComputePass<'e> {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes,
+        });
+        pass.set_bind_group(0, &bg.scene, &[]);
+        pass.set_bind_group(1, &bg.frame, &[]);
+        pass.set_bind_group(2, self.bvh_group(), &[]);
+        pass
+    }
+
+    /// 3 (`Masks::Rays`): every allocated brick's masks by shadow segments.
+    pub(super) fn fill_rays_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer<'_>,
+        bg: &BindGroups,
+    ) {
+        let q = timer.begin(Phase::Fill);
+        let mut pass = self.rays_pass(
+            encoder,
+            "fill by rays",
+            timer.compute_writes(Some(q), Some(q + 1)),
+            bg,
+        );
+        pass.set_pipeline(
+            self.pipelines
+                .traced
+                .get(&self.device, TracedEntry::FillBricks),
+        );
+        pass.dispatch_workgroups_indirect(self.buffers.args.buffer(), 0);
+    }
+
+    /// RRTA: camera rays, shadow segments and mirrors through the BVH.
+    pub(super) fn rrta_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer<'_>,
+        bg: &BindGroups,
+        plan: &Plan,
+    ) {
+        let q = timer.begin(Phase::Shade);
+        let mut pass = self.rays_pass(
+            encoder,
+            "rrta",
+            timer.compute_writes(Some(q), Some(q + 1)),
+            bg,
+        );
+        pass.set_pipeline(self.pipelines.traced.get(&self.device, TracedEntry::Rrta));
         pass.dispatch_workgroups(plan.width.div_ceil(8), plan.height.div_ceil(8), 1);
     }
 }

@@ -12,6 +12,7 @@ pub(super) struct Pipelines {
     pub(super) frame_bgl: wgpu::BindGroupLayout,
     pub(super) batch_bgl: wgpu::BindGroupLayout,
     pub(super) args_bgl: wgpu::BindGroupLayout,
+    pub(super) bvh_bgl: wgpu::BindGroupLayout,
     pub(super) gbuffer: wgpu::RenderPipeline,
     pub(super) shadow: wgpu::RenderPipeline,
     pub(super) touch: wgpu::ComputePipeline,
@@ -19,6 +20,53 @@ pub(super) struct Pipelines {
     pub(super) fill_bricks: wgpu::ComputePipeline,
     pub(super) fill_fallback: wgpu::ComputePipeline,
     pub(super) shade: wgpu::ComputePipeline,
+    /// The pipelines that trace rays, compiled on first use.
+    pub(super) traced: Traced,
+}
+
+/// A pipeline that traces rays through the BVH.
+#[derive(Clone, Copy)]
+pub(super) enum TracedEntry {
+    /// Touch, following mirrors and camera rays through the BVH.
+    Touch,
+    /// Shade, following mirrors, fallback points lit by shadow segments.
+    Shade,
+    /// The bricks' masks by rays (`Masks::Rays`).
+    FillBricks,
+    /// RRTA: camera rays, shadow segments and mirrors.
+    Rrta,
+}
+
+/// The pipelines that trace rays, each compiled when a frame first needs
+/// it: with the traversal inlined they are large (lavapipe spends seconds
+/// compiling each), and a frame of LMM1 by depth maps without mirrors needs
+/// none of them.
+pub(super) struct Traced {
+    module: wgpu::ShaderModule,
+    layout: wgpu::PipelineLayout,
+    cells: [std::cell::OnceCell<wgpu::ComputePipeline>; 4],
+}
+
+impl Traced {
+    /// The pipeline of `entry`, compiled now if it was not yet.
+    pub(super) fn get(&self, device: &wgpu::Device, entry: TracedEntry) -> &wgpu::ComputePipeline {
+        let name = match entry {
+            TracedEntry::Touch => "touch",
+            TracedEntry::Shade => "shade",
+            TracedEntry::FillBricks => "fill_bricks_rays",
+            TracedEntry::Rrta => "rrta",
+        };
+        self.cells[entry as usize].get_or_init(|| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
+                layout: Some(&self.layout),
+                module: &self.module,
+                entry_point: Some(name),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        })
+    }
 }
 
 fn storage(
@@ -134,6 +182,12 @@ impl Pipelines {
             bind_group_layouts: &[Some(&raster_bgl), Some(&view_bgl)],
             immediate_size: 0,
         });
+        let bvh_bgl = crate::tracer::bvh_layout(device);
+        let rays_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("rrta"),
+            bind_group_layouts: &[Some(&scene_bgl), Some(&frame_bgl), Some(&bvh_bgl)],
+            immediate_size: 0,
+        });
         let compute_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("lmm1"),
             bind_group_layouts: &[Some(&scene_bgl), Some(&frame_bgl), Some(&batch_bgl)],
@@ -196,28 +250,41 @@ impl Pipelines {
             wgpu::CompareFunction::Greater,
         );
         let shadow = render("shadow", "fs_shadow", &[], wgpu::CompareFunction::Less);
+        // The untraced variants: TRACE_RAYS off (touch and shade).
+        let untraced = [("TRACE_RAYS", 0.0)];
         let compute = |entry: &str, layout| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
                 layout: Some(layout),
                 module: &lmm1,
                 entry_point: Some(entry),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &untraced,
+                    ..Default::default()
+                },
                 cache: None,
             })
         };
         Self {
-            touch: compute("touch", &compute_layout),
+            // Touch and shade bind the BVH (an empty one here: their traced
+            // variants are in `traced`).
+            touch: compute("touch", &rays_layout),
             args: compute("dispatch_args", &args_layout),
             fill_bricks: compute("fill_bricks", &compute_layout),
             fill_fallback: compute("fill_fallback", &compute_layout),
-            shade: compute("shade", &compute_layout),
+            shade: compute("shade", &rays_layout),
+            traced: Traced {
+                module: lmm1.clone(),
+                layout: rays_layout.clone(),
+                cells: Default::default(),
+            },
             raster_bgl,
             view_bgl,
             scene_bgl,
             frame_bgl,
             batch_bgl,
             args_bgl,
+            bvh_bgl,
             gbuffer,
             shadow,
         }

@@ -136,7 +136,7 @@ fn map_read(device: &wgpu::Device, buffer: &wgpu::Buffer, size: u64) -> Result<V
 }
 
 /// Copies `size` bytes of `src` into a fresh readback buffer and reads them.
-fn map_copy(
+pub(crate) fn map_copy(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     src: &wgpu::Buffer,

@@ -129,7 +129,7 @@ fn sized(buffer: &wgpu::Buffer, size: u64) -> wgpu::BindingResource<'_> {
     })
 }
 
-fn upload(device: &wgpu::Device, label: &str, data: &[u8]) -> wgpu::Buffer {
+pub(crate) fn upload(device: &wgpu::Device, label: &str, data: &[u8]) -> wgpu::Buffer {
     // Bindings may not be empty.
     let padded;
     let contents = if data.len() < 16 {
@@ -345,9 +345,15 @@ impl GpuRenderer {
                 levels.len() as u32,
                 plan.capacity,
                 plan.fallback_capacity,
-                self.settings.shadow_maps_only as u32,
+                if self.settings.shadow_maps_only {
+                    1
+                } else if self.settings.masks == crate::Masks::Rays {
+                    2
+                } else {
+                    0
+                },
             ],
-            cube: [res, plan.batch, 0, 0],
+            cube: [res, plan.batch, plan.depth, 0],
         };
         let objects: Vec<layout::Object> = (0..scene.objects.len())
             .map(|i| geometry::object_record(scene, i))
@@ -389,7 +395,7 @@ impl GpuRenderer {
         b.brick_info.get(device, plan.capacity as u64 * 16);
         b.counters.get(device, COUNTER_BYTES);
         b.args.get(device, 32);
-        b.fb_slot.get(device, pixels * 4);
+        b.fb_slot.get(device, pixels * plan.depth as u64 * 4);
         b.fb_points.get(device, plan.fallback_capacity as u64 * 16);
         b.fb_masks.get(
             device,

@@ -12,17 +12,23 @@ pub fn renderer(scene: &Scene, settings: GpuSettings) -> Option<GpuRenderer> {
     match GpuRenderer::new(scene, settings) {
         Ok(r) => Some(r),
         Err(GpuError::NoAdapter(why)) => {
-            if std::env::var("LIGHTMESH_REQUIRE_GPU").is_ok_and(|v| v == "1") {
-                panic!("LIGHTMESH_REQUIRE_GPU=1 but no GPU adapter: {why}");
-            }
-            eprintln!(
-                "skipped: no GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe, \
-                 or set LIGHTMESH_REQUIRE_GPU=1 to make this a failure"
-            );
+            no_adapter(&why);
             None
         }
         Err(e) => panic!("GpuRenderer::new: {e}"),
     }
+}
+
+/// Says that a test is skipped for want of an adapter; with
+/// `LIGHTMESH_REQUIRE_GPU=1` fails it instead.
+pub fn no_adapter(why: &str) {
+    if std::env::var("LIGHTMESH_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+        panic!("LIGHTMESH_REQUIRE_GPU=1 but no GPU adapter: {why}");
+    }
+    eprintln!(
+        "skipped: no GPU adapter ({why}); install mesa-vulkan-drivers for lavapipe, \
+         or set LIGHTMESH_REQUIRE_GPU=1 to make this a failure"
+    );
 }
 
 /// Built-in scene `name` with every mirror turned off (kr = 0).

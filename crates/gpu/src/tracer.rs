@@ -1,0 +1,325 @@
+//! [`GpuTracer`]: rays traced on the GPU by the compute traversal of
+//! `shaders/trace.wgsl` over the scene's two-level structure
+//! ([`crate::bvh`]), a batch of rays at a time. The renderer's passes call
+//! the same WGSL functions; this type gives them to tests (against the
+//! CPU's [`lightmesh_core::accel::SceneAccel`] and brute force) and to the
+//! rays-per-second benchmark.
+
+use lightmesh_core::accel::{Hit, SceneAccel};
+use lightmesh_core::geometry::Ray;
+use lightmesh_core::scene::Scene;
+use wgpu::util::DeviceExt;
+
+use crate::bvh::BvhUpload;
+use crate::geometry::{SceneGeometry, object_record};
+use crate::renderer::{map_copy, open_adapter, upload};
+use crate::{GpuError, TRACE_RAYS_WGSL};
+
+/// Rays per dispatch row: `x` workgroups of 64 threads, more rows along `y`.
+const ROW_GROUPS: u32 = 32768;
+
+/// The scene's structure on a GPU, with the two ray kernels.
+pub struct GpuTracer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    closest: wgpu::ComputePipeline,
+    any: wgpu::ComputePipeline,
+    rays_bgl: wgpu::BindGroupLayout,
+    scene_group: wgpu::BindGroup,
+    bvh_group: wgpu::BindGroup,
+    /// The deepest tree uploaded, in levels of nodes.
+    depth: u32,
+    max_rays: u64,
+}
+
+fn storage(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn uniform(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        ..storage(binding)
+    }
+}
+
+/// The bind-group layout of the traversal's buffers (group 2, bindings
+/// 8-12 of `shaders/trace.wgsl`).
+pub(crate) fn bvh_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("bvh"),
+        entries: &[
+            storage(8),
+            storage(9),
+            storage(10),
+            storage(11),
+            uniform(12),
+        ],
+    })
+}
+
+/// The traversal's buffers for `up`, bound as [`bvh_layout`].
+pub(crate) fn bvh_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    up: &BvhUpload,
+) -> wgpu::BindGroup {
+    let nodes = upload(device, "bvh nodes", bytemuck::cast_slice(&up.nodes));
+    let blocks = upload(device, "bvh blocks", bytemuck::cast_slice(&up.blocks));
+    let instances = upload(device, "bvh instances", bytemuck::cast_slice(&up.instances));
+    let items = upload(device, "bvh top items", bytemuck::cast_slice(&up.top_items));
+    let info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("bvh info"),
+        contents: bytemuck::bytes_of(&up.info),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("bvh"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 8,
+                resource: nodes.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 9,
+                resource: blocks.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 10,
+                resource: instances.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 11,
+                resource: items.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 12,
+                resource: info.as_entire_binding(),
+            },
+        ],
+    })
+}
+
+impl GpuTracer {
+    /// Opens a Vulkan adapter and uploads `scene`'s structure (built here
+    /// by [`SceneAccel::build`], exactly as the CPU builds it).
+    pub fn new(scene: &Scene) -> Result<Self, GpuError> {
+        scene.validate()?;
+        let accel = SceneAccel::build(scene);
+        let geometry = SceneGeometry::build(scene);
+        let up = BvhUpload::new(&accel, &geometry.first_triangles(scene.objects.len()))?;
+        let adapter = open_adapter()?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lightmesh-gpu tracer"),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Device(e.to_string()))?;
+        let largest = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        up.check_fits(largest)?;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("trace rays"),
+            source: wgpu::ShaderSource::Wgsl(TRACE_RAYS_WGSL.into()),
+        });
+        let scene_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("trace scene"),
+            entries: &[storage(4)],
+        });
+        let rays_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("rays"),
+            entries: &[
+                uniform(0),
+                storage(1),
+                wgpu::BindGroupLayoutEntry {
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: false },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    ..storage(2)
+                },
+            ],
+        });
+        let bvh_bgl = bvh_layout(&device);
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("trace rays"),
+            bind_group_layouts: &[Some(&scene_bgl), Some(&rays_bgl), Some(&bvh_bgl)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let closest = pipeline("closest_rays");
+        let any = pipeline("any_rays");
+        let mut objects: Vec<_> = (0..scene.objects.len())
+            .map(|i| object_record(scene, i))
+            .collect();
+        if objects.is_empty() {
+            // A binding holds at least one record; the traversal reads none.
+            objects.push(Default::default());
+        }
+        let objects = upload(&device, "objects", bytemuck::cast_slice(&objects));
+        let scene_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("trace scene"),
+            layout: &scene_bgl,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 4,
+                resource: objects.as_entire_binding(),
+            }],
+        });
+        let bvh_group = bvh_group(&device, &bvh_bgl, &up);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Wgpu(e.to_string()));
+        }
+        Ok(Self {
+            device,
+            queue,
+            info,
+            closest,
+            any,
+            rays_bgl,
+            scene_group,
+            bvh_group,
+            depth: up.depth,
+            // Each ray takes 32 bytes in and out.
+            max_rays: largest / 32,
+        })
+    }
+
+    /// The adapter in use.
+    pub fn adapter(&self) -> &wgpu::AdapterInfo {
+        &self.info
+    }
+
+    /// Levels of nodes of the deepest tree uploaded.
+    pub fn depth(&self) -> u32 {
+        self.depth
+    }
+
+    /// Runs `pipeline` on `rays` (each with its `t_max`); two words of four
+    /// per ray.
+    fn run(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        rays: &[(Ray, f32)],
+    ) -> Result<Vec<[u32; 4]>, GpuError> {
+        let mut out = Vec::with_capacity(rays.len() * 2);
+        for chunk in rays.chunks(self.max_rays.max(1) as usize) {
+            out.extend(self.run_chunk(pipeline, chunk)?);
+        }
+        Ok(out)
+    }
+
+    fn run_chunk(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        rays: &[(Ray, f32)],
+    ) -> Result<Vec<[u32; 4]>, GpuError> {
+        if rays.is_empty() {
+            return Ok(Vec::new());
+        }
+        let n = rays.len() as u32;
+        let groups = n.div_ceil(64);
+        let (gx, gy) = (groups.min(ROW_GROUPS), groups.div_ceil(ROW_GROUPS));
+        let data: Vec<[f32; 8]> = rays
+            .iter()
+            .map(|(r, t)| [r.o.x, r.o.y, r.o.z, *t, r.d.x, r.d.y, r.d.z, 0.0])
+            .collect();
+        let device = &self.device;
+        let count = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("ray count"),
+            contents: bytemuck::cast_slice(&[n, gx * 64, 0, 0]),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let input = upload(device, "rays", bytemuck::cast_slice(&data));
+        let bytes = rays.len() as u64 * 32;
+        let output = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("hits"),
+            size: bytes,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("rays"),
+            layout: &self.rays_bgl,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: count.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: input.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: output.as_entire_binding(),
+                },
+            ],
+        });
+        let mut enc = device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &self.scene_group, &[]);
+            pass.set_bind_group(1, &group, &[]);
+            pass.set_bind_group(2, &self.bvh_group, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        self.queue.submit([enc.finish()]);
+        let data = map_copy(device, &self.queue, &output, bytes)?;
+        Ok(bytemuck::pod_collect_to_vec(&data))
+    }
+
+    /// The closest hit of each ray within its `t_max`:
+    /// [`lightmesh_core::accel::Accelerator::intersect`] on the GPU.
+    pub fn intersect(&self, rays: &[(Ray, f32)]) -> Result<Vec<Option<Hit>>, GpuError> {
+        let words = self.run(&self.closest, rays)?;
+        Ok(words
+            .chunks_exact(2)
+            .map(|w| {
+                (w[0][2] != u32::MAX).then(|| Hit {
+                    t: f32::from_bits(w[0][0]),
+                    instance: w[0][1],
+                    prim: w[0][2],
+                    b1: f32::from_bits(w[0][3]),
+                    b2: f32::from_bits(w[1][0]),
+                })
+            })
+            .collect())
+    }
+
+    /// Whether anything meets each ray within its `t_max`:
+    /// [`lightmesh_core::accel::Accelerator::occluded`] on the GPU.
+    pub fn occluded(&self, rays: &[(Ray, f32)]) -> Result<Vec<bool>, GpuError> {
+        let words = self.run(&self.any, rays)?;
+        Ok(words.chunks_exact(2).map(|w| w[0][0] != 0).collect())
+    }
+}
