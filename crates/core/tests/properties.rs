@@ -265,7 +265,12 @@ proptest! {
         let c = xf.transform_point3(c_obj);
         if !inside {
             let o = xf.transform_point3(c_obj + u * (radius * (1.0 + k)));
-            let aim_at = xf.transform_point3(c_obj + (u + dirs[0] * 0.9).normalize_or(u) * radius);
+            // Aimed a hair inside the surface: a ray aimed at a surface point
+            // on the silhouette only grazes it, and f32 cannot say whether it
+            // meets it (a case found: closest approach 4.99959 to a radius of
+            // 4.99962 at coordinates near 800).
+            let aim_at =
+                xf.transform_point3(c_obj + (u + dirs[0] * 0.9).normalize_or(u) * (radius * 0.99));
             for target in [c, aim_at] {
                 let ray = Ray::new(o, (target - o).normalize());
                 check_front_side_spawns(&scene, &accel, &ray, &dirs, false)?;
