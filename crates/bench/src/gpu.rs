@@ -90,8 +90,10 @@ fn parse_method(m: &str) -> (GpuMethod, Masks) {
     match m {
         "lmm1" => (GpuMethod::Lmm1, Masks::DepthMaps),
         "lmm1-rays" => (GpuMethod::Lmm1, Masks::Rays),
+        "lmm" => (GpuMethod::Lmm, Masks::DepthMaps),
+        "lmm-rays" => (GpuMethod::Lmm, Masks::Rays),
         "rrta" => (GpuMethod::Rrta, Masks::DepthMaps),
-        _ => panic!("bad method '{m}' (lmm1, lmm1-rays or rrta)"),
+        _ => panic!("bad method '{m}' (lmm1, lmm1-rays, lmm, lmm-rays or rrta)"),
     }
 }
 

@@ -112,7 +112,8 @@ enum Cmd {
         #[arg(long, default_value = "base,many,street")]
         scenes: String,
         /// Methods, comma-separated: lmm1 (depth maps fill the light mesh), lmm1-rays
-        /// (the masks by shadow segments through the BVH), rrta (rays through the BVH;
+        /// (the masks by shadow segments through the BVH), lmm and lmm-rays (the same
+        /// with step 3), rrta (rays through the BVH;
         /// its Mrays/s counts the rays the CPU's RRTA traces for the same image, over
         /// the GPU time).
         #[arg(long, default_value = "lmm1,lmm1-rays,rrta")]

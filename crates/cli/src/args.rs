@@ -375,9 +375,9 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, C
 /// Where a render runs, and the GPU's settings (`render` and `animate`).
 #[derive(Args, Clone, Debug)]
 pub(crate) struct GpuArgs {
-    /// Where to render: cpu (every method), or gpu (a Vulkan device through wgpu): lmm1
-    /// (depth cube maps or rays fill the light mesh) or rrta (rays through the BVH); both
-    /// follow mirrors.
+    /// Where to render: cpu (every method), or gpu (a Vulkan device through wgpu): lmm1 and
+    /// lmm (depth cube maps or rays fill the light mesh; step 3 by rays) or rrta (rays
+    /// through the BVH); all follow mirrors.
     #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
     pub(crate) device: String,
     /// --device gpu: side of each depth cube-map face, in texels (default 1024).
@@ -419,11 +419,12 @@ impl GpuArgs {
     ) -> Result<lightmesh_gpu::GpuRenderer, CliError> {
         let method = match settings.method {
             Method::Lmm1 => lightmesh_gpu::GpuMethod::Lmm1,
+            Method::Lmm => lightmesh_gpu::GpuMethod::Lmm,
             Method::Rrta => lightmesh_gpu::GpuMethod::Rrta,
             other => {
                 return Err(input(format!(
-                    "--device gpu renders --method lmm1 or rrta (asked for {other}); use \
-                     --device cpu for the others"
+                    "--device gpu renders --method lmm1, lmm or rrta (asked for {other}); use \
+                     --device cpu for the reference"
                 )));
             }
         };

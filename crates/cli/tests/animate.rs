@@ -597,8 +597,15 @@ fn bad_animation_input_exits_2() {
         "--tracks: unknown kind \"sky\"",
     );
     err(
-        &["animate", "anim.toml", "--device", "gpu", "--method", "lmm"],
-        "--device gpu renders --method lmm1 or rrta",
+        &[
+            "animate",
+            "anim.toml",
+            "--device",
+            "gpu",
+            "--method",
+            "reference",
+        ],
+        "--device gpu renders --method lmm1, lmm or rrta",
     );
     err(
         &["animate", "anim.toml", "-o", "f_#.jpg"],

@@ -309,8 +309,8 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
     // Other methods and supersampling are refused with exit 2.
     for (args, want) in [
         (
-            ["--method", "lmm", "--spp", "1"],
-            "renders --method lmm1 or rrta",
+            ["--method", "reference", "--spp", "1"],
+            "renders --method lmm1, lmm or rrta",
         ),
         (
             ["--method", "lmm1", "--spp", "4"],
@@ -327,8 +327,8 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
 
 /// `render --device gpu --method rrta` (rays through the BVH) writes the
 /// CPU's RRTA image of `base`, mirror sphere included, and `--gpu-masks
-/// rays` the CPU's LMM1 image over the paper's mesh: no pixel more than one
-/// 8-bit level apart.
+/// rays` the CPU's LMM1 and LMM images over the paper's mesh: no pixel more
+/// than one 8-bit level apart.
 #[test]
 fn gpu_rays_render_the_cpus_images() {
     let dir = TempDir::new("gpu-rays");
@@ -338,6 +338,11 @@ fn gpu_rays_render_the_cpus_images() {
             "lmm1",
             &["--method", "lmm1", "--gpu-masks", "rays"][..],
             &["--method", "lmm1", "--mesh-adaptive", "off"][..],
+        ),
+        (
+            "lmm",
+            &["--method", "lmm", "--gpu-masks", "rays"][..],
+            &["--method", "lmm", "--mesh-adaptive", "off"][..],
         ),
     ] {
         let gpu_png = format!("{name}-gpu.png");

@@ -21,7 +21,7 @@ struct Frame {
     // with masks and fallback points by rays).
     mesh: vec4<u32>,
     // Cube-map resolution, lights per batch, shading points per pixel (the
-    // scene's max depth where a material reflects, else 1), 0.
+    // scene's max depth where a material reflects, else 1), step 3 (1: LMM).
     cube: vec4<u32>,
 }
 

@@ -315,6 +315,22 @@ fn candidate(x: vec3<f32>, p: vec3<f32>, n: vec3<f32>, r2: f32) -> bool {
     return inside && above;
 }
 
+// A candidate of steps 1-2 that LMM keeps: with step 3 (frame.cube.w = 1),
+// only if the segment from the shading point to it is free
+// (`sp.spawn_segment(x)`, as the CPU's LMM tests it).
+fn kept_candidate(x: vec3<f32>, s: Surf, r2: f32) -> bool {
+    if !candidate(x, s.p, s.ng, r2) {
+        return false;
+    }
+    if !TRACE_RAYS || frame.cube.w == 0u {
+        return true;
+    }
+    let o = offset_origin(s, x - s.p);
+    let v = x - o;
+    let len = sqrt(dot3(v, v));
+    return !trace_any(o, v / len, len);
+}
+
 fn table_index(l: Level, c: vec3<u32>) -> u32 {
     let b = c >> vec3<u32>(2u);
     return l.dims.w + b.x + l.bricks.x * (b.y + l.bricks.y * b.z);
@@ -401,7 +417,7 @@ fn touch_point(slot: u32, s: Surf) {
                 let row = ball_row(l, b, y, z);
                 for (var x = row.x; x <= row.y; x++) {
                     let c = vec3<u32>(x, y, z);
-                    if candidate(lattice_point(l, c), s.p, s.ng, r2) {
+                    if kept_candidate(lattice_point(l, c), s, r2) {
                         m += 1u;
                         ensure_brick(li, l, c);
                     }
@@ -691,7 +707,7 @@ fn direct_lmm1(s: Surf, fb: u32) -> vec3<f32> {
                             let row = ball_row(l, b, y, z);
                             for (var x = row.x; x <= row.y; x++) {
                                 let c = vec3<u32>(x, y, z);
-                                if candidate(lattice_point(l, c), s.p, s.ng, r2) {
+                                if kept_candidate(lattice_point(l, c), s, r2) {
                                     let word = pool_word(li, l, c, w);
                                     if word.y == 0u {
                                         missing = true;

@@ -21,7 +21,7 @@ pub struct Frame {
     pub size: [u32; 4],
     /// Levels, brick capacity, fallback capacity, mode (0 LMM1, 1 shadow maps only).
     pub mesh: [u32; 4],
-    /// Cube-map resolution, lights per batch, shading points per pixel.
+    /// Cube-map resolution, lights per batch, shading points per pixel, step 3 (LMM).
     pub cube: [u32; 4],
 }
 

@@ -29,6 +29,8 @@
 //!   4. **Shade**: formula (2), regrouped as `sum_i (c_i / m) Q(i, P)`;
 //!      where no light point remains (m = 0) formula (1), with `V(i, P)`
 //!      from the depth maps (or shadow segments).
+//! - [`GpuMethod::Lmm`]: the same with step 3, a segment from each shading
+//!   point to each of its candidate light points through the BVH.
 //! - [`GpuMethod::Rrta`]: one pass traces per pixel the camera ray, a
 //!   shadow segment per light and the mirror reflections to the scene's
 //!   `max_depth`.
@@ -77,9 +79,14 @@ pub const TRACE_RAYS_WGSL: &str = concat!(
 /// What a [`GpuRenderer`] computes.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum GpuMethod {
-    /// The paper's LMM1: the light mesh filled from depth maps, formula (2).
+    /// The paper's LMM1: the light mesh filled from depth maps (or rays),
+    /// formula (2).
     #[default]
     Lmm1,
+    /// LMM: LMM1 with step 3, each candidate light point kept only if the
+    /// segment from the shading point to it is free (traced through the
+    /// BVH, as the CPU's LMM traces it).
+    Lmm,
     /// RRTA by rays through the BVH: formula (1) with a shadow segment per
     /// light, and mirrors followed to the scene's max depth.
     Rrta,
@@ -136,14 +143,15 @@ impl Default for GpuSettings {
 }
 
 impl GpuSettings {
-    /// Whether a frame traces rays through the BVH (RRTA, or masks by rays).
+    /// Whether a frame traces rays through the BVH (RRTA, LMM's step 3, or
+    /// masks by rays).
     pub fn traces_rays(&self) -> bool {
-        self.method == GpuMethod::Rrta || self.masks == Masks::Rays
+        self.method != GpuMethod::Lmm1 || self.masks == Masks::Rays
     }
 
-    /// Whether a frame draws depth maps (LMM1 with the paper's masks).
+    /// Whether a frame draws depth maps (LMM1 or LMM with the paper's masks).
     pub fn draws_maps(&self) -> bool {
-        self.method == GpuMethod::Lmm1 && (self.masks == Masks::DepthMaps || self.shadow_maps_only)
+        self.method != GpuMethod::Rrta && (self.masks == Masks::DepthMaps || self.shadow_maps_only)
     }
 }
 
@@ -236,10 +244,10 @@ pub struct FrameStats {
 /// draws; both follow mirrors.
 pub fn notes(scene: &Scene, method: GpuMethod) -> Vec<String> {
     let mut out = Vec::new();
-    if method == GpuMethod::Lmm1 && scene.light_mesh.adaptive != Some(false) {
+    if method != GpuMethod::Rrta && scene.light_mesh.adaptive != Some(false) {
         out.push(
-            "--device gpu renders the paper's LMM1 (penumbrae 2 r wide, not the lights' sizes; \
-             the CPU's default is the adaptive mesh)"
+            "--device gpu renders the paper's LMM1 and LMM (penumbrae 2 r wide, not the \
+             lights' sizes; the CPU's default is the adaptive mesh)"
                 .into(),
         );
     }

@@ -180,3 +180,52 @@ fn lmm1_with_ray_masks_matches_the_cpu() {
         assert!(m.rmse_srgb8 <= 0.5, "{name}: RMSE {}", m.rmse_srgb8);
     }
 }
+
+/// LMM on the GPU (step 3 by segments through the BVH) with masks by rays
+/// renders the CPU's LMM image (RMSE <= 0.5, the issue's target); with
+/// depth maps it stays within LMM1's tolerance of it.
+#[test]
+fn lmm_with_step_3_matches_the_cpu() {
+    for name in ["base", "many", "leaves"] {
+        let scene = lightmesh_scene::builtin(name).unwrap();
+        let settings = GpuSettings {
+            method: GpuMethod::Lmm,
+            ..ray_masks()
+        };
+        let Some(mut gpu) = renderer(&scene, settings) else {
+            return;
+        };
+        let (film, _) = gpu.render(&scene, W, H).unwrap();
+        let cpu = cpu_image(&scene, W, H, Method::Lmm);
+        let m = lightmesh_metrics::compare_films(&cpu, &film)
+            .unwrap()
+            .metrics;
+        let lmm1 = cpu_lmm1(&scene, W, H);
+        let step3 = lightmesh_metrics::compare_films(&lmm1, &cpu)
+            .unwrap()
+            .metrics;
+        eprintln!(
+            "{name}: LMM with masks by rays: RMSE {:.4} (8-bit sRGB), FLIP {:.5}; the CPU's \
+             LMM and LMM1 differ by {:.4}",
+            m.rmse_srgb8, m.flip, step3.rmse_srgb8
+        );
+        assert!(m.rmse_srgb8 <= 0.5, "{name}: RMSE {}", m.rmse_srgb8);
+        // Step 3 was taken: the image is not LMM1's.
+        assert!(step3.rmse_srgb8 > 0.5, "{name}: LMM is LMM1 here");
+        // With depth maps: within the FLIP tolerance of tests/images.rs.
+        let maps = GpuSettings {
+            method: GpuMethod::Lmm,
+            ..small()
+        };
+        let mut gpu = renderer(&scene, maps).unwrap();
+        let (film, _) = gpu.render(&scene, W, H).unwrap();
+        let d = lightmesh_metrics::compare_films(&cpu, &film)
+            .unwrap()
+            .metrics;
+        eprintln!(
+            "{name}: LMM with depth maps: RMSE {:.4}, FLIP {:.5}",
+            d.rmse_srgb8, d.flip
+        );
+        assert!(d.flip <= 0.03, "{name}: FLIP {}", d.flip);
+    }
+}

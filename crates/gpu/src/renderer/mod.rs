@@ -324,7 +324,9 @@ impl GpuRenderer {
             view_stride: (size_of::<layout::View>() as u64).next_multiple_of(align),
             batch_stride: (size_of::<layout::Batch>() as u64).next_multiple_of(align),
             depth,
-            traced: depth > 1 || self.settings.masks == crate::Masks::Rays,
+            traced: depth > 1
+                || self.settings.masks == crate::Masks::Rays
+                || self.settings.method == GpuMethod::Lmm,
         })
     }
 

@@ -353,7 +353,12 @@ impl GpuRenderer {
                     0
                 },
             ],
-            cube: [res, plan.batch, plan.depth, 0],
+            cube: [
+                res,
+                plan.batch,
+                plan.depth,
+                (self.settings.method == crate::GpuMethod::Lmm) as u32,
+            ],
         };
         let objects: Vec<layout::Object> = (0..scene.objects.len())
             .map(|i| geometry::object_record(scene, i))
