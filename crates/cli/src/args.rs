@@ -375,9 +375,9 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, C
 /// Where a render runs, and the GPU's settings (`render` and `animate`).
 #[derive(Args, Clone, Debug)]
 pub(crate) struct GpuArgs {
-    /// Where to render: cpu (every method), or gpu (a Vulkan device through wgpu): lmm1 and
-    /// lmm (depth cube maps or rays fill the light mesh; step 3 by rays) or rrta (rays
-    /// through the BVH); all follow mirrors.
+    /// Where to render: cpu, or gpu (a Vulkan device through wgpu, one sample per pixel):
+    /// lmm1 and lmm (depth cube maps or rays fill the light mesh; step 3 by rays), rrta
+    /// and reference (rays through the BVH); all follow mirrors.
     #[arg(long, default_value = "cpu", value_parser = ["cpu", "gpu"])]
     pub(crate) device: String,
     /// --device gpu: side of each depth cube-map face, in texels (default 1024).
@@ -421,12 +421,7 @@ impl GpuArgs {
             Method::Lmm1 => lightmesh_gpu::GpuMethod::Lmm1,
             Method::Lmm => lightmesh_gpu::GpuMethod::Lmm,
             Method::Rrta => lightmesh_gpu::GpuMethod::Rrta,
-            other => {
-                return Err(input(format!(
-                    "--device gpu renders --method lmm1, lmm or rrta (asked for {other}); use \
-                     --device cpu for the reference"
-                )));
-            }
+            Method::Reference { samples } => lightmesh_gpu::GpuMethod::Reference { samples },
         };
         if settings.spp != 1 {
             return Err(input(format!(
@@ -449,8 +444,11 @@ impl GpuArgs {
             Some("rays") => lightmesh_gpu::Masks::Rays,
             _ => lightmesh_gpu::Masks::DepthMaps,
         };
-        if self.gpu_masks.is_some() && method == lightmesh_gpu::GpuMethod::Rrta {
-            eprintln!("warning: --gpu-masks has no effect with --method rrta (no light mesh)");
+        if self.gpu_masks.is_some() && method.rays_only() {
+            eprintln!(
+                "warning: --gpu-masks has no effect with --method {} (no light mesh)",
+                settings.method
+            );
         }
         let gpu_settings = lightmesh_gpu::GpuSettings {
             method,

@@ -93,7 +93,7 @@ pub(crate) fn render_gpu(
             info.device_type,
             count(scene.lights.len(), "light")
         );
-        if method == lightmesh_gpu::GpuMethod::Rrta {
+        if method.rays_only() {
             eprintln!(
                 "gpu ({}): rays {:.4} s, readback {:.4} s; frame {:.4} s",
                 t.source, t.shade, t.readback, t.total

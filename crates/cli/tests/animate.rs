@@ -597,15 +597,8 @@ fn bad_animation_input_exits_2() {
         "--tracks: unknown kind \"sky\"",
     );
     err(
-        &[
-            "animate",
-            "anim.toml",
-            "--device",
-            "gpu",
-            "--method",
-            "reference",
-        ],
-        "--device gpu renders --method lmm1, lmm or rrta",
+        &["animate", "anim.toml", "--device", "gpu", "--spp", "4"],
+        "--device gpu traces one ray per pixel centre",
     );
     err(
         &["animate", "anim.toml", "-o", "f_#.jpg"],

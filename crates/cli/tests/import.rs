@@ -306,29 +306,23 @@ fn render_on_the_gpu_writes_an_lmm1_image_or_explains_the_missing_adapter() {
     let j = dir.json("g.json");
     assert_eq!(j["device"], "gpu");
     assert!(j["light_points"].as_u64().unwrap() > 0);
-    // Other methods and supersampling are refused with exit 2.
-    for (args, want) in [
-        (
-            ["--method", "reference", "--spp", "1"],
-            "renders --method lmm1, lmm or rrta",
-        ),
-        (
-            ["--method", "lmm1", "--spp", "4"],
-            "one ray per pixel centre",
-        ),
-    ] {
-        let mut all = vec!["render", "base", "--device", "gpu", "-o", "x.png"];
-        all.extend(args);
-        let o = dir.run(&all);
-        assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-        assert!(text(&o.stderr).contains(want), "{}", text(&o.stderr));
-    }
+    // Supersampling is refused with exit 2.
+    let o = dir.run(&[
+        "render", "base", "--device", "gpu", "-o", "x.png", "--method", "lmm1", "--spp", "4",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("one ray per pixel centre"),
+        "{}",
+        text(&o.stderr)
+    );
 }
 
 /// `render --device gpu --method rrta` (rays through the BVH) writes the
 /// CPU's RRTA image of `base`, mirror sphere included, and `--gpu-masks
-/// rays` the CPU's LMM1 and LMM images over the paper's mesh: no pixel more
-/// than one 8-bit level apart.
+/// rays` the CPU's LMM1 and LMM images over the paper's mesh, and `--method
+/// reference` the CPU's sphere-light truth: no pixel more than one 8-bit
+/// level apart.
 #[test]
 fn gpu_rays_render_the_cpus_images() {
     let dir = TempDir::new("gpu-rays");
@@ -343,6 +337,11 @@ fn gpu_rays_render_the_cpus_images() {
             "lmm",
             &["--method", "lmm", "--gpu-masks", "rays"][..],
             &["--method", "lmm", "--mesh-adaptive", "off"][..],
+        ),
+        (
+            "reference",
+            &["--method", "reference", "--light-samples", "4"][..],
+            &["--method", "reference", "--light-samples", "4"][..],
         ),
     ] {
         let gpu_png = format!("{name}-gpu.png");

@@ -23,6 +23,9 @@ struct Frame {
     // Cube-map resolution, lights per batch, shading points per pixel (the
     // scene's max depth where a material reflects, else 1), step 3 (1: LMM).
     cube: vec4<u32>,
+    // The reference method (RRTA's pass with sphere lights): on (1), the
+    // sample grid's columns and rows (`reference::sample_grid`), 0.
+    reference: vec4<u32>,
 }
 
 // One scene object (an instance): its placement as rows of 3x4 matrices.
@@ -56,7 +59,8 @@ struct Light {
     color: vec4<f32>,
     // xyz: spot direction (zero for a point light), w: cone scale.
     spot: vec4<f32>,
-    // x: cone offset, y: 1 / range^2 (0: no range).
+    // x: cone offset, y: 1 / range^2 (0: no range), z: the sphere's radius
+    // (`Scene::light_radii`, for the reference method).
     extra: vec4<f32>,
     // Kind (0 point, 1 spot, 2 directional), 0, 0, 0.
     info: vec4<u32>,

@@ -612,6 +612,29 @@ fn sample_texture(t: vec4<u32>, uv: vec2<f32>) -> vec3<f32> {
     return top * (1.0 - fy) + bottom * fy;
 }
 
+// `shading::reflectance`: Lambert plus the unnormalised Phong lobe, towards w.
+fn reflectance(mat: Material, albedo: vec3<f32>, s: Surf, w: vec3<f32>) -> vec3<f32> {
+    var f = albedo * max(dot3(s.ns, w), 0.0);
+    let ks = mat.albedo.w;
+    if ks > 0.0 {
+        let c = dot3(w, s.rv);
+        if c > 0.0 {
+            f += vec3<f32>(ks * pow(c, mat.params.x));
+        }
+    }
+    return f;
+}
+
+// `shading::falloff`: light l's spot cone and range window towards w, at
+// squared distance d2.
+fn falloff(l: Light, w: vec3<f32>, d2: f32) -> f32 {
+    let cd = -dot3(l.spot.xyz, w);
+    let a = min(max(cd * l.spot.w + l.extra.x, 0.0), 1.0);
+    let q = d2 * l.extra.y;
+    let window = min(max(1.0 - q * q, 0.0), 1.0);
+    return a * a * window;
+}
+
 // `integrator::light_term`: Q(i, P) for light i, zero for a light behind the
 // geometric plane.
 fn light_q(mat: Material, albedo: vec3<f32>, s: Surf, i: u32) -> vec3<f32> {
@@ -625,23 +648,9 @@ fn light_q(mat: Material, albedo: vec3<f32>, s: Surf, i: u32) -> vec3<f32> {
     if !(dot3(s.ng, w) > 0.0) {
         return vec3<f32>(0.0);
     }
-    // `reflectance`: Lambert plus the unnormalised Phong lobe.
-    var f = albedo * max(dot3(s.ns, w), 0.0);
-    let ks = mat.albedo.w;
-    if ks > 0.0 {
-        let c = dot3(w, s.rv);
-        if c > 0.0 {
-            f += vec3<f32>(ks * pow(c, mat.params.x));
-        }
-    }
-    // `falloff`: spot cone and range window.
-    let cd = -dot3(l.spot.xyz, w);
-    let a = min(max(cd * l.spot.w + l.extra.x, 0.0), 1.0);
-    let q = d2 * l.extra.y;
-    let window = min(max(1.0 - q * q, 0.0), 1.0);
     // `light_radiance`: I c / (pi d^2), capped at f32::MAX.
-    let li = l.color.xyz * (min(l.color.w / (PI * d2), F32_MAX) * (a * a * window));
-    return f * li;
+    let li = l.color.xyz * (min(l.color.w / (PI * d2), F32_MAX) * falloff(l, w, d2));
+    return reflectance(mat, albedo, s, w) * li;
 }
 
 fn pool_word(li: u32, l: Level, c: vec3<u32>, w: u32) -> vec2<u32> {

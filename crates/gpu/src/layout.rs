@@ -23,6 +23,8 @@ pub struct Frame {
     pub mesh: [u32; 4],
     /// Cube-map resolution, lights per batch, shading points per pixel, step 3 (LMM).
     pub cube: [u32; 4],
+    /// The reference method: on, the sample grid's columns and rows.
+    pub reference: [u32; 4],
 }
 
 /// One scene object: its placement as rows of 3x4 matrices.
@@ -66,7 +68,7 @@ pub struct Light {
     pub color: [f32; 4],
     /// Spot direction, cone scale.
     pub spot: [f32; 4],
-    /// Cone offset, `1 / range^2`.
+    /// Cone offset, `1 / range^2`, the sphere's radius.
     pub extra: [f32; 4],
     /// Kind: 0 point, 1 spot, 2 directional.
     pub info: [u32; 4],
@@ -150,7 +152,7 @@ pub struct BvhInfo {
 const _: () = {
     assert!(size_of::<BvhNode>() == 224);
     assert!(size_of::<TriBlock>() == 320);
-    assert!(size_of::<Frame>() == 128);
+    assert!(size_of::<Frame>() == 144);
     assert!(size_of::<Object>() == 176);
     assert!(size_of::<Material>() == 48);
     assert!(size_of::<Light>() == 80);
@@ -189,7 +191,8 @@ pub fn layouts() -> Vec<StructLayout> {
             background,
             size,
             mesh,
-            cube
+            cube,
+            reference
         }),
         layout!(Object {
             world_from_object,

@@ -34,6 +34,8 @@
 //! - [`GpuMethod::Rrta`]: one pass traces per pixel the camera ray, a
 //!   shadow segment per light and the mirror reflections to the scene's
 //!   `max_depth`.
+//! - [`GpuMethod::Reference`]: the same pass with sphere lights sampled as
+//!   the CPU's reference method samples them (the same seeds).
 //!
 //! Both follow mirror reflections through the BVH, to the scene's
 //! `max_depth`, as the CPU does. [`notes`] says what still differs from the
@@ -90,6 +92,22 @@ pub enum GpuMethod {
     /// RRTA by rays through the BVH: formula (1) with a shadow segment per
     /// light, and mirrors followed to the scene's max depth.
     Rrta,
+    /// The reference method: each light a sphere of its radius
+    /// (`Scene::light_radii`), `samples` stratified shadow segments into its
+    /// cone per shading point, seeded per pixel, depth and light exactly as
+    /// the CPU seeds them; otherwise as RRTA.
+    Reference {
+        /// Samples per light and shading point.
+        samples: u32,
+    },
+}
+
+impl GpuMethod {
+    /// Whether the frame is the one pass of rays (RRTA, the reference), with
+    /// no light mesh.
+    pub fn rays_only(self) -> bool {
+        matches!(self, GpuMethod::Rrta | GpuMethod::Reference { .. })
+    }
 }
 
 /// Where LMM1's masks `V(i, x)` come from on the GPU.
@@ -151,7 +169,7 @@ impl GpuSettings {
 
     /// Whether a frame draws depth maps (LMM1 or LMM with the paper's masks).
     pub fn draws_maps(&self) -> bool {
-        self.method != GpuMethod::Rrta && (self.masks == Masks::DepthMaps || self.shadow_maps_only)
+        !self.method.rays_only() && (self.masks == Masks::DepthMaps || self.shadow_maps_only)
     }
 }
 
@@ -244,7 +262,7 @@ pub struct FrameStats {
 /// draws; both follow mirrors.
 pub fn notes(scene: &Scene, method: GpuMethod) -> Vec<String> {
     let mut out = Vec::new();
-    if method != GpuMethod::Rrta && scene.light_mesh.adaptive != Some(false) {
+    if !method.rays_only() && scene.light_mesh.adaptive != Some(false) {
         out.push(
             "--device gpu renders the paper's LMM1 and LMM (penumbrae 2 r wide, not the \
              lights' sizes; the CPU's default is the adaptive mesh)"

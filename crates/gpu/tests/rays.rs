@@ -229,3 +229,36 @@ fn lmm_with_step_3_matches_the_cpu() {
         assert!(d.flip <= 0.03, "{name}: FLIP {}", d.flip);
     }
 }
+
+/// The reference method on the GPU (sphere lights, 16 stratified samples per
+/// light, seeded as the CPU seeds them) against the CPU's: the same image but
+/// for samples that float differences (the GPU's sin and cos) flip.
+#[test]
+fn the_reference_method_matches_the_cpu() {
+    for name in ["base", "many", "leaves"] {
+        let scene = lightmesh_scene::builtin(name).unwrap();
+        let settings = GpuSettings {
+            method: GpuMethod::Reference { samples: 16 },
+            ..small()
+        };
+        let Some(mut gpu) = renderer(&scene, settings) else {
+            return;
+        };
+        let (film, _) = gpu.render(&scene, W, H).unwrap();
+        let cpu = cpu_image(&scene, W, H, Method::Reference { samples: 16 });
+        let m = lightmesh_metrics::compare_films(&cpu, &film)
+            .unwrap()
+            .metrics;
+        let hard = cpu_image(&scene, W, H, Method::Rrta);
+        let soft = lightmesh_metrics::compare_films(&hard, &cpu)
+            .unwrap()
+            .metrics;
+        eprintln!(
+            "{name}: the reference on the GPU: RMSE {:.4} (8-bit sRGB), FLIP {:.5}; the CPU's \
+             reference and RRTA differ by {:.4}",
+            m.rmse_srgb8, m.flip, soft.rmse_srgb8
+        );
+        assert!(m.rmse_srgb8 <= 0.5, "{name}: RMSE {}", m.rmse_srgb8);
+        assert!(soft.rmse_srgb8 > 0.5, "{name}: no soft shadow to compare");
+    }
+}

@@ -427,7 +427,7 @@ impl GpuRenderer {
         self.capacity = plan.capacity;
         self.fallback_capacity = plan.fallback_capacity;
         self.ensure_targets(plan.width, plan.height);
-        let rays = self.settings.method == GpuMethod::Rrta;
+        let rays = self.settings.method.rays_only();
         let maps = self.settings.draws_maps();
         // Without depth maps a 1-texel one is bound.
         let (res, batch) = if maps {

@@ -49,7 +49,8 @@ pub(super) fn light_views(
     };
     let mut lights = Vec::new();
     let mut views = Vec::new();
-    for l in &scene.lights {
+    let radii = scene.light_radii();
+    for (l, &radius) in scene.lights.iter().zip(&radii) {
         let (scale, offset) = l.cone();
         let (origin, pw, kind) = match l.kind {
             LightKind::Directional { direction } => (-direction, 0.0, 2),
@@ -60,7 +61,7 @@ pub(super) fn light_views(
             origin: v4(origin, pw),
             color: v4(l.color, l.intensity),
             spot: v4(l.direction(), scale),
-            extra: [offset, l.range.map_or(0.0, |r| 1.0 / (r * r)), 0.0, 0.0],
+            extra: [offset, l.range.map_or(0.0, |r| 1.0 / (r * r)), radius, 0.0],
             info: [kind, 0, 0, 0],
         });
         match l.kind {

@@ -359,6 +359,13 @@ impl GpuRenderer {
                 plan.depth,
                 (self.settings.method == crate::GpuMethod::Lmm) as u32,
             ],
+            reference: match self.settings.method {
+                crate::GpuMethod::Reference { samples } => {
+                    let (su, sv) = lightmesh_core::integrator::sample_grid(samples);
+                    [1, su, sv, 0]
+                }
+                _ => [0; 4],
+            },
         };
         let objects: Vec<layout::Object> = (0..scene.objects.len())
             .map(|i| geometry::object_record(scene, i))
