@@ -84,11 +84,7 @@ fn rrta(@builtin(global_invocation_id) gid: vec3<u32>) {
             sum += weight * frame.background.xyz;
             break;
         }
-        if frame.reference.x == 1u {
-            sum += weight * direct_reference(s, gid.xy, depth);
-        } else {
-            sum += weight * direct_rays(s);
-        }
+        sum += weight * direct_spheres(s, gid.xy, depth, frame.reference.x == 1u);
         let kr = materials[s.material].params.y;
         if !(kr > 0.0) || depth + 1u >= max_depth {
             break;
@@ -177,65 +173,95 @@ fn basis_t2(n: vec3<f32>) -> vec3<f32> {
 
 // `Whitted::direct_reference` at s (pixel px, recursion depth): each light
 // a sphere of its radius, sampled on the stratified grid of its cone; a
-// light without size, or whose sphere holds s, as a point light.
-fn direct_reference(s: Surf, px: vec2<u32>, depth: u32) -> vec3<f32> {
+// light without size, or whose sphere holds s, as a point light (one
+// segment, formula (1)). With `spheres` false every light is a point light:
+// RRTA's formula (1). One call site of the any-hit traversal.
+fn direct_spheres(s: Surf, px: vec2<u32>, depth: u32, spheres: bool) -> vec3<f32> {
     let mat = materials[s.material];
     var albedo = mat.albedo.xyz;
     if (mat.tex.w & 1u) != 0u {
         albedo = albedo * sample_texture(mat.tex, s.uv);
     }
-    let su = frame.reference.y;
-    let sv = frame.reference.z;
     var sum = vec3<f32>(0.0);
     for (var i = 0u; i < frame.size.z; i++) {
         let l = lights[i];
         let radius = l.extra.z;
         let to_c = l.origin.xyz - s.p;
         let d2 = dot3(to_c, to_c);
-        if d2 <= radius * radius || radius <= 0.0 || l.origin.w == 0.0 {
-            let q = light_q(mat, albedo, s, i);
-            if any(q != vec3<f32>(0.0)) && visible_from(s, i) {
-                sum += q;
+        let point = !spheres || d2 <= radius * radius || radius <= 0.0 || l.origin.w == 0.0;
+        // A point light: its Q, and one sample (the segment to it).
+        var q = vec3<f32>(0.0);
+        var su = 1u;
+        var sv = 1u;
+        var one_minus_cos = 0.0;
+        var axis = vec3<f32>(0.0);
+        var t1 = vec3<f32>(0.0);
+        var t2 = vec3<f32>(0.0);
+        var state = vec2<u32>(0u);
+        if point {
+            q = light_q(mat, albedo, s, i);
+            if all(q == vec3<f32>(0.0)) {
+                continue;
             }
-            continue;
+        } else {
+            su = frame.reference.y;
+            sv = frame.reference.z;
+            let sin2 = radius * radius / d2;
+            one_minus_cos = sin2 / (1.0 + sqrt(max(1.0 - sin2, 0.0)));
+            axis = to_c / sqrt(d2);
+            t1 = basis_t1(axis);
+            t2 = basis_t2(axis);
+            state = reference_seed(px, depth, i);
         }
-        let d = sqrt(d2);
-        let sin2 = radius * radius / d2;
-        let one_minus_cos = sin2 / (1.0 + sqrt(max(1.0 - sin2, 0.0)));
-        let solid_angle = 2.0 * PI * one_minus_cos;
-        let axis = to_c / d;
-        let t1 = basis_t1(axis);
-        let t2 = basis_t2(axis);
-        var state = reference_seed(px, depth, i);
         let inv_u = 1.0 / f32(su);
         let inv_v = 1.0 / f32(sv);
         var acc = vec3<f32>(0.0);
-        for (var sy = 0u; sy < sv; sy++) {
-            for (var sx = 0u; sx < su; sx++) {
+        for (var k = 0u; k < su * sv; k++) {
+            var o: vec3<f32>;
+            var dir: vec3<f32>;
+            var t_max = F32_MAX;
+            var f = q;
+            if point {
+                if l.origin.w == 0.0 {
+                    dir = l.origin.xyz;
+                    o = offset_origin(s, dir);
+                } else {
+                    o = offset_origin(s, l.origin.xyz - s.p);
+                    let v = l.origin.xyz - o;
+                    t_max = sqrt(dot3(v, v));
+                    dir = v / t_max;
+                }
+            } else {
+                let sx = k % su;
+                let sy = k / su;
                 let u = (f32(sx) + splitmix_f32(&state)) * inv_u;
                 let v = (f32(sy) + splitmix_f32(&state)) * inv_v;
                 let cos_t = 1.0 - u * one_minus_cos;
                 let sin_t = sqrt(max(1.0 - cos_t * cos_t, 0.0));
                 let phi = 2.0 * PI * v;
-                let dir = normalize_cpu(t1 * (sin_t * cos(phi)) + t2 * (sin_t * sin(phi)) + axis * cos_t);
+                dir = normalize_cpu(t1 * (sin_t * cos(phi)) + t2 * (sin_t * sin(phi)) + axis * cos_t);
                 if dot3(s.ng, dir) <= 0.0 {
                     continue;
                 }
-                let f = reflectance(mat, albedo, s, dir) * falloff(l, dir, d2);
+                f = reflectance(mat, albedo, s, dir) * falloff(l, dir, d2);
                 if all(f == vec3<f32>(0.0)) {
                     continue;
                 }
                 let b = dot3(dir, to_c);
                 let t_sphere = b - sqrt(max(b * b - (d2 - radius * radius), 0.0));
-                let o = offset_origin(s, dir);
-                let t_max = t_sphere - dot3(o - s.p, dir);
-                if !trace_any(o, dir, t_max) {
-                    acc += f;
-                }
+                o = offset_origin(s, dir);
+                t_max = t_sphere - dot3(o - s.p, dir);
+            }
+            if !trace_any(o, dir, t_max) {
+                acc += f;
             }
         }
-        let le = l.color.xyz * (l.color.w / (PI * radius * radius));
-        sum += acc * le * (solid_angle / (PI * f32(su * sv)));
+        if point {
+            sum += acc;
+        } else {
+            let le = l.color.xyz * (l.color.w / (PI * radius * radius));
+            sum += acc * le * (2.0 * PI * one_minus_cos / (PI * f32(su * sv)));
+        }
     }
     return sum;
 }
