@@ -58,6 +58,8 @@ pub struct CompareArgs {
     /// No progress bar and no notes (warnings and errors are still printed).
     #[arg(short, long)]
     quiet: bool,
+    #[command(flatten)]
+    gpu: crate::args::GpuArgs,
 }
 
 /// A light mesh parameter a sweep varies.
@@ -179,6 +181,13 @@ fn parse_methods(list: &str, samples: u32) -> Result<Vec<Method>, String> {
     Ok(out)
 }
 
+impl CompareArgs {
+    /// Whether `--device gpu` was asked for.
+    pub(crate) fn on_gpu(&self) -> bool {
+        self.gpu.on_gpu()
+    }
+}
+
 pub fn run(args: CompareArgs) -> Result<(), CliError> {
     let methods = parse_methods(&args.methods, args.light_samples)
         .map_err(|e| input(format!("--methods: {e}")))?;
@@ -197,6 +206,13 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.output)
         .map_err(|e| input(format!("{}: {e}", args.output.display())))?;
 
+    let on_gpu = args.gpu.on_gpu();
+    args.gpu.warn_unused();
+    if on_gpu && (!sweep.is_empty() || args.cost_model) {
+        return Err(input(
+            "--sweep and --cost-model run on the CPU only: leave out --device gpu",
+        ));
+    }
     let accel = pool.install(|| SceneAccel::build(&scene));
     let bar = if args.quiet {
         ProgressBar::hidden()
@@ -219,6 +235,30 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         settings
             .validate()
             .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
+        if on_gpu {
+            // The GPU's: the second of two frames timed (the first compiles
+            // the pipelines it needs); no ray counts.
+            let mut renderer = args.gpu.renderer(&scene, &settings, &args.scene)?;
+            let mut frame = || {
+                renderer
+                    .render(&scene, width, height)
+                    .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))
+            };
+            frame()?;
+            let t = Instant::now();
+            let (film, _) = frame()?;
+            runs.push(Run {
+                method,
+                seconds: t.elapsed().as_secs_f64(),
+                counts: RayCounts::default(),
+                lmm: Default::default(),
+                film,
+                metrics: None,
+                heatmap: None,
+            });
+            bar.inc(1);
+            continue;
+        }
         let t = Instant::now();
         let RenderOutput {
             film,
@@ -537,18 +577,25 @@ fn report(
         } else {
             "&infin;".into()
         };
-        let n_lm = if r.method.uses_mesh() {
+        let n_lm = if r.method.uses_mesh() && r.lmm.mesh.computed > 0 {
             r.lmm.mesh.computed.to_string()
         } else {
             String::new()
         };
+        // A GPU run counts no rays.
+        let (to_lights, step3) = if r.counts.total() == 0 {
+            (String::new(), String::new())
+        } else {
+            (
+                r.counts.to_lights().to_string(),
+                r.counts.visibility.to_string(),
+            )
+        };
         let _ = write!(
             h,
-            "<tr><th>{}</th><td>{:.3}</td><td>{}</td><td>{}</td><td>{n_lm}</td><td>{:.6}</td><td>{:.3}</td><td>{psnr}</td><td>{:.5}</td><td>{:.5}</td></tr>",
+            "<tr><th>{}</th><td>{:.3}</td><td>{to_lights}</td><td>{step3}</td><td>{n_lm}</td><td>{:.6}</td><td>{:.3}</td><td>{psnr}</td><td>{:.5}</td><td>{:.5}</td></tr>",
             r.method.name(),
             r.seconds,
-            r.counts.to_lights(),
-            r.counts.visibility,
             m.rmse_linear,
             m.rmse_srgb8,
             m.ssim,

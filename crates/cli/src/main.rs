@@ -175,6 +175,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     if matches!(&cli.command, Command::Render(a) if a.gpu.on_gpu())
         || matches!(&cli.command, Command::Animate(a) if a.on_gpu())
+        || matches!(&cli.command, Command::Compare(a) if a.on_gpu())
         || matches!(&cli.command, Command::View(_))
     {
         private_runtime_dir();

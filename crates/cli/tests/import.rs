@@ -370,3 +370,63 @@ fn gpu_rays_render_the_cpus_images() {
         assert_eq!(off, 0, "{name}: {off} pixels differ by more than one level");
     }
 }
+
+/// `compare --device gpu`: the report's four methods rendered on the GPU,
+/// each image the CPU's `compare` writes (over the paper's mesh) but for a
+/// level here and there, and the report without ray counts.
+#[test]
+fn compare_on_the_gpu_writes_the_cpus_images() {
+    let dir = TempDir::new("gpu-compare");
+    let common = ["compare", "base", "--width", "40", "--light-samples", "4"];
+    let mut gpu = common.to_vec();
+    gpu.extend([
+        "--mesh-adaptive",
+        "off",
+        "--gpu-masks",
+        "rays",
+        "--device",
+        "gpu",
+    ]);
+    gpu.extend(["-o", "g", "--quiet"]);
+    let o = dir.run(&gpu);
+    if no_gpu_adapter(&o) {
+        return;
+    }
+    ok(&o);
+    let mut cpu = common.to_vec();
+    cpu.extend(["--mesh-adaptive", "off", "-o", "c", "--quiet"]);
+    ok(&dir.run(&cpu));
+    for method in ["rrta", "lmm1", "lmm", "reference"] {
+        let g = image::open(dir.path(&format!("g/{method}.png")))
+            .unwrap()
+            .into_rgb8();
+        let c = image::open(dir.path(&format!("c/{method}.png")))
+            .unwrap()
+            .into_rgb8();
+        let off = g
+            .pixels()
+            .zip(c.pixels())
+            .filter(|(a, b)| (0..3).any(|k| a[k].abs_diff(b[k]) > 1))
+            .count();
+        assert_eq!(
+            off, 0,
+            "{method}: {off} pixels differ by more than one level"
+        );
+    }
+    let html = std::fs::read_to_string(dir.path("g/index.html")).unwrap();
+    assert!(html.contains("<tr><th>lmm</th>"), "{html}");
+    let o = dir.run(&[
+        "compare",
+        "base",
+        "--device",
+        "gpu",
+        "--sweep",
+        "mesh-k=2,3",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("run on the CPU only"),
+        "{}",
+        text(&o.stderr)
+    );
+}
