@@ -677,7 +677,7 @@ fn direct_lmm1(s: Surf, fb: u32) -> vec3<f32> {
     if TRACE_RAYS && fb != NONE && frame.mesh.w == 2u {
         // Step 6 with ray-traced masks: formula (1) by shadow segments
         // from P, as the CPU's RRTA lights it.
-        sum = direct_rays(s);
+        sum = direct_spheres(s, vec2<u32>(0u), 0u, false);
     } else if fb != NONE {
         // Step 6: formula (1), V(i, P) from the depth maps at P.
         for (var w = 0u; w < words; w++) {

@@ -15,43 +15,6 @@ fn offset_origin(s: Surf, dir: vec3<f32>) -> vec3<f32> {
     return s.p + s.ng * (eps * side);
 }
 
-// `V(i, P)` by a shadow segment (`light_segment`): towards the light's
-// position, or without end towards a directional light.
-fn visible_from(s: Surf, i: u32) -> bool {
-    let l = lights[i];
-    // One call of the traversal (the compiler inlines each call site).
-    var o: vec3<f32>;
-    var dir: vec3<f32>;
-    var t_max = F32_MAX;
-    if l.origin.w == 0.0 {
-        dir = l.origin.xyz;
-        o = offset_origin(s, dir);
-    } else {
-        o = offset_origin(s, l.origin.xyz - s.p);
-        let v = l.origin.xyz - o;
-        t_max = sqrt(dot3(v, v));
-        dir = v / t_max;
-    }
-    return !trace_any(o, dir, t_max);
-}
-
-// Formula (1) at s: sum_i V(i, P) Q(i, P).
-fn direct_rays(s: Surf) -> vec3<f32> {
-    let mat = materials[s.material];
-    var albedo = mat.albedo.xyz;
-    if (mat.tex.w & 1u) != 0u {
-        albedo = albedo * sample_texture(mat.tex, s.uv);
-    }
-    var sum = vec3<f32>(0.0);
-    for (var i = 0u; i < frame.size.z; i++) {
-        let q = light_q(mat, albedo, s, i);
-        if any(q != vec3<f32>(0.0)) && visible_from(s, i) {
-            sum += q;
-        }
-    }
-    return sum;
-}
-
 // The shading point of the ray's closest hit (s.hit false on a miss).
 fn trace_surface(o: vec3<f32>, d: vec3<f32>) -> Surf {
     let h = trace_closest(o, d, F32_MAX);
