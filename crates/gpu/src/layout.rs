@@ -1,6 +1,6 @@
 //! The data the shaders read, as `#[repr(C)]` Pod structs: each is the twin of
 //! the WGSL struct of the same name in `shaders/common.wgsl`, and a test
-//! (`tests/shaders.rs`) checks every member's offset and size against naga's
+//! (`tests/it/shaders.rs`) checks every member's offset and size against naga's
 //! layout of the WGSL. Vectors are `[f32; 4]` / `[u32; 4]` so that no member
 //! needs padding.
 
