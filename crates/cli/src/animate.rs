@@ -16,7 +16,7 @@ use crate::{CliError, LoadArgs, ShadeArgs, input, output, thread_pool};
 
 #[derive(Args)]
 pub struct AnimateArgs {
-    /// An animated scene: a native file with [animation] or animated imports, an animated
+    /// An animated scene: a native file with `[animation]` or animated imports, an animated
     /// glTF file, or a built-in (`base`, `street`).
     scene: String,
     #[command(flatten)]

@@ -14,11 +14,12 @@
 //! and the camera hang from. The graph is evaluated first; tracks apply on
 //! top.
 
+mod channel;
 mod nodes;
 
+pub use channel::{NodeChannel, NodeInterpolation, NodePath, slerp_shortest};
 pub use nodes::{
-    MIN_SCALE, Node, NodeChannel, NodeGraph, NodeInterpolation, NodePath, Rest, camera_pose,
-    light_pose, slerp_shortest, trs_local, usable_scale,
+    MIN_SCALE, Node, NodeGraph, Rest, camera_pose, light_pose, trs_local, usable_scale,
 };
 
 use std::sync::atomic::AtomicUsize;

@@ -4,8 +4,8 @@
 //! On x86_64 the 4 lanes wrap SSE2 (part of the x86_64 baseline, so no runtime
 //! detection is needed); elsewhere they fall back to plain arrays, which LLVM
 //! vectorises well. The 8 lanes wrap AVX and exist only behind the runtime
-//! check: their vectors are made through an [`Avx2`] proof that only
-//! [`Avx2::detect`] returns, and [`simd_dispatch!`] writes the one pattern
+//! check: their vectors are made through an `Avx2` proof that only
+//! `Avx2::detect` returns, and `simd_dispatch!` writes the one pattern
 //! that uses it (a generic body run with AVX2 where the CPU has it, inlined
 //! into a `target_feature` function, else with SSE). Only the handful of
 //! operations that traversal and shading need exist.

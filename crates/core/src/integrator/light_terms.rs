@@ -40,7 +40,8 @@ pub struct LightArrays {
 
 /// The widest vector [`light_terms`] uses (AVX), to which [`LightArrays`]
 /// are padded.
-const LANES: usize = 8;
+/// Lights per group of [`LightArrays`]: one 8-wide AVX2 vector, or two SSE ones.
+pub const LANES: usize = 8;
 
 impl LightArrays {
     /// The lights' parameters, one array per field, padded with zeros to a
@@ -191,8 +192,8 @@ simd_dispatch!(
     ///
     /// Light `i` goes into partial sum `i % 8`, lights in index order, whatever
     /// the lanes; the 8 partial sums are then added in one fixed order
-    /// ([`add_partial_sums`]). So the dispatched and portable paths, and
-    /// [`light_sum`] (which computes `Q` on the way), give the same bits for the
+    /// (`add_partial_sums`). So the dispatched and portable paths, and
+    /// `light_sum` (which computes `Q` on the way), give the same bits for the
     /// same weights; a light of weight 0 adds exactly 0 and may be skipped.
     pub fn weighted_sum / weighted_sum_avx2(q: &LightTerms, w: &[f32]) -> Vec3 => weighted_sum_lanes
 );

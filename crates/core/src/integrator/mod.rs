@@ -20,7 +20,9 @@ mod render;
 pub(crate) mod shading;
 
 pub use adaptive::AdaptiveStats;
-pub use light_terms::{LightArrays, LightTerms, light_terms, light_terms_portable, weighted_sum};
+pub use light_terms::{
+    LANES, LightArrays, LightTerms, light_terms, light_terms_portable, weighted_sum,
+};
 pub use lmm::{LmmStats, LmmTimes, UPDATE_MAX};
 pub use reference::sample_grid;
 pub use render::{Region, RenderOptions, RenderOutput, render, render_with};

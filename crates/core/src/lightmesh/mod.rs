@@ -22,7 +22,7 @@
 //!   them. Storing a mask takes no lock: a slot is claimed by an atomic
 //!   counter, and every link is created once by compare-and-swap.
 //! - Nodes, bricks and blocks live in one heap of 64-bit words per mesh and
-//!   link to each other by 32-bit offsets ([`storage`]'s docs give the
+//!   link to each other by 32-bit offsets (`storage.rs`'s docs give the
 //!   layout). `docs/PERFORMANCE.md` has the measured bytes per light point, and
 //!   why bricks are only partly filled: the used points form a thin shell,
 //!   about `kI` layers deep, over the visible surfaces.

@@ -180,7 +180,7 @@ fn child_slot(c: [u32; 3], level: u32) -> u32 {
         | (((c[2] >> shift) & m) << (2 * FAN_BITS))
 }
 
-/// A worker's shortcut into a tree ([`Store::brick_near`]).
+/// A worker's shortcut into a tree (`Store::brick_near`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Finger {
     key: Option<(u64, usize)>,
