@@ -73,12 +73,7 @@ fn mean(ts: &[GpuTimings]) -> [f64; 7] {
 /// (the GPU's traces the same rays).
 fn rrta_rays(scene: &Scene, w: u32, h: u32) -> u64 {
     let accel = SceneAccel::build(scene);
-    let settings = RenderSettings {
-        width: w,
-        height: h,
-        spp: 1,
-        method: Method::Rrta,
-    };
+    let settings = RenderSettings::new(Method::Rrta, 1);
     let mut scene = scene.clone();
     scene.camera.width = w;
     scene.camera.height = h;
@@ -112,7 +107,7 @@ pub fn run(scenes: &str, methods: &str, lights: &str, sizes: &str, cube: u32, fr
                     cube_resolution: cube,
                     ..Default::default()
                 };
-                let scene = with_lights(name, n);
+                let mut scene = with_lights(name, n);
                 let mut gpu = match GpuRenderer::new(&scene, settings.clone()) {
                     Ok(g) => g,
                     Err(e) => {
@@ -154,9 +149,11 @@ pub fn run(scenes: &str, methods: &str, lights: &str, sizes: &str, cube: u32, fr
                     printed_header = true;
                 }
                 for &(w, h) in &sizes {
+                    scene.camera.width = w;
+                    scene.camera.height = h;
                     let mut ts = Vec::new();
                     for k in 0..=frames {
-                        match gpu.render(&scene, w, h) {
+                        match gpu.render(&scene) {
                             // The first frame grows the pool: not timed.
                             Ok((_, t)) if k > 0 => ts.push(t),
                             Ok(_) => {}

@@ -489,18 +489,15 @@ fn methods(scenes: &str, width: u32, height: u32, threads: usize, repeat: usize,
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut phases = Vec::new();
     for name in scenes.split(',') {
-        let scene = bench_scene(name);
+        let mut scene = bench_scene(name);
+        scene.camera.width = width;
+        scene.camera.height = height;
         let accel = pool.install(|| SceneAccel::build(&scene));
         let mut best = [f64::INFINITY; 3];
         let mut stats = [(RayCounts::default(), LmmStats::default()); 3];
         for _ in 0..repeat {
             for (k, method) in Method::ALL.into_iter().enumerate() {
-                let settings = RenderSettings {
-                    width,
-                    height,
-                    spp: 1,
-                    method,
-                };
+                let settings = RenderSettings::new(method, 1);
                 let (t, c, s) = timed_render(&pool, &scene, &accel, &settings, paper);
                 if t < best[k] {
                     best[k] = t;
@@ -589,12 +586,7 @@ fn animate(name: &str, width: u32, height: u32, frames: u32, method: Method, thr
         )
     });
     let frames = frames.clamp(2, full.frames());
-    let settings = RenderSettings {
-        width,
-        height,
-        spp: 1,
-        method,
-    };
+    let settings = RenderSettings::new(method, 1);
     println!(
         "{name} animated, {width}x{height}, {method}, {threads} threads, frames 0..{}; \
          reused = one mesh carried across frames, scratch = a fresh mesh each frame \

@@ -255,8 +255,8 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         None
     };
     let (width, height, method, spp) = (
-        settings.width,
-        settings.height,
+        base.camera.width,
+        base.camera.height,
         settings.method,
         settings.spp,
     );
@@ -339,7 +339,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
             })?;
         }
         let (mut film, fs) = match gpu.as_mut() {
-            Some(renderer) => gpu_frame(renderer, &base, &animation, f, width, height)?,
+            Some(renderer) => gpu_frame(renderer, &base, &animation, f)?,
             None => {
                 let rows = AtomicUsize::new(0);
                 pool.install(|| sequence.render(f, &rows))
@@ -434,13 +434,11 @@ fn gpu_frame(
     base: &Scene,
     animation: &Animation,
     f: u32,
-    width: u32,
-    height: u32,
 ) -> Result<(Film, FrameStats), CliError> {
     let time = animation.time(f);
     let scene = animation.scene_at(base, time);
     let (film, t) = renderer
-        .render(&scene, width, height)
+        .render(&scene)
         .map_err(|e| CliError::Other(anyhow::anyhow!("frame {f}: {e}")))?;
     Ok((
         film,

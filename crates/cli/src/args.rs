@@ -106,12 +106,7 @@ impl ShadeArgs {
         let (width, height) = resolution(scene, self.width, self.height)?;
         scene.camera.width = width;
         scene.camera.height = height;
-        let settings = RenderSettings {
-            width,
-            height,
-            spp: self.spp,
-            method,
-        };
+        let settings = RenderSettings::new(method, self.spp);
         settings
             .validate()
             .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;

@@ -226,12 +226,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
     let mut runs = Vec::new();
     for &method in &methods {
         bar.set_message(method.name());
-        let settings = RenderSettings {
-            width,
-            height,
-            spp: 1,
-            method,
-        };
+        let settings = RenderSettings::new(method, 1);
         settings
             .validate()
             .map_err(|e| input(format!("--{}: {}", e.path, e.message)))?;
@@ -241,7 +236,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
             let mut renderer = args.gpu.renderer(&scene, &settings, &args.scene)?;
             let mut frame = || {
                 renderer
-                    .render(&scene, width, height)
+                    .render(&scene)
                     .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))
             };
             frame()?;
@@ -316,12 +311,7 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
                 .join(" ");
             for &method in &mesh_methods {
                 bar.set_message(format!("{} {label}", method.name()));
-                let settings = RenderSettings {
-                    width,
-                    height,
-                    spp: 1,
-                    method,
-                };
+                let settings = RenderSettings::new(method, 1);
                 let t = Instant::now();
                 let film = pool
                     .install(|| {

@@ -146,12 +146,7 @@ fn render(
     spp: u32,
     repeat: u32,
 ) -> Result<(Film, f64), CliError> {
-    let settings = RenderSettings {
-        width: scene.camera.width,
-        height: scene.camera.height,
-        spp,
-        method,
-    };
+    let settings = RenderSettings::new(method, spp);
     let mut best: Option<(Film, f64)> = None;
     for _ in 0..repeat.max(1) {
         // A fresh mesh each time: its masks are part of the method's cost.

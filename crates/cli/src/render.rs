@@ -71,7 +71,7 @@ pub(crate) fn render_gpu(
     let mut renderer = args.gpu.renderer(scene, settings, &args.scene)?;
     let method = renderer.settings().method;
     let (mut film, t) = renderer
-        .render(scene, settings.width, settings.height)
+        .render(scene)
         .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
     args.develop
         .write(&mut film, &args.output, scene.background)?;
@@ -86,8 +86,8 @@ pub(crate) fn render_gpu(
         eprintln!(
             "{}: {}x{} px, {} on {} ({:?}), {}",
             printable(&scene.name),
-            settings.width,
-            settings.height,
+            scene.camera.width,
+            scene.camera.height,
             settings.method,
             info.name,
             info.device_type,
@@ -125,8 +125,8 @@ pub(crate) fn render_gpu(
             "device": "gpu",
             "adapter": info.name,
             "method": settings.method.name(),
-            "width": settings.width,
-            "height": settings.height,
+            "width": scene.camera.width,
+            "height": scene.camera.height,
             "lights": scene.lights.len(),
             "timing_source": t.source.to_string(),
             "seconds": {
@@ -347,10 +347,10 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
         None => Region {
             x0: 0,
             y0: 0,
-            x1: settings.width,
-            y1: settings.height,
+            x1: scene.camera.width,
+            y1: scene.camera.height,
         },
-        Some(c) => parse_crop(c, settings.width, settings.height).map_err(input)?,
+        Some(c) => parse_crop(c, scene.camera.width, scene.camera.height).map_err(input)?,
     };
     if args.crop.is_some() && gpu {
         return Err(input("--crop: --device gpu renders whole images only"));

@@ -19,10 +19,9 @@ pub struct Camera {
     pub up: Vec3,
     /// Horizontal field of view in degrees, in `(0, 180)`.
     pub hfov_deg: f32,
-    /// Image width in pixels. Renders take theirs from
-    /// [`RenderSettings`](crate::integrator::RenderSettings), which
-    /// [`RenderSettings::for_scene`](crate::integrator::RenderSettings::for_scene)
-    /// copies from here.
+    /// Image width in pixels: the one place a render's size is set (CPU and
+    /// GPU alike); to render another size, render a copy of the scene whose
+    /// camera has it.
     pub width: u32,
     /// Image height in pixels (see `width`).
     pub height: u32,

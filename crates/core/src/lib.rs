@@ -43,7 +43,7 @@
 //!     light_mesh: Default::default(),
 //! };
 //! let accel = SceneAccel::build(&scene);
-//! let out = render(&scene, &accel, &RenderSettings::for_scene(&scene)).unwrap();
+//! let out = render(&scene, &accel, &RenderSettings::default()).unwrap();
 //! assert!((out.film.get(2, 2).x - 10.0 / (4.0 * std::f32::consts::PI)).abs() < 1e-3);
 //! ```
 

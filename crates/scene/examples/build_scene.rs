@@ -137,11 +137,7 @@ fn run(width: u32, out: &Path) -> Result<Film, Box<dyn Error>> {
     // light inside nothing...) with an error that names the field.
     scene.validate()?;
     let accel = SceneAccel::build(&scene);
-    let settings = RenderSettings {
-        method: Method::Lmm,
-        spp: 4,
-        ..RenderSettings::for_scene(&scene)
-    };
+    let settings = RenderSettings::new(Method::Lmm, 4);
     // `render` builds a fresh light mesh for LMM; `render_with` takes one
     // to reuse across renders, a progress counter, or a region.
     let output = render(&scene, &accel, &settings)?;

@@ -22,20 +22,17 @@ struct Renders {
 /// Renders `many` with LMM at `width` pixels across, twice over one light
 /// mesh, writes the image to `out` and prints the light mesh's statistics.
 fn run(width: u32, out: &Path) -> Result<Renders, Box<dyn Error>> {
-    let scene = lightmesh_scene::builtin("many").ok_or("no built-in scene `many`")?;
-    let accel = SceneAccel::build(&scene);
+    let mut scene = lightmesh_scene::builtin("many").ok_or("no built-in scene `many`")?;
     let height = (width as u64 * scene.camera.height as u64 / scene.camera.width as u64).max(1);
-    let settings = RenderSettings {
-        width,
-        height: height as u32,
-        spp: 1,
-        method: Method::Lmm,
-    };
+    scene.camera.width = width;
+    scene.camera.height = height as u32;
+    let accel = SceneAccel::build(&scene);
+    let settings = RenderSettings::new(Method::Lmm, 1);
     println!(
         "{}: {}x{}, {} lights",
         scene.name,
-        width,
-        settings.height,
+        scene.camera.width,
+        scene.camera.height,
         scene.lights.len()
     );
 
@@ -136,14 +133,11 @@ mod tests {
         assert!(out.exists());
 
         // RRTA at the same size, for its segment count.
-        let scene = lightmesh_scene::builtin("many").unwrap();
+        let mut scene = lightmesh_scene::builtin("many").unwrap();
+        scene.camera.width = first.film.width;
+        scene.camera.height = first.film.height;
         let accel = SceneAccel::build(&scene);
-        let settings = RenderSettings {
-            width: first.film.width,
-            height: first.film.height,
-            spp: 1,
-            method: Method::Rrta,
-        };
+        let settings = RenderSettings::new(Method::Rrta, 1);
         let rrta = render(&scene, &accel, &settings).unwrap();
 
         // Both shade the same points; the mesh answered most (shading

@@ -18,22 +18,22 @@ fn run(width: u32, out: &Path) -> Result<Film, Box<dyn Error>> {
     // 1. The scene: a plain `lightmesh_core::scene::Scene` value. The scene
     //    crate makes it from a built-in name (or, with `lightmesh_scene::load`,
     //    from a TOML, JSON, glTF or OBJ file).
-    let scene = lightmesh_scene::builtin("base").ok_or("no built-in scene `base`")?;
+    let mut scene = lightmesh_scene::builtin("base").ok_or("no built-in scene `base`")?;
 
-    // 2. The two-level BVH over the scene's objects. Build it once per scene;
+    // 2. The image's size is the camera's: `width` across, the height
+    //    keeping the aspect ratio.
+    let height = (width as u64 * scene.camera.height as u64 / scene.camera.width as u64).max(1);
+    scene.camera.width = width;
+    scene.camera.height = height as u32;
+
+    // 3. The two-level BVH over the scene's objects. Build it once per scene;
     //    any number of renders can share it.
     let accel = SceneAccel::build(&scene);
 
-    // 3. What to render: the resolution, samples per pixel (a square: 1, 4,
-    //    9, ...) and how shadows are computed. RRTA traces one shadow
-    //    segment per light at every shading point.
-    let height = (width as u64 * scene.camera.height as u64 / scene.camera.width as u64).max(1);
-    let settings = RenderSettings {
-        width,
-        height: height as u32,
-        spp: 1,
-        method: Method::Rrta,
-    };
+    // 4. How to render: samples per pixel (a square: 1, 4, 9, ...) and how
+    //    shadows are computed. RRTA traces one shadow segment per light at
+    //    every shading point.
+    let settings = RenderSettings::new(Method::Rrta, 1);
     let output = render(&scene, &accel, &settings)?;
     println!(
         "{}: {}x{} pixels, {} rays ({} camera, {} shadow, {} reflection)",
@@ -46,7 +46,7 @@ fn run(width: u32, out: &Path) -> Result<Film, Box<dyn Error>> {
         output.rays.reflection,
     );
 
-    // 4. The film holds linear radiance; `to_srgb8` clips at 1 and applies
+    // 5. The film holds linear radiance; `to_srgb8` clips at 1 and applies
     //    the sRGB curve, ready for an 8-bit image file.
     let film = output.film;
     image::save_buffer(

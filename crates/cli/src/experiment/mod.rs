@@ -618,6 +618,8 @@ fn sweep(
     let mut rows = Vec::with_capacity(configs.len());
     for (ci, &(width, height, n)) in configs.iter().enumerate() {
         scene.lights = plan.lights(n);
+        scene.camera.width = width;
+        scene.camera.height = height;
         let mut row = Row {
             width,
             height,
@@ -654,12 +656,7 @@ fn sweep(
                         rep + 1
                     );
                 }
-                let settings = RenderSettings {
-                    width,
-                    height,
-                    spp: 1,
-                    method,
-                };
+                let settings = RenderSettings::new(method, 1);
                 // A fresh mesh per timed render: mask evaluation is part of it.
                 let cpu0 = process_cpu_ns();
                 let t = Instant::now();

@@ -294,12 +294,11 @@ fn run_job(job: &Job, cache: &mut Cache, cancelled: &dyn Fn() -> bool, publish: 
     let last = stages.len() - 1;
     for (si, &stage) in stages.iter().enumerate() {
         let t_stage = Instant::now();
-        let settings = RenderSettings {
-            width: stage.width,
-            height: stage.height,
-            spp: stage.spp,
-            method: job.method,
-        };
+        let settings = RenderSettings::new(job.method, stage.spp);
+        // The stage's size is its camera's (cheap: meshes are shared).
+        let mut scene = Scene::clone(&job.scene);
+        scene.camera.width = stage.width;
+        scene.camera.height = stage.height;
         let rows = AtomicUsize::new(0);
         for (y0, y1) in bands(stage.height) {
             if cancelled() {
@@ -317,7 +316,7 @@ fn run_job(job: &Job, cache: &mut Cache, cancelled: &dyn Fn() -> bool, publish: 
                 region: Some(region),
                 aovs: false,
             };
-            match render_with(&job.scene, accel, &settings, options) {
+            match render_with(&scene, accel, &settings, options) {
                 Ok(RenderOutput {
                     film,
                     rays: counts,

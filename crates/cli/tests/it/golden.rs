@@ -33,7 +33,7 @@ const DIFF_GAIN: u8 = 16;
 fn render_builtin(scene: &str) -> Film {
     let scene = lightmesh_scene::builtin(scene).expect("a built-in scene");
     let accel = SceneAccel::build(&scene);
-    let settings = RenderSettings::for_scene(&scene);
+    let settings = RenderSettings::default();
     render(&scene, &accel, &settings)
         .expect("the reference scene renders")
         .film

@@ -10,7 +10,7 @@ use crate::accel::{Accelerator, ShadowHint};
 use crate::error::ValidationError;
 use crate::geometry::Ray;
 use crate::lightmesh::{Candidate, Finger, LightMesh};
-use crate::scene::{Scene, validate_resolution};
+use crate::scene::Scene;
 
 mod adaptive;
 mod light_terms;
@@ -101,15 +101,12 @@ impl std::fmt::Display for Method {
     }
 }
 
-/// Settings of one render; they travel as a value, never as globals.
+/// Settings of one render; they travel as a value, never as globals. The
+/// image's size is the scene camera's ([`Camera::width`](crate::camera::Camera::width)
+/// and `height`), its one place: to render another size, render a scene whose
+/// camera has it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RenderSettings {
-    /// Image width in pixels (the camera's is ignored); the horizontal field
-    /// of view spans it.
-    pub width: u32,
-    /// Image height in pixels; with `width`, the aspect ratio of the image
-    /// plane.
-    pub height: u32,
     /// Samples per pixel: a perfect square `n * n` (stratified `n x n` grid of
     /// sub-pixel positions); 1 = the pixel centre.
     pub spp: u32,
@@ -117,15 +114,17 @@ pub struct RenderSettings {
     pub method: Method,
 }
 
+impl Default for RenderSettings {
+    /// One sample per pixel, RRTA.
+    fn default() -> Self {
+        Self::new(Method::Rrta, 1)
+    }
+}
+
 impl RenderSettings {
-    /// The scene camera's resolution, one sample per pixel.
-    pub fn for_scene(scene: &Scene) -> Self {
-        Self {
-            width: scene.camera.width,
-            height: scene.camera.height,
-            spp: 1,
-            method: Method::Rrta,
-        }
+    /// `method` at `spp` samples per pixel.
+    pub fn new(method: Method, spp: u32) -> Self {
+        Self { spp, method }
     }
 
     /// Side `n` of the `n x n` sample grid.
@@ -133,11 +132,11 @@ impl RenderSettings {
         square_side(self.spp, "spp")
     }
 
-    /// Checks the resolution (nonzero, within the renderer's limits), that
-    /// `spp` is a square in 1..=4096 and that a reference method's samples are
-    /// in 1..=[`MAX_LIGHT_SAMPLES`]; the error names the setting.
+    /// Checks that `spp` is a square in 1..=4096 and that a reference
+    /// method's samples are in 1..=[`MAX_LIGHT_SAMPLES`]; the error names the
+    /// setting. (The resolution is the camera's, which
+    /// [`Scene::validate`](crate::scene::Scene::validate) checks.)
     pub fn validate(&self) -> Result<(), ValidationError> {
-        validate_resolution(self.width, self.height)?;
         if let Method::Reference { samples } = self.method {
             if !(1..=MAX_LIGHT_SAMPLES).contains(&samples) {
                 return Err(ValidationError {

@@ -12,7 +12,7 @@ use crate::accel::Accelerator;
 use crate::error::ValidationError;
 use crate::film::Film;
 use crate::lightmesh::LightMesh;
-use crate::scene::Scene;
+use crate::scene::{Scene, validate_resolution};
 
 /// Seed of camera sample `k` of pixel `(i, j)`: a function of these alone.
 fn sample_seed(i: u32, j: u32, k: u32) -> u64 {
@@ -122,11 +122,13 @@ pub fn render_with<A: Accelerator>(
         region,
         aovs,
     } = options;
+    let (width, height) = (scene.camera.width, scene.camera.height);
+    validate_resolution(width, height)?;
     let region = region.unwrap_or(Region {
         x0: 0,
         y0: 0,
-        x1: settings.width,
-        y1: settings.height,
+        x1: width,
+        y1: height,
     });
     settings.validate()?;
     let Region {
@@ -135,12 +137,12 @@ pub fn render_with<A: Accelerator>(
         x1,
         y1,
     } = region;
-    if !(rx < x1 && ry < y1 && x1 <= settings.width && y1 <= settings.height) {
+    if !(rx < x1 && ry < y1 && x1 <= width && y1 <= height) {
         return Err(ValidationError {
             path: "crop".into(),
             message: format!(
                 "{rx},{ry},{x1},{y1} is not a non-empty region of the {}x{} image",
-                settings.width, settings.height
+                width, height
             ),
         });
     }
@@ -156,15 +158,12 @@ pub fn render_with<A: Accelerator>(
     }
     let before = mesh.map(|m| m.counters()).unwrap_or_default();
     let n = settings.spp_side()?;
-    let mut camera = scene.camera.clone();
-    camera.width = settings.width;
-    camera.height = settings.height;
+    let camera = &scene.camera;
     let frame = camera.frame();
     let mut tracer = Whitted::with_method(scene, accel, settings.method, mesh);
     // The spacing of camera samples at unit distance, for the adaptive
     // mesh's choice of lattice by footprint.
-    tracer.sample_angle =
-        2.0 * (camera.hfov_deg.to_radians() * 0.5).tan() / (settings.width * n) as f32;
+    tracer.sample_angle = 2.0 * (camera.hfov_deg.to_radians() * 0.5).tan() / (width * n) as f32;
     let mut film = Film::new(x1 - rx, y1 - ry);
     let inv_n = 1.0 / n as f32;
     let weight = 1.0 / (n * n) as f32;

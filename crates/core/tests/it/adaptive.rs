@@ -294,12 +294,7 @@ fn small_scene(radius: Option<f32>) -> Scene {
 
 fn render_in(s: &Scene, method: Method, mesh: Option<&LightMesh>, threads: usize) -> Film {
     let accel = SceneAccel::build(s);
-    let settings = RenderSettings {
-        width: s.camera.width,
-        height: s.camera.height,
-        spp: 4,
-        method,
-    };
+    let settings = RenderSettings::new(method, 4);
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -405,13 +400,10 @@ fn the_papers_method_stays_available() {
     let mesh = LightMesh::for_scene(&s).unwrap();
     assert!(!mesh.is_adaptive());
     assert_eq!(mesh.lattices().len(), mesh.levels().len());
+    s.camera.width = 48;
+    s.camera.height = 36;
     let accel = SceneAccel::build(&s);
-    let settings = RenderSettings {
-        width: 48,
-        height: 36,
-        spp: 1,
-        method: Method::Lmm,
-    };
+    let settings = RenderSettings::new(Method::Lmm, 1);
     let options = RenderOptions::with_mesh(Some(&mesh));
     let stats = render_with(&s, &accel, &settings, options).unwrap().lmm;
     assert_eq!(stats.step3_tests, stats.step2);

@@ -13,7 +13,7 @@ fn render_scene(scene: &Scene) -> (Film, RayCounts) {
     scene.validate().expect("degenerate geometry is legal");
     let accel = SceneAccel::build(scene);
     accel.validate().unwrap();
-    let out = render(scene, &accel, &RenderSettings::for_scene(scene)).unwrap();
+    let out = render(scene, &accel, &RenderSettings::default()).unwrap();
     (out.film, out.rays)
 }
 
@@ -193,9 +193,7 @@ fn an_absurdly_bright_light_gives_bright_pixels_not_nan() {
     // close to a surface overflows from a valid intensity too).
     assert!(s.validate().is_err());
     let accel = SceneAccel::build(&s);
-    let film = render(&s, &accel, &RenderSettings::for_scene(&s))
-        .unwrap()
-        .film;
+    let film = render(&s, &accel, &RenderSettings::default()).unwrap().film;
     for p in &film.pixels {
         assert!(!p.is_nan(), "{p}");
         assert_eq!(p.y, 0.0);

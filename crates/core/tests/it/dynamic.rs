@@ -559,12 +559,7 @@ fn a_moving_light_retraces_only_its_own_bit() {
 fn a_carried_mesh_renders_the_frame_a_fresh_one_renders() {
     let offset = Vec3::ZERO;
     let scene_a = stage(offset);
-    let settings_lmm = RenderSettings {
-        width: scene_a.camera.width,
-        height: scene_a.camera.height,
-        spp: 1,
-        method: Method::Lmm,
-    };
+    let settings_lmm = RenderSettings::new(Method::Lmm, 1);
     let bounds = settings(offset).bounds.unwrap();
     let mut accel = SceneAccel::build(&scene_a);
     let mesh_a = mesh_for(&scene_a, offset);

@@ -43,7 +43,7 @@ fn pixel(scene: &Scene, eye: Vec3, look_at: Vec3) -> (Vec3, RayCounts) {
         progress: Some(&rows),
         ..Default::default()
     };
-    let out = render_with(&s, &accel, &RenderSettings::for_scene(&s), options).unwrap();
+    let out = render_with(&s, &accel, &RenderSettings::default(), options).unwrap();
     assert_eq!(rows.load(Ordering::Relaxed), 1);
     (out.film.get(0, 0), out.rays)
 }

@@ -141,13 +141,6 @@ fn mesh_for(scene: &Scene, settings: &LightMeshSettings) -> LightMesh {
     LightMesh::new(settings, scene.bounds(), &scene.lights).expect("valid mesh settings")
 }
 
-fn settings(scene: &Scene, method: Method) -> RenderSettings {
-    RenderSettings {
-        method,
-        ..RenderSettings::for_scene(scene)
-    }
-}
-
 fn render_method(
     scene: &Scene,
     accel: &SceneAccel,
@@ -155,8 +148,8 @@ fn render_method(
     mesh: Option<&LightMesh>,
 ) -> (Film, RayCounts, LmmStats) {
     let options = RenderOptions::with_mesh(mesh);
-    let out =
-        render_with(scene, accel, &settings(scene, method), options).expect("the render runs");
+    let out = render_with(scene, accel, &RenderSettings::new(method, 1), options)
+        .expect("the render runs");
     (out.film, out.rays, out.lmm)
 }
 
@@ -1016,7 +1009,7 @@ fn lmm_without_a_fitting_mesh_is_an_error() {
                 progress: Some(&rows),
                 ..Default::default()
             };
-            let e = render_with(&scene, &accel, &settings(&scene, method), options)
+            let e = render_with(&scene, &accel, &RenderSettings::new(method, 1), options)
                 .expect_err("LMM needs a mesh over the scene's lights");
             assert_eq!(e.path, "light_mesh", "{e}");
             assert!(
@@ -1035,7 +1028,15 @@ fn lmm_without_a_fitting_mesh_is_an_error() {
         progress: Some(&rows),
         ..Default::default()
     };
-    assert!(render_with(&scene, &accel, &settings(&scene, Method::Rrta), options).is_ok());
+    assert!(
+        render_with(
+            &scene,
+            &accel,
+            &RenderSettings::new(Method::Rrta, 1),
+            options
+        )
+        .is_ok()
+    );
 }
 
 // ---------------------------------------------------------------------------

@@ -175,10 +175,7 @@ fn light_mesh_masks_see_directional_and_spot_lights_like_formula_1() {
     // Rendered with LMM, the image equals RRTA's away from shadow edges and
     // is not black: both lights reach the plane through the masks.
     let run = |method, mesh: Option<&LightMesh>| {
-        let s = RenderSettings {
-            method,
-            ..RenderSettings::for_scene(&scene)
-        };
+        let s = RenderSettings::new(method, 1);
         let options = RenderOptions::with_mesh(mesh);
         render_with(&scene, &accel, &s, options).unwrap().film
     };

@@ -110,12 +110,7 @@ fn floating_sphere(radius: Option<f32>) -> Scene {
 
 fn render_method(s: &Scene, method: Method) -> Film {
     let accel = SceneAccel::build(s);
-    let settings = RenderSettings {
-        width: s.camera.width,
-        height: s.camera.height,
-        spp: 1,
-        method,
-    };
+    let settings = RenderSettings::new(method, 1);
     render(s, &accel, &settings).unwrap().film
 }
 
@@ -196,12 +191,7 @@ fn takes_each_lights_radius_or_the_default_and_needs_some_samples() {
     let mut point = floating_sphere(Some(0.5));
     point.lights[0].radius = Some(0.0);
     assert!(render_method(&point, method).pixels == render_method(&point, Method::Rrta).pixels);
-    let bad = RenderSettings {
-        width: 8,
-        height: 8,
-        spp: 1,
-        method: Method::Reference { samples: 0 },
-    };
+    let bad = RenderSettings::new(Method::Reference { samples: 0 }, 1);
     let accel = SceneAccel::build(&point);
     let e = render(&point, &accel, &bad).unwrap_err();
     assert_eq!(e.path, "light-samples");

@@ -146,7 +146,7 @@ fn render_in_pool(scene: &Scene, threads: usize, settings: &RenderSettings) -> (
             ..Default::default()
         };
         let out = render_with(scene, &accel, settings, options).unwrap();
-        assert_eq!(rows.load(Ordering::Relaxed), settings.height as usize);
+        assert_eq!(rows.load(Ordering::Relaxed), scene.camera.height as usize);
         split(out)
     })
 }
@@ -158,13 +158,8 @@ fn split(out: RenderOutput) -> (Film, RayCounts) {
 
 #[test]
 fn images_do_not_depend_on_the_thread_count() {
-    let scene = busy_scene(5000);
-    let settings = RenderSettings {
-        width: 48,
-        height: 36,
-        spp: 4,
-        method: Method::Rrta,
-    };
+    let scene = sized(busy_scene(5000), 48, 36);
+    let settings = RenderSettings::new(Method::Rrta, 4);
     let (film1, counts1) = render_in_pool(&scene, 1, &settings);
 
     // The image is worth comparing: lit, shadowed, with reflections.
@@ -197,13 +192,8 @@ fn images_do_not_depend_on_the_thread_count() {
 
 #[test]
 fn the_accelerator_does_not_change_the_image() {
-    let scene = busy_scene(300);
-    let settings = RenderSettings {
-        width: 32,
-        height: 24,
-        spp: 1,
-        method: Method::Rrta,
-    };
+    let scene = sized(busy_scene(300), 32, 24);
+    let settings = RenderSettings::new(Method::Rrta, 1);
     let accel = SceneAccel::build(&scene);
     let rows = AtomicUsize::new(0);
     let options = RenderOptions {
@@ -268,12 +258,7 @@ fn the_portable_traversal_gives_the_same_hits_and_image() {
             "ray {k}: {ray:?}"
         );
     }
-    let settings = RenderSettings {
-        width: 96,
-        height: 72,
-        spp: 1,
-        method: Method::Rrta,
-    };
+    let settings = RenderSettings::new(Method::Rrta, 1);
     let (a, ca) = split(render(&scene, &accel, &settings).unwrap());
     let (b, cb) = split(render(&scene, &portable, &settings).unwrap());
     assert_eq!(ca, cb);
@@ -301,7 +286,7 @@ fn moving_an_object_in_the_accelerator_moves_it_in_the_image() {
         height: 3,
     };
     let mut accel = SceneAccel::build(&scene);
-    let settings = RenderSettings::for_scene(&scene);
+    let settings = RenderSettings::default();
     let centre = |accel: &SceneAccel| render(&scene, accel, &settings).unwrap().film.get(1, 1).x;
     let before = centre(&accel);
     assert!(

@@ -162,52 +162,30 @@ fn absurd_resolutions_are_refused_before_allocating() {
         let e = s.validate().expect_err("absurd resolution passed");
         assert!(e.path.starts_with("camera"), "{e}");
         assert!(e.message.contains(&format!("{w}x{h}")), "{e}");
-        let settings = RenderSettings {
-            width: w,
-            height: h,
-            spp: 1,
-            method: Method::Rrta,
-        };
-        let e = settings.validate().unwrap_err();
-        assert!(e.message.contains(&format!("{w}x{h}")), "{e}");
-        // `render` refuses too, instead of allocating a 10^10-pixel film.
-        let s = good();
-        let accel = SceneAccel::build(&s);
-        let e2 = render(&s, &accel, &settings).unwrap_err();
+        // `render` refuses too, instead of allocating a 10^10-pixel film:
+        // the size is the camera's, its one place.
+        let accel = SceneAccel::build(&good());
+        let e2 = render(&s, &accel, &RenderSettings::default()).unwrap_err();
         assert_eq!(e2, e);
     }
-    RenderSettings {
-        width: 4096,
-        height: 4096,
-        spp: 1,
-        method: Method::Rrta,
-    }
-    .validate()
-    .unwrap();
+    let mut s = good();
+    s.camera.width = 4096;
+    s.camera.height = 4096;
+    s.validate().unwrap();
 }
 
 #[test]
 fn sample_counts_must_be_square() {
-    let s = good();
+    let s = common::sized(good(), 4, 4);
     let accel = SceneAccel::build(&s);
     for spp in [0, 2, 3, 5, 8, 15, 17, 4097, 65_536, u32::MAX - 1, u32::MAX] {
-        let settings = RenderSettings {
-            width: 4,
-            height: 4,
-            spp,
-            method: Method::Rrta,
-        };
+        let settings = RenderSettings::new(Method::Rrta, spp);
         let e = settings.validate().unwrap_err();
         assert_eq!(e.path, "spp", "spp = {spp}: {e}");
         assert_eq!(render(&s, &accel, &settings).unwrap_err().path, "spp");
     }
     for (spp, side) in [(1, 1), (4, 2), (9, 3), (16, 4), (4096, 64)] {
-        let settings = RenderSettings {
-            width: 4,
-            height: 4,
-            spp,
-            method: Method::Rrta,
-        };
+        let settings = RenderSettings::new(Method::Rrta, spp);
         assert_eq!(settings.spp_side().unwrap(), side);
         let out = render(&s, &accel, &settings).unwrap();
         assert_eq!(out.film.pixels.len(), 16);

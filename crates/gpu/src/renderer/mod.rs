@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use lightmesh_core::film::Film;
 use lightmesh_core::lightmesh::Lattice;
-use lightmesh_core::scene::{Scene, validate_resolution};
+use lightmesh_core::scene::Scene;
 
 use self::pipelines::Pipelines;
 use self::readback::read_frame;
@@ -228,19 +228,14 @@ impl GpuRenderer {
         }
     }
 
-    /// Renders `scene` at `width x height` with LMM1 (or depth-map shadows
-    /// alone, per the settings), filling the light mesh from scratch. The
+    /// Renders `scene` at its camera's resolution with the settings' method
+    /// (or depth-map shadows alone), filling the light mesh from scratch. The
     /// geometry is uploaded again if the scene's meshes changed; lights,
     /// materials, transforms and the camera are read every frame.
-    pub fn render(
-        &mut self,
-        scene: &Scene,
-        width: u32,
-        height: u32,
-    ) -> Result<(Film, GpuTimings), GpuError> {
+    pub fn render(&mut self, scene: &Scene) -> Result<(Film, GpuTimings), GpuError> {
         let start = Instant::now();
-        validate_resolution(width, height)?;
         scene.validate()?;
+        let (width, height) = (scene.camera.width, scene.camera.height);
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let result = self.frame(scene, width, height, start);

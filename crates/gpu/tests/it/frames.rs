@@ -13,22 +13,22 @@ fn frames_repeat_bit_for_bit_and_follow_the_scene() {
     let Some(mut gpu) = renderer(&base, small()) else {
         return;
     };
-    let (a, _) = gpu.render(&base, 64, 48).unwrap();
-    let (b, _) = gpu.render(&base, 64, 48).unwrap();
+    let (a, _) = gpu.render(&sized(&base, 64, 48)).unwrap();
+    let (b, _) = gpu.render(&sized(&base, 64, 48)).unwrap();
     assert_eq!(a, b, "the same frame twice");
     // Other lights, another size, then back: as a fresh renderer draws them.
-    let (m, _) = gpu.render(&many, 80, 40).unwrap();
-    let (c, _) = gpu.render(&base, 64, 48).unwrap();
+    let (m, _) = gpu.render(&sized(&many, 80, 40)).unwrap();
+    let (c, _) = gpu.render(&sized(&base, 64, 48)).unwrap();
     assert_eq!(a, c);
     let mut fresh = renderer(&many, small()).unwrap();
-    assert_eq!(m, fresh.render(&many, 80, 40).unwrap().0);
+    assert_eq!(m, fresh.render(&sized(&many, 80, 40)).unwrap().0);
     // Moved lights and geometry.
     let mut moved = base.clone();
     moved.lights[0].position.x += 1.0;
     moved.objects.swap(1, 2);
-    let (d, _) = gpu.render(&moved, 64, 48).unwrap();
+    let (d, _) = gpu.render(&sized(&moved, 64, 48)).unwrap();
     let mut fresh = renderer(&moved, small()).unwrap();
-    assert_eq!(d, fresh.render(&moved, 64, 48).unwrap().0);
+    assert_eq!(d, fresh.render(&sized(&moved, 64, 48)).unwrap().0);
     assert_ne!(a, d);
 }
 
@@ -43,7 +43,7 @@ fn timings_come_from_timestamps_or_the_cpu_clock() {
         let Some(mut gpu) = renderer(&scene, settings) else {
             return;
         };
-        let (_, t) = gpu.render(&scene, 64, 48).unwrap();
+        let (_, t) = gpu.render(&sized(&scene, 64, 48)).unwrap();
         eprintln!("{t:?}");
         if !timestamps {
             assert_eq!(t.source, TimingSource::CpuClock);
@@ -68,14 +68,17 @@ fn limits_are_errors_not_panics() {
     let Some(mut gpu) = renderer(&scene, small()) else {
         return;
     };
-    assert!(matches!(gpu.render(&scene, 0, 10), Err(GpuError::Scene(_))));
+    assert!(matches!(
+        gpu.render(&sized(&scene, 0, 10)),
+        Err(GpuError::Scene(_))
+    ));
     // A pool too small for the frame's bricks.
     let settings = GpuSettings {
         max_pool_bytes: 4096,
         ..small()
     };
     let mut tiny = renderer(&scene, settings).unwrap();
-    let e = tiny.render(&scene, 64, 48).unwrap_err();
+    let e = tiny.render(&sized(&scene, 64, 48)).unwrap_err();
     assert!(matches!(e, GpuError::TooLarge(_)), "{e}");
     assert!(e.to_string().contains("larger mesh step"), "{e}");
     let bad = GpuSettings {

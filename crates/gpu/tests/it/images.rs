@@ -57,7 +57,7 @@ fn diff(cpu: &Film, gpu: &Film) -> Diff {
 /// Renders `scene` on both and checks the tolerance; returns the GPU film.
 fn agree(name: &str, scene: &Scene, settings: GpuSettings) -> Option<Film> {
     let mut gpu = renderer(scene, settings)?;
-    let (film, t) = gpu.render(scene, W, H).unwrap();
+    let (film, t) = gpu.render(&sized(scene, W, H)).unwrap();
     let cpu = cpu_lmm1(scene, W, H);
     let d = diff(&cpu, &film);
     eprintln!(
@@ -310,7 +310,7 @@ fn lit_surfaces_do_not_shadow_themselves() {
         let Some(mut gpu) = renderer(&scene, settings) else {
             return;
         };
-        let (film, t) = gpu.render(&scene, W, H).unwrap();
+        let (film, t) = gpu.render(&sized(&scene, W, H)).unwrap();
         assert_eq!(t.stats.fallback_points as usize, film.pixels.len());
         // The CPU's RRTA: nothing shadows the plane.
         let cpu = cpu_image(&scene, W, H, Method::Rrta);
@@ -336,7 +336,7 @@ fn shadow_maps_alone_match_rrta() {
     let Some(mut gpu) = renderer(&scene, settings) else {
         return;
     };
-    let (film, _) = gpu.render(&scene, W, H).unwrap();
+    let (film, _) = gpu.render(&sized(&scene, W, H)).unwrap();
     let cpu = cpu_image(&scene, W, H, Method::Rrta);
     let d = diff(&cpu, &film);
     eprintln!(
@@ -367,7 +367,7 @@ fn points_outside_the_mesh_fall_back_to_formula_1() {
     let Some(mut gpu) = renderer(&scene, settings) else {
         return;
     };
-    let (film, t) = gpu.render(&scene, W, H).unwrap();
+    let (film, t) = gpu.render(&sized(&scene, W, H)).unwrap();
     assert!(
         t.stats.fallback_points as usize > film.pixels.len() / 2,
         "{:?}",

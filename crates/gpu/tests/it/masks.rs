@@ -70,13 +70,13 @@ struct Agreement {
 /// the CPU's (no bit may differ away from a surface), and returns the
 /// agreement over the points the CPU's LMM1 computed.
 fn compare(name: &str, scene: &Scene, res: u32) -> Option<Agreement> {
-    let scene = scene.clone();
+    let scene = sized(scene, 96, 72);
     let settings = GpuSettings {
         cube_resolution: res,
         ..small()
     };
     let mut gpu = renderer(&scene, settings)?;
-    let (_, timings) = gpu.render(&scene, 96, 72).unwrap();
+    let (_, timings) = gpu.render(&scene).unwrap();
     let points = gpu.mesh_masks().unwrap();
     assert!(points.len() as u64 <= timings.stats.light_points);
     assert_eq!(timings.stats.overflow, 0);
@@ -86,12 +86,7 @@ fn compare(name: &str, scene: &Scene, res: u32) -> Option<Agreement> {
 
     // Every light point the CPU's LMM1 looks up at this resolution lies in
     // a brick the GPU filled.
-    let settings = RenderSettings {
-        width: 96,
-        height: 72,
-        spp: 1,
-        method: Method::Lmm1,
-    };
+    let settings = RenderSettings::new(Method::Lmm1, 1);
     let options = RenderOptions::with_mesh(Some(&mesh));
     render_with(&scene, &accel, &settings, options).unwrap();
     let filled: std::collections::HashSet<(usize, [u32; 3])> =

@@ -24,7 +24,7 @@ fn rrta() -> GpuSettings {
 /// FLIP), or `None` without an adapter.
 fn rrta_against_cpu(name: &str, scene: &Scene) -> Option<(Film, Film, f64, f64)> {
     let mut gpu = renderer(scene, rrta())?;
-    let (film, t) = gpu.render(scene, W, H).unwrap();
+    let (film, t) = gpu.render(&sized(scene, W, H)).unwrap();
     let cpu = cpu_image(scene, W, H, Method::Rrta);
     let m = lightmesh_metrics::compare_films(&cpu, &film)
         .unwrap()
@@ -88,7 +88,7 @@ fn moved_objects_are_traced_where_they_are() {
     let Some(mut gpu) = renderer(&scene, rrta()) else {
         return;
     };
-    let (before, _) = gpu.render(&scene, W, H).unwrap();
+    let (before, _) = gpu.render(&sized(&scene, W, H)).unwrap();
     let moved = scene
         .objects
         .iter()
@@ -96,7 +96,7 @@ fn moved_objects_are_traced_where_they_are() {
         .expect("base has a sphere");
     scene.objects[moved].world_from_object = Affine3A::from_translation(Vec3::new(0.7, 0.0, 0.4))
         * scene.objects[moved].world_from_object;
-    let (after, _) = gpu.render(&scene, W, H).unwrap();
+    let (after, _) = gpu.render(&sized(&scene, W, H)).unwrap();
     let cpu = cpu_image(&scene, W, H, Method::Rrta);
     let m = lightmesh_metrics::compare_films(&cpu, &after)
         .unwrap()
@@ -124,7 +124,7 @@ fn ray_traced_masks_equal_the_cpus_bit_for_bit() {
         let Some(mut gpu) = renderer(&scene, ray_masks()) else {
             return;
         };
-        let (_, t) = gpu.render(&scene, W, H).unwrap();
+        let (_, t) = gpu.render(&sized(&scene, W, H)).unwrap();
         assert_eq!(t.stats.overflow, 0);
         assert_eq!(t.stats.map_triangles, 0, "{name}: no depth map is drawn");
         let points = gpu.mesh_masks().unwrap();
@@ -168,7 +168,7 @@ fn lmm1_with_ray_masks_matches_the_cpu() {
         let Some(mut gpu) = renderer(&scene, ray_masks()) else {
             return;
         };
-        let (film, _) = gpu.render(&scene, w, h).unwrap();
+        let (film, _) = gpu.render(&sized(&scene, w, h)).unwrap();
         let cpu = cpu_lmm1(&scene, w, h);
         let m = lightmesh_metrics::compare_films(&cpu, &film)
             .unwrap()
@@ -195,7 +195,7 @@ fn lmm_with_step_3_matches_the_cpu() {
         let Some(mut gpu) = renderer(&scene, settings) else {
             return;
         };
-        let (film, _) = gpu.render(&scene, W, H).unwrap();
+        let (film, _) = gpu.render(&sized(&scene, W, H)).unwrap();
         let cpu = cpu_image(&scene, W, H, Method::Lmm);
         let m = lightmesh_metrics::compare_films(&cpu, &film)
             .unwrap()
@@ -218,7 +218,7 @@ fn lmm_with_step_3_matches_the_cpu() {
             ..small()
         };
         let mut gpu = renderer(&scene, maps).unwrap();
-        let (film, _) = gpu.render(&scene, W, H).unwrap();
+        let (film, _) = gpu.render(&sized(&scene, W, H)).unwrap();
         let d = lightmesh_metrics::compare_films(&cpu, &film)
             .unwrap()
             .metrics;
@@ -244,7 +244,7 @@ fn the_reference_method_matches_the_cpu() {
         let Some(mut gpu) = renderer(&scene, settings) else {
             return;
         };
-        let (film, _) = gpu.render(&scene, W, H).unwrap();
+        let (film, _) = gpu.render(&sized(&scene, W, H)).unwrap();
         let cpu = cpu_image(&scene, W, H, Method::Reference { samples: 16 });
         let m = lightmesh_metrics::compare_films(&cpu, &film)
             .unwrap()

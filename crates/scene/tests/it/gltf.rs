@@ -279,7 +279,7 @@ fn render_at(scene: &mut Scene, width: u32, height: u32) -> Film {
     scene.camera.height = height;
     scene.validate().unwrap();
     let accel = SceneAccel::build(scene);
-    render(scene, &accel, &RenderSettings::for_scene(scene))
+    render(scene, &accel, &RenderSettings::default())
         .unwrap()
         .film
 }

@@ -783,7 +783,7 @@ fn a_sequence_renders_the_motion() {
         fps: 1.0,
         ..l.animation.clone().unwrap()
     };
-    let settings = RenderSettings::for_scene(&l.scene);
+    let settings = RenderSettings::default();
     let rows = AtomicUsize::new(0);
     let mut seq = Sequence::new(&l.scene, &animation, settings.clone(), false).unwrap();
     let (f0, s0) = seq.render(0, &rows).unwrap();

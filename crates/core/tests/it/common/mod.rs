@@ -277,3 +277,11 @@ pub fn is_closed(mesh: &TriangleMesh) -> bool {
     }
     edges.values().all(|&n| n == 2)
 }
+
+/// `scene` with its camera at `width x height`: renders take their size
+/// from the camera.
+pub fn sized(mut scene: Scene, width: u32, height: u32) -> Scene {
+    scene.camera.width = width;
+    scene.camera.height = height;
+    scene
+}

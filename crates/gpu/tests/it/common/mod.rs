@@ -43,16 +43,12 @@ pub fn without_mirrors(name: &str) -> Scene {
 /// The CPU's image of `scene` at `width x height` with `method` (over a
 /// fresh mesh for the light mesh methods).
 pub fn cpu_image(scene: &Scene, width: u32, height: u32, method: Method) -> Film {
+    let scene = &sized(scene, width, height);
     let accel = SceneAccel::build(scene);
     let mesh = method
         .uses_mesh()
         .then(|| LightMesh::paper_for_scene(scene).unwrap());
-    let settings = RenderSettings {
-        width,
-        height,
-        spp: 1,
-        method,
-    };
+    let settings = RenderSettings::new(method, 1);
     let options = RenderOptions::with_mesh(mesh.as_ref());
     render_with(scene, &accel, &settings, options).unwrap().film
 }
@@ -68,4 +64,13 @@ pub fn small() -> GpuSettings {
         cube_resolution: 256,
         ..Default::default()
     }
+}
+
+/// `scene` with its camera at `width x height`: the GPU renders at the
+/// camera's resolution.
+pub fn sized(scene: &Scene, width: u32, height: u32) -> Scene {
+    let mut s = scene.clone();
+    s.camera.width = width;
+    s.camera.height = height;
+    s
 }
