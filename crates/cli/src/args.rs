@@ -412,12 +412,7 @@ impl GpuArgs {
         settings: &RenderSettings,
         path: &str,
     ) -> Result<lightmesh_gpu::GpuRenderer, CliError> {
-        let method = match settings.method {
-            Method::Lmm1 => lightmesh_gpu::GpuMethod::Lmm1,
-            Method::Lmm => lightmesh_gpu::GpuMethod::Lmm,
-            Method::Rrta => lightmesh_gpu::GpuMethod::Rrta,
-            Method::Reference { samples } => lightmesh_gpu::GpuMethod::Reference { samples },
-        };
+        let method = gpu_method(settings.method);
         if settings.spp != 1 {
             return Err(input(format!(
                 "--device gpu traces one ray per pixel centre (asked for --spp {})",
@@ -536,5 +531,15 @@ impl DevelopArgs {
             crate::output::write_image(film, path)?;
         }
         Ok(())
+    }
+}
+
+/// The GPU's name for `method`: every method has one.
+pub(crate) fn gpu_method(method: Method) -> lightmesh_gpu::GpuMethod {
+    match method {
+        Method::Lmm1 => lightmesh_gpu::GpuMethod::Lmm1,
+        Method::Lmm => lightmesh_gpu::GpuMethod::Lmm,
+        Method::Rrta => lightmesh_gpu::GpuMethod::Rrta,
+        Method::Reference { samples } => lightmesh_gpu::GpuMethod::Reference { samples },
     }
 }

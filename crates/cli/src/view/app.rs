@@ -252,7 +252,19 @@ impl App {
             height: h,
             spp: self.args.spp,
             coarse_only: self.overlay.controls.dragging_light().is_some(),
+            gpu: self.renders_on_gpu(),
         });
+    }
+
+    /// Whether the GPU renderer draws the image: `--device gpu`, or `auto`
+    /// where the window's adapter is a real GPU (on a CPU device such as
+    /// lavapipe the CPU renderer is far faster).
+    fn renders_on_gpu(&self) -> bool {
+        match self.args.device.as_str() {
+            "gpu" => true,
+            "cpu" => false,
+            _ => self.ui.as_ref().is_some_and(|u| !u.gfx.adapter_is_cpu()),
+        }
     }
 
     /// The render size for an image area of `area` pixels.

@@ -315,14 +315,32 @@ fn stats(
     if let Some(s) = shown {
         lines[0].0 += &format!("  {}", stage_label(s));
         let st = &s.stats;
-        lines.push((
-            format!(
-                "frame {frame_ms:5.1} ms  render {:.2} s  {} rays",
-                st.seconds,
-                count(st.rays)
-            ),
-            Color32::from_gray(210),
-        ));
+        if st.phases.is_empty() {
+            lines.push((
+                format!(
+                    "frame {frame_ms:5.1} ms  render {:.2} s  {} rays",
+                    st.seconds,
+                    count(st.rays)
+                ),
+                Color32::from_gray(210),
+            ));
+        } else {
+            // The GPU's phases (it counts no rays).
+            let phases: Vec<String> = st
+                .phases
+                .iter()
+                .filter(|(_, t)| *t > 0.0)
+                .map(|(name, t)| format!("{name} {}", ms(*t)))
+                .collect();
+            lines.push((
+                format!(
+                    "frame {frame_ms:5.1} ms  GPU {} ms: {} ms",
+                    ms(st.stage_seconds),
+                    phases.join("  ")
+                ),
+                Color32::from_gray(210),
+            ));
+        }
         if model.method.uses_mesh() {
             lines.push((
                 format!(
@@ -335,13 +353,23 @@ fn stats(
             ));
         }
     }
+    let renderer = shown.map_or("CPU renderer", |s| s.stats.renderer.as_str());
+    let on_gpu = renderer.starts_with("GPU");
     lines.push((
-        format!("image: CPU renderer, shown by {}", adapter.name),
+        if on_gpu {
+            format!("image: {renderer}, 1 spp")
+        } else {
+            format!("image: {renderer}, shown by {}", adapter.name)
+        },
         Color32::from_gray(170),
     ));
     if adapter.cpu {
         lines.push((
-            "that is a CPU device (no GPU): wgpu only presents".into(),
+            if on_gpu {
+                "that is a CPU device (no GPU): --device cpu is far faster".into()
+            } else {
+                "that is a CPU device (no GPU): wgpu only presents".into()
+            },
             ACCENT,
         ));
     }
@@ -363,5 +391,15 @@ fn stats(
         let gh = g.size().y;
         painter.galley(Pos2::new(area.min.x + 4.0 + pad, y), g, Color32::WHITE);
         y += gh + 1.0;
+    }
+}
+
+/// Seconds as milliseconds, to a tenth below 10 ms and whole above.
+fn ms(seconds: f64) -> String {
+    let ms = seconds * 1e3;
+    if ms < 10.0 {
+        format!("{ms:.1}")
+    } else {
+        format!("{ms:.0}")
     }
 }

@@ -1,10 +1,15 @@
-//! The render worker of `lightmesh view`: the CPU renderer on a thread of
-//! its own, so that the window never waits. Each job runs the progressive
-//! schedule (`lightmesh_view::progressive`) band by band; a newer job
-//! cancels it between two bands. The acceleration structure is kept while
-//! the geometry stays, the light mesh while its lights stay put (a moved
-//! light goes through `LightMesh::next_frame`, which retraces its bits
-//! only).
+//! The render worker of `lightmesh view`: a renderer on a thread of its
+//! own, so that the window never waits.
+//!
+//! On the CPU each job runs the progressive schedule
+//! (`lightmesh_view::progressive`) band by band; a newer job cancels it
+//! between two bands. The acceleration structure is kept while the geometry
+//! stays, the light mesh while its lights stay put (a moved light goes
+//! through `LightMesh::next_frame`, which retraces its bits only).
+//!
+//! On the GPU (`Job::gpu`) each job is one frame of the GPU renderer at full
+//! resolution, one sample per pixel, as `lightmesh render --device gpu` draws
+//! it; the renderer (its device and pipelines) is kept per method.
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
@@ -34,6 +39,8 @@ pub(crate) struct Job {
     pub spp: u32,
     /// Coarse stages only (a light being dragged).
     pub coarse_only: bool,
+    /// Render with the GPU renderer instead of the CPU's.
+    pub gpu: bool,
 }
 
 /// Statistics of the image shown.
@@ -49,8 +56,14 @@ pub(crate) struct RenderStats {
     pub npix: u64,
     /// Light points with computed masks in the mesh (N_LM).
     pub n_lm: u64,
-    /// How the light mesh came: "kept", "next frame", "built" or "none".
+    /// How the light mesh came: "kept", "next frame", "built", "refilled"
+    /// (the GPU's, every frame) or "none".
     pub mesh: &'static str,
+    /// Who rendered the image: "CPU renderer", or the GPU renderer and its
+    /// adapter.
+    pub renderer: String,
+    /// The GPU frame's phases and their seconds (empty on the CPU).
+    pub phases: Vec<(&'static str, f64)>,
 }
 
 /// The image the window shows: always at full resolution (coarse stages
@@ -88,6 +101,8 @@ struct Cache {
     mesh: Option<(MeshKey, LightMesh)>,
     rgba: Vec<u8>,
     size: (u32, u32),
+    /// GPU renderers by method name, made on first use.
+    gpu: Vec<(&'static str, lightmesh_gpu::GpuRenderer)>,
 }
 
 /// What a light mesh depends on: the geometry, the lights' places, kinds
@@ -182,6 +197,7 @@ fn run(rx: Receiver<Job>, latest: &AtomicU64, publish: impl Fn(Shown)) {
         mesh: None,
         rgba: Vec::new(),
         size: (0, 0),
+        gpu: Vec::new(),
     };
     let mut pending: Option<Job> = None;
     loop {
@@ -257,7 +273,88 @@ fn rgba8(film: &Film) -> Vec<u8> {
         .collect()
 }
 
+/// One GPU frame of `job` at full resolution (it cannot be cancelled: on a
+/// real GPU it takes milliseconds).
+fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) {
+    let t0 = Instant::now();
+    let (w, h) = (job.width.max(1), job.height.max(1));
+    let stage = Stage {
+        width: w,
+        height: h,
+        spp: 1,
+        divisor: 1,
+    };
+    let mut scene = Scene::clone(&job.scene);
+    scene.camera.width = w;
+    scene.camera.height = h;
+    let mut stats = RenderStats {
+        mesh: if job.method.uses_mesh() {
+            "refilled"
+        } else {
+            "none"
+        },
+        renderer: "GPU renderer".into(),
+        ..Default::default()
+    };
+    let name = job.method.name();
+    let slot = match cache.gpu.iter().position(|(n, _)| *n == name) {
+        Some(i) => Ok(i),
+        None => {
+            let settings = lightmesh_gpu::GpuSettings {
+                method: crate::args::gpu_method(job.method),
+                ..Default::default()
+            };
+            lightmesh_gpu::GpuRenderer::new(&scene, settings).map(|r| {
+                cache.gpu.push((name, r));
+                cache.gpu.len() - 1
+            })
+        }
+    };
+    let result = slot.and_then(|i| {
+        let renderer = &mut cache.gpu[i].1;
+        stats.renderer = format!("GPU renderer on {}", renderer.adapter().name);
+        renderer.render(&scene)
+    });
+    let blank = || vec![0; (w * h * 4) as usize];
+    let (rgba, error) = match result {
+        Ok((film, t)) => {
+            stats.stage_seconds = t.total;
+            stats.n_lm = t.stats.light_points;
+            stats.phases = vec![
+                ("gbuffer", t.gbuffer),
+                ("maps", t.cube_maps),
+                ("fill", t.fill),
+                ("shade", t.shade),
+                ("readback", t.readback),
+            ];
+            stats.npix = if job.method.uses_mesh() {
+                u64::from(w) * u64::from(h)
+            } else {
+                0
+            };
+            (rgba8(&film), None)
+        }
+        Err(e) => (blank(), Some(format!("GPU: {e}"))),
+    };
+    stats.seconds = t0.elapsed().as_secs_f64();
+    publish(Shown {
+        generation: job.generation,
+        width: w,
+        height: h,
+        rgba,
+        stage,
+        stage_done: true,
+        done: error.is_none(),
+        stats,
+        error,
+    });
+}
+
 fn run_job(job: &Job, cache: &mut Cache, cancelled: &dyn Fn() -> bool, publish: &dyn Fn(Shown)) {
+    if job.gpu {
+        run_gpu_job(job, cache, publish);
+        return;
+    }
     let t0 = Instant::now();
     let (w, h) = (job.width.max(1), job.height.max(1));
     if cache.size != (w, h) {
@@ -265,7 +362,10 @@ fn run_job(job: &Job, cache: &mut Cache, cancelled: &dyn Fn() -> bool, publish: 
         cache.size = (w, h);
     }
     let stages = schedule(w, h, job.spp, job.coarse_only);
-    let mut stats = RenderStats::default();
+    let mut stats = RenderStats {
+        renderer: "CPU renderer".into(),
+        ..Default::default()
+    };
     let shown = |stage: Stage,
                  stage_done: bool,
                  done: bool,

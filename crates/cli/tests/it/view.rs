@@ -327,6 +327,64 @@ fn a_dragged_light_is_saved_and_renders_as_the_window_showed_it() {
     eprintln!("view test: {:.1} s", t0.elapsed().as_secs_f64());
 }
 
+/// `--device gpu`: the GPU renderer draws the window's image, the one that
+/// `lightmesh render --device gpu` writes for the same scene and size (on
+/// lavapipe here: `--device auto` would pick the CPU renderer there, as the
+/// test above has it).
+#[test]
+fn the_gpu_renderer_draws_the_window_as_render_on_the_gpu_does() {
+    if !tools() {
+        return;
+    }
+    let dir = TempDir::new("view-gpu");
+    let (w, h) = ("64", "48");
+    let args = [
+        "base",
+        "--size",
+        SIZE,
+        "--width",
+        w,
+        "--height",
+        h,
+        "--method",
+        "lmm1",
+        "--device",
+        "gpu",
+        "--screenshot",
+        "window.png",
+        "--after-frames",
+        "2",
+    ];
+    let (child, _rx) = spawn_view(&dir, &args);
+    let (ok, err) = finish(child, 120);
+    assert!(
+        ok && dir.path("window.png").is_file(),
+        "the window failed: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    let o = dir.run(&[
+        "render",
+        "base",
+        "--device",
+        "gpu",
+        "--method",
+        "lmm1",
+        "--width",
+        w,
+        "--height",
+        h,
+        "-o",
+        "render.png",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = flip(&dir.path("render.png"), &dir.path("window.png"));
+    eprintln!("FLIP window on the GPU vs render --device gpu: {f:.5}");
+    assert!(
+        f < MAX_FLIP_SAVED,
+        "the window's GPU image is not render --device gpu's: FLIP {f}"
+    );
+}
+
 /// Bad input to `view` is refused before any window opens, with exit code
 /// 2 and the file named once (no display is needed).
 #[test]
