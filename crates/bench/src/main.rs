@@ -20,6 +20,7 @@
 #[cfg(feature = "embree")]
 mod embree;
 mod gpu;
+mod view;
 mod workload;
 
 use std::time::Instant;
@@ -106,6 +107,25 @@ enum Cmd {
         #[arg(long, default_value_t = 2)]
         threads: usize,
     },
+    /// The window's CPU path (`lightmesh view`): seconds from an edit to its first coarse
+    /// image and to the full resolution, the light mesh kept, carried or built again.
+    View {
+        /// Built-in scenes, comma-separated.
+        #[arg(long, default_value = "base,many")]
+        scenes: String,
+        #[arg(long, default_value_t = 960)]
+        width: u32,
+        #[arg(long, default_value_t = 540)]
+        height: u32,
+        #[arg(long, default_value = "lmm1")]
+        method: Method,
+        /// Worker threads (the window leaves one core of the machine to itself).
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Runs per edit; the fastest is printed.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
     /// LMM1 on the GPU: per-phase times and frames per second, the mesh refilled every frame.
     Gpu {
         /// Built-in scenes, comma-separated.
@@ -172,6 +192,14 @@ fn main() {
             cube,
             frames,
         } => gpu::run(&scenes, &methods, &lights, &sizes, cube, frames),
+        Cmd::View {
+            scenes,
+            width,
+            height,
+            method,
+            threads,
+            repeat,
+        } => view::run(&scenes, width, height, method, threads, repeat),
     }
 }
 
