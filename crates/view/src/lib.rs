@@ -11,6 +11,8 @@
 //!   the format checks them, saved atomically as TOML, rendered by parsing
 //!   that TOML back, so that the view shows what `lightmesh render` of the
 //!   saved file renders.
+//! - [`probe`]: the light mesh at one pixel made visible: the light points
+//!   steps 1-2 choose there and their mask bits for one light.
 //! - [`progressive`]: the window's render schedule (coarse, full, more
 //!   samples) and how coarse bands are upscaled.
 //! - [`controls`]: mouse and keys to view actions (orbit, pan, select and
@@ -42,6 +44,7 @@ pub mod document;
 mod error;
 pub mod keys;
 pub mod pick;
+pub mod probe;
 pub mod progressive;
 pub mod save_path;
 

@@ -56,6 +56,8 @@ pub(super) struct Model {
     pub geometry_changed: bool,
     /// Ctrl+S or the Save button.
     pub save_requested: bool,
+    /// The panel's "Light points under the cursor" (`probe.rs`).
+    pub probe: bool,
 }
 
 impl Model {
@@ -201,6 +203,7 @@ pub(super) fn run(
             rerender: false,
             geometry_changed: false,
             save_requested: false,
+            probe: false,
         },
         worker,
         ui: None,

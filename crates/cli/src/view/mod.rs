@@ -12,6 +12,7 @@ mod app;
 mod gfx;
 mod overlay;
 mod panel;
+mod probe;
 mod worker;
 
 use std::path::PathBuf;

@@ -30,6 +30,7 @@ pub(super) struct Overlay {
     /// Each marked light and its marker's centre, in points from the
     /// window's top-left corner.
     pub markers: Vec<(usize, Pos2)>,
+    probe: super::probe::ProbeView,
 }
 
 /// A light's colour for its marker: its hue at full brightness.
@@ -120,6 +121,10 @@ impl Overlay {
             }
             self.input(ui, model, &response, img, scale, &cam);
             self.markers(&painter, model, img, scale);
+            if model.probe {
+                self.probe
+                    .show(&painter, model, &cam, img, scale, response.hover_pos());
+            }
             stats(&painter, rect, model, shown, adapter, frame_ms);
         });
         area

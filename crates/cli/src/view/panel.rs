@@ -353,6 +353,11 @@ fn mesh(ui: &mut egui::Ui, model: &mut Model) {
                 model.edit("penumbra", |d| d.set_mesh_penumbra(v));
             }
         });
+    ui.checkbox(&mut model.probe, "Light points under the cursor")
+        .on_hover_text(
+            "Steps 1-2 at the pixel under the cursor: its light points, green where the \
+             selected light (else light 0) is seen from them, red where it is blocked",
+        );
 }
 
 fn time(ui: &mut egui::Ui, model: &mut Model) {

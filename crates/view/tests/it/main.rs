@@ -6,3 +6,4 @@ mod camera;
 mod document;
 mod keys;
 mod pick;
+mod probe;

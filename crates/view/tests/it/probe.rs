@@ -1,0 +1,80 @@
+//! The probe: the candidates of steps 1-2 at the pixel's shading point,
+//! each with its mask bit, checked against the definitions (radius, seen
+//! side, a shadow segment of the test's own).
+
+use lightmesh_core::accel::Accelerator;
+use lightmesh_core::glam::Vec3;
+use lightmesh_core::prelude::*;
+use lightmesh_view::probe::probe;
+use lightmesh_view::project;
+
+fn base() -> (Scene, SceneAccel, LightMesh) {
+    let scene = lightmesh_scene::builtin("base").unwrap();
+    let accel = SceneAccel::build(&scene);
+    let mesh = LightMesh::for_scene(&scene).unwrap();
+    (scene, accel, mesh)
+}
+
+/// Whether light `i` is seen from `x`, by a segment of the test's own.
+fn sees(scene: &Scene, accel: &SceneAccel, x: Vec3, i: usize) -> bool {
+    let v = scene.lights[i].position - x;
+    !accel.occluded(&Ray::new(x, v.normalize()), v.length())
+}
+
+#[test]
+fn the_candidates_are_steps_1_and_2_and_their_bits_are_shadow_segments() {
+    let (scene, accel, mesh) = base();
+    // Ground points: in the open, and at the centre of the floating blue
+    // sphere's shadow from light 0 (the sphere at (1.9, 1.3, 1.8), radius
+    // 0.5; the light at (4, 7, 5)).
+    let open = Vec3::new(-4.0, 0.0, 5.0);
+    let shadowed = Vec3::new(1.42, 0.0, 1.07);
+    let mut shares = Vec::new();
+    for target in [open, shadowed] {
+        let (x, y) = project(&scene.camera, target).unwrap();
+        let p = probe(&scene, &scene.camera, &accel, &mesh, x, y, 0).expect("the ground is hit");
+        assert!(
+            (p.point - target).length() < 0.05,
+            "{:?} for {target}",
+            p.point
+        );
+        assert!((p.normal - Vec3::Y).length() < 1e-5, "{:?}", p.normal);
+        assert!(!p.points.is_empty() && p.step > 0.0 && p.radius > 0.0);
+        for c in &p.points {
+            assert!((c.x - p.point).length() < p.radius, "step 1: within r");
+            assert!(
+                (c.x - p.point).dot(p.normal) >= 0.0,
+                "step 2: the seen side"
+            );
+            assert_eq!(c.sees, sees(&scene, &accel, c.x, 0), "the bit of {:?}", c.x);
+        }
+        shares.push(p.share());
+    }
+    assert_eq!(shares[0], 1.0, "every candidate in the open sees the light");
+    assert!(
+        shares[1] < 0.5,
+        "in the umbra most are blocked: {}",
+        shares[1]
+    );
+}
+
+#[test]
+fn nothing_is_probed_off_the_scene_or_for_a_missing_light() {
+    let (scene, accel, mesh) = base();
+    // Above the horizon: the sky.
+    assert!(probe(&scene, &scene.camera, &accel, &mesh, 320.0, 1.0, 0).is_none());
+    let (x, y) = project(&scene.camera, Vec3::new(-4.0, 0.0, 5.0)).unwrap();
+    assert!(
+        probe(
+            &scene,
+            &scene.camera,
+            &accel,
+            &mesh,
+            x,
+            y,
+            scene.lights.len()
+        )
+        .is_none()
+    );
+    assert!(probe(&scene, &scene.camera, &accel, &mesh, f32::NAN, y, 0).is_none());
+}
