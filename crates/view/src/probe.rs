@@ -12,7 +12,7 @@
 use lightmesh_core::accel::{Accelerator, SceneAccel, surface_at};
 use lightmesh_core::camera::Camera;
 use lightmesh_core::glam::Vec3;
-use lightmesh_core::lightmesh::{Candidate, LightMesh};
+use lightmesh_core::lightmesh::{Candidate, Level, LightMesh};
 use lightmesh_core::scene::Scene;
 
 use crate::pick::primary_ray;
@@ -76,6 +76,51 @@ pub fn probe(
     if light >= scene.lights.len() || light >= mesh.lights() {
         return None;
     }
+    let mut candidates: Vec<Candidate> = Vec::new();
+    let (point, normal, level) = steps_1_2(scene, camera, accel, mesh, x, y, &mut candidates)?;
+    let points = candidates
+        .iter()
+        .map(|c| ProbePoint {
+            x: c.x,
+            sees: mesh.evaluate(c.x, accel)[light / 64] >> (light % 64) & 1 == 1,
+        })
+        .collect();
+    Some(Probe {
+        point,
+        normal,
+        step: level.params.step,
+        radius: level.params.radius,
+        light,
+        points,
+    })
+}
+
+/// How many light points steps 1 and 2 choose at pixel `(x, y)` (`m` of
+/// formula (2)): the window's heat map. `None` where [`probe`] has none.
+pub fn candidates(
+    scene: &Scene,
+    camera: &Camera,
+    accel: &SceneAccel,
+    mesh: &LightMesh,
+    x: f32,
+    y: f32,
+    out: &mut Vec<Candidate>,
+) -> Option<usize> {
+    out.clear();
+    steps_1_2(scene, camera, accel, mesh, x, y, out).map(|_| out.len())
+}
+
+/// The shading point at pixel `(x, y)`, its normal facing the camera and
+/// its level, with steps 1-2's candidates appended to `out`.
+fn steps_1_2<'m>(
+    scene: &Scene,
+    camera: &Camera,
+    accel: &SceneAccel,
+    mesh: &'m LightMesh,
+    x: f32,
+    y: f32,
+    out: &mut Vec<Candidate>,
+) -> Option<(Vec3, Vec3, &'m Level)> {
     let ray = primary_ray(camera, x, y)?;
     let hit = accel.intersect(&ray, f32::INFINITY)?;
     let surface = surface_at(scene, &accel.placement(hit.instance), &hit, &ray);
@@ -85,21 +130,6 @@ pub fn probe(
         surface.n_geom
     };
     let level = mesh.level_at(surface.p)?;
-    let mut candidates: Vec<Candidate> = Vec::new();
-    mesh.gather(level, surface.p, normal, &mut candidates);
-    let points = candidates
-        .iter()
-        .map(|c| ProbePoint {
-            x: c.x,
-            sees: mesh.evaluate(c.x, accel)[light / 64] >> (light % 64) & 1 == 1,
-        })
-        .collect();
-    Some(Probe {
-        point: surface.p,
-        normal,
-        step: level.params.step,
-        radius: level.params.radius,
-        light,
-        points,
-    })
+    mesh.gather(level, surface.p, normal, out);
+    Some((surface.p, normal, level))
 }

@@ -58,6 +58,8 @@ pub(super) struct Model {
     pub save_requested: bool,
     /// The panel's "Light points under the cursor" (`probe.rs`).
     pub probe: bool,
+    /// The panel's "Candidates per pixel" heat map (`probe.rs`).
+    pub heat: bool,
 }
 
 impl Model {
@@ -204,6 +206,7 @@ pub(super) fn run(
             geometry_changed: false,
             save_requested: false,
             probe: false,
+            heat: false,
         },
         worker,
         ui: None,

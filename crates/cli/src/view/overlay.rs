@@ -121,6 +121,9 @@ impl Overlay {
             }
             self.input(ui, model, &response, img, scale, &cam);
             self.markers(&painter, model, img, scale);
+            if model.heat {
+                self.probe.show_heat(&painter, model, &cam, img, scale);
+            }
             if model.probe {
                 self.probe
                     .show(&painter, model, &cam, img, scale, response.hover_pos());

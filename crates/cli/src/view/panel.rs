@@ -358,6 +358,8 @@ fn mesh(ui: &mut egui::Ui, model: &mut Model) {
             "Steps 1-2 at the pixel under the cursor: its light points, green where the \
              selected light (else light 0) is seen from them, red where it is blocked",
         );
+    ui.checkbox(&mut model.heat, "Candidates per pixel")
+        .on_hover_text("A heat map of m, the light points steps 1-2 choose at each pixel");
 }
 
 fn time(ui: &mut egui::Ui, model: &mut Model) {

@@ -5,6 +5,10 @@
 //! seen, red where it is blocked; the shading point is a white ring, and a
 //! label gives formula (2)'s share `c_i / m`.
 //!
+//! The panel's "Candidates per pixel" draws a heat map over the image: the
+//! number `m` of steps 1-2's candidates (`lightmesh_view::probe::candidates`)
+//! on a grid of cells, blue for the fewest through red for the most.
+//!
 //! The probe traces its bits on the window's thread with its own
 //! acceleration structure and (empty) light mesh, made again when the scene
 //! changes: milliseconds for the built-in scenes.
@@ -24,7 +28,26 @@ pub(super) struct ProbeView {
     built: Option<(Arc<Scene>, SceneAccel, Option<LightMesh>)>,
     /// The last probe and what it was asked.
     last: Option<Asked>,
+    /// The last heat map.
+    heat: Option<Heat>,
 }
+
+/// Candidates per cell of the image, for one scene and camera.
+struct Heat {
+    scene: Arc<Scene>,
+    camera: Camera,
+    /// Cell side, in image pixels.
+    cell: u32,
+    cols: u32,
+    rows: u32,
+    /// `m` per cell, row by row (`None`: no shading point or no level).
+    counts: Vec<Option<usize>>,
+    min: usize,
+    max: usize,
+}
+
+/// Cells across the image's width in the heat map.
+const HEAT_COLUMNS: u32 = 96;
 
 /// A probe's question (the scene, the image pixel, the light) and answer.
 struct Asked {
@@ -113,15 +136,84 @@ impl ProbeView {
         painter.galley(at, galley, Color32::WHITE);
     }
 
-    /// The probe at image pixel `px`, the structures made first if the
-    /// scene changed.
-    fn probe_at(
+    /// Draws the heat map of candidates per pixel over the image `img`.
+    pub(super) fn show_heat(
         &mut self,
+        painter: &egui::Painter,
         model: &Model,
         camera: &Camera,
-        px: (u32, u32),
-        light: usize,
-    ) -> Option<Probe> {
+        img: Rect,
+        scale: f32,
+    ) {
+        let fresh = self
+            .heat
+            .as_ref()
+            .is_some_and(|h| Arc::ptr_eq(&h.scene, &model.scene) && h.camera == *camera);
+        if !fresh {
+            self.heat = self.heat_map(model, camera);
+        }
+        let Some(h) = &self.heat else {
+            return;
+        };
+        let side = h.cell as f32 * scale;
+        for r in 0..h.rows {
+            for c in 0..h.cols {
+                let Some(m) = h.counts[(r * h.cols + c) as usize] else {
+                    continue;
+                };
+                let min = Pos2::new(img.min.x + c as f32 * side, img.min.y + r as f32 * side);
+                let cell = Rect::from_min_size(min, egui::vec2(side, side)).intersect(img);
+                let t = (m - h.min) as f32 / (h.max - h.min).max(1) as f32;
+                painter.rect_filled(cell, 0.0, heat_colour(t));
+            }
+        }
+        let label = format!("candidates per pixel (m): {} blue .. {} red", h.min, h.max);
+        let galley = painter.layout_no_wrap(label, FontId::monospace(11.0), Color32::WHITE);
+        let at = Pos2::new(img.min.x + 8.0, img.max.y - galley.size().y - 8.0);
+        painter.rect_filled(
+            Rect::from_min_size(at, galley.size()).expand(4.0),
+            3.0,
+            Color32::from_black_alpha(180),
+        );
+        painter.galley(at, galley, Color32::WHITE);
+    }
+
+    fn heat_map(&mut self, model: &Model, camera: &Camera) -> Option<Heat> {
+        self.ensure_built(model);
+        let (scene, accel, mesh) = self.built.as_ref()?;
+        let mesh = mesh.as_ref()?;
+        let cell = (camera.width / HEAT_COLUMNS).max(2);
+        let (cols, rows) = (camera.width.div_ceil(cell), camera.height.div_ceil(cell));
+        let mut out = Vec::new();
+        let mut counts = Vec::with_capacity((cols * rows) as usize);
+        for r in 0..rows {
+            for c in 0..cols {
+                let (x, y) = (
+                    ((c * cell + cell / 2).min(camera.width - 1)) as f32 + 0.5,
+                    ((r * cell + cell / 2).min(camera.height - 1)) as f32 + 0.5,
+                );
+                counts.push(lightmesh_view::probe::candidates(
+                    scene, camera, accel, mesh, x, y, &mut out,
+                ));
+            }
+        }
+        let max = counts.iter().flatten().copied().max().unwrap_or(0);
+        let min = counts.iter().flatten().copied().min().unwrap_or(0);
+        Some(Heat {
+            scene: model.scene.clone(),
+            camera: camera.clone(),
+            cell,
+            cols,
+            rows,
+            counts,
+            min,
+            max,
+        })
+    }
+
+    /// The acceleration structure and light mesh of the model's scene,
+    /// made again if the scene changed.
+    fn ensure_built(&mut self, model: &Model) {
         let stale = self
             .built
             .as_ref()
@@ -131,6 +223,18 @@ impl ProbeView {
             let mesh = LightMesh::for_scene(&model.scene).ok();
             self.built = Some((model.scene.clone(), accel, mesh));
         }
+    }
+
+    /// The probe at image pixel `px`, the structures made first if the
+    /// scene changed.
+    fn probe_at(
+        &mut self,
+        model: &Model,
+        camera: &Camera,
+        px: (u32, u32),
+        light: usize,
+    ) -> Option<Probe> {
+        self.ensure_built(model);
         let (scene, accel, mesh) = self.built.as_ref()?;
         probe(
             scene,
@@ -142,4 +246,25 @@ impl ProbeView {
             light,
         )
     }
+}
+
+/// Blue (0) through cyan, green and yellow to red (1), half transparent.
+fn heat_colour(t: f32) -> Color32 {
+    let stops = [
+        (0.0, [40, 60, 220]),
+        (0.25, [40, 200, 220]),
+        (0.5, [60, 210, 80]),
+        (0.75, [240, 220, 50]),
+        (1.0, [235, 50, 40]),
+    ];
+    let t = t.clamp(0.0, 1.0);
+    let k = stops
+        .iter()
+        .rposition(|s| s.0 <= t)
+        .unwrap_or(0)
+        .min(stops.len() - 2);
+    let ((t0, a), (t1, b)) = (stops[k], stops[k + 1]);
+    let u = (t - t0) / (t1 - t0);
+    let mix = |i: usize| (a[i] as f32 + (b[i] as f32 - a[i] as f32) * u).round() as u8;
+    Color32::from_rgba_unmultiplied(mix(0), mix(1), mix(2), 150)
 }

@@ -78,3 +78,18 @@ fn nothing_is_probed_off_the_scene_or_for_a_missing_light() {
     );
     assert!(probe(&scene, &scene.camera, &accel, &mesh, f32::NAN, y, 0).is_none());
 }
+
+#[test]
+fn the_heat_maps_counts_are_the_probes_candidates() {
+    let (scene, accel, mesh) = base();
+    let mut out = Vec::new();
+    let mut seen = 0;
+    for (x, y) in [(100.5, 400.5), (320.5, 300.5), (500.5, 420.5), (320.5, 1.5)] {
+        let m =
+            lightmesh_view::probe::candidates(&scene, &scene.camera, &accel, &mesh, x, y, &mut out);
+        let p = probe(&scene, &scene.camera, &accel, &mesh, x, y, 0);
+        assert_eq!(m, p.map(|p| p.points.len()), "at ({x}, {y})");
+        seen += m.is_some() as usize;
+    }
+    assert_eq!(seen, 3, "the sky has no shading point");
+}
