@@ -60,6 +60,8 @@ pub(super) struct Model {
     pub probe: bool,
     /// The panel's "Candidates per pixel" heat map (`probe.rs`).
     pub heat: bool,
+    /// The panel's "Regions": the light mesh's boxes drawn (`probe.rs`).
+    pub regions: bool,
 }
 
 impl Model {
@@ -207,6 +209,7 @@ pub(super) fn run(
             save_requested: false,
             probe: false,
             heat: false,
+            regions: false,
         },
         worker,
         ui: None,

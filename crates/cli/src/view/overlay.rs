@@ -124,6 +124,9 @@ impl Overlay {
             if model.heat {
                 self.probe.show_heat(&painter, model, &cam, img, scale);
             }
+            if model.regions {
+                super::probe::show_regions(&painter, &model.scene, &cam, img, scale);
+            }
             if model.probe {
                 self.probe
                     .show(&painter, model, &cam, img, scale, response.hover_pos());

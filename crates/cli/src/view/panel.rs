@@ -358,6 +358,9 @@ fn mesh(ui: &mut egui::Ui, model: &mut Model) {
             "Steps 1-2 at the pixel under the cursor: its light points, green where the \
              selected light (else light 0) is seen from them, red where it is blocked",
         );
+    let regions = model.scene.light_mesh.regions.len();
+    ui.checkbox(&mut model.regions, format!("Regions ({regions})"))
+        .on_hover_text("The light mesh's boxes: the outer level's (if the scene sets one) and each region's, with its step");
     ui.checkbox(&mut model.heat, "Candidates per pixel")
         .on_hover_text("A heat map of m, the light points steps 1-2 choose at each pixel");
 }

@@ -268,3 +268,65 @@ fn heat_colour(t: f32) -> Color32 {
     let mix = |i: usize| (a[i] as f32 + (b[i] as f32 - a[i] as f32) * u).round() as u8;
     Color32::from_rgba_unmultiplied(mix(0), mix(1), mix(2), 150)
 }
+
+/// Draws the light mesh's boxes over the image `img` as wireframes: the
+/// outer level's (where the scene sets one) in grey, each region's in the
+/// accent colour with its name and step. Edges with an end behind the
+/// camera are left out.
+pub(super) fn show_regions(
+    painter: &egui::Painter,
+    scene: &Scene,
+    camera: &Camera,
+    img: Rect,
+    scale: f32,
+) {
+    let to_screen = |x: Vec3| {
+        project(camera, x).map(|(u, v)| Pos2::new(img.min.x + u * scale, img.min.y + v * scale))
+    };
+    let settings = &scene.light_mesh;
+    let outer = settings
+        .bounds
+        .map(|b| (b, String::new(), Color32::from_gray(190)));
+    let regions = settings.regions.iter().map(|r| {
+        let step = r.step.map_or(String::new(), |h| format!("  h {h:.3}"));
+        (
+            r.bounds,
+            format!("{}{step}", r.name),
+            super::overlay::ACCENT,
+        )
+    });
+    for (b, name, colour) in outer.into_iter().chain(regions) {
+        let corner = |i: usize| {
+            Vec3::new(
+                if i & 1 == 0 { b.min.x } else { b.max.x },
+                if i & 2 == 0 { b.min.y } else { b.max.y },
+                if i & 4 == 0 { b.min.z } else { b.max.z },
+            )
+        };
+        let stroke = Stroke::new(1.5, colour);
+        for i in 0..8 {
+            for bit in [1, 2, 4] {
+                let j = i | bit;
+                if j == i {
+                    continue;
+                }
+                if let (Some(a), Some(c)) = (to_screen(corner(i)), to_screen(corner(j))) {
+                    painter.line_segment([a, c], stroke);
+                }
+            }
+        }
+        // The name over the box's top-left corner on screen.
+        let top = (0..8)
+            .filter_map(|i| to_screen(corner(i)))
+            .min_by(|a, b| (a.y + 0.25 * a.x).total_cmp(&(b.y + 0.25 * b.x)));
+        if let Some(top) = top.filter(|_| !name.is_empty()) {
+            painter.text(
+                top + egui::vec2(0.0, -4.0),
+                egui::Align2::LEFT_BOTTOM,
+                name,
+                FontId::monospace(11.0),
+                colour,
+            );
+        }
+    }
+}
