@@ -11,10 +11,11 @@ use lightmesh_scene::NamedCamera;
 use lightmesh_view::{Document, OrbitCamera, ViewError};
 use winit::application::ApplicationHandler;
 use winit::event::WindowEvent;
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, EventLoopProxy};
 use winit::window::{Window, WindowId};
 
 use super::ViewArgs;
+use super::final_render::{FinalRender, default_final_path};
 use super::gfx::Gfx;
 use super::worker::{Job, Shown, Worker};
 use crate::{CliError, input};
@@ -62,6 +63,10 @@ pub(super) struct Model {
     pub heat: bool,
     /// The panel's "Regions": the light mesh's boxes drawn (`probe.rs`).
     pub regions: bool,
+    /// Ctrl+R or the panel's "Render final".
+    pub render_final_requested: bool,
+    /// The final render in progress: where it writes and its share done.
+    pub final_progress: Option<(PathBuf, f32)>,
 }
 
 impl Model {
@@ -153,6 +158,9 @@ struct App {
     last_frame: Instant,
     frame_ms: f32,
     /// What ended the loop: `Err` for a failure (exit code 2).
+    /// "Render final": the render in progress, and the window's waker.
+    final_render: Option<FinalRender>,
+    proxy: EventLoopProxy<Wake>,
     exit: Result<(), String>,
 }
 
@@ -185,6 +193,7 @@ pub(super) fn run(
         ))
     })?;
     let proxy = event_loop.create_proxy();
+    let final_proxy = event_loop.create_proxy();
     let worker = Worker::start(pool, move || {
         let _ = proxy.send_event(Wake);
     });
@@ -210,6 +219,8 @@ pub(super) fn run(
             probe: false,
             heat: false,
             regions: false,
+            render_final_requested: false,
+            final_progress: None,
         },
         worker,
         ui: None,
@@ -223,6 +234,8 @@ pub(super) fn run(
         last_frame: Instant::now(),
         frame_ms: 0.0,
         exit: Ok(()),
+        final_render: None,
+        proxy: final_proxy,
     };
     event_loop
         .run_app(&mut app)
@@ -329,6 +342,50 @@ impl App {
                 false
             }
         }
+    }
+
+    /// "Render final": starts it when asked (one at a time), reports its
+    /// end in the status line.
+    fn render_final(&mut self) {
+        if let Some(f) = &self.final_render {
+            match f.finished() {
+                None => {
+                    self.model.final_progress = Some((f.path.clone(), f.progress()));
+                    return;
+                }
+                Some(Ok(())) => {
+                    self.model.say(format!("rendered {}", f.path.display()));
+                    eprintln!("rendered {}", f.path.display());
+                }
+                Some(Err(e)) => self.model.fail(format!("render final: {e}")),
+            }
+            self.final_render = None;
+            self.model.final_progress = None;
+        }
+        if !std::mem::take(&mut self.model.render_final_requested) {
+            return;
+        }
+        let m = &self.model;
+        let mut scene = Scene::clone(&m.scene);
+        scene.camera = m.view.to_camera();
+        let path = self
+            .args
+            .final_output
+            .clone()
+            .unwrap_or_else(|| default_final_path(&m.save_path));
+        let proxy = self.proxy.clone();
+        let f = FinalRender::start(
+            scene,
+            m.method,
+            self.args.spp,
+            path.clone(),
+            self.args.threads,
+            move || {
+                let _ = proxy.send_event(Wake);
+            },
+        );
+        self.model.final_progress = Some((path, 0.0));
+        self.final_render = Some(f);
     }
 
     /// One frame: take the latest image, run egui, paint, then the hooks.
@@ -452,6 +509,7 @@ impl App {
                 self.save();
             }
         }
+        self.render_final();
         if self.args.screenshot.is_some()
             && !self.args.exit_after_save
             && self.final_frames >= self.args.after_frames
@@ -532,6 +590,20 @@ impl ApplicationHandler<Wake> for App {
     }
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
-        event_loop.set_control_flow(ControlFlow::Wait);
+        if self.final_render.is_some() {
+            // The final render's progress bar moves ten times a second.
+            let next = Instant::now() + std::time::Duration::from_millis(100);
+            event_loop.set_control_flow(ControlFlow::WaitUntil(next));
+        } else {
+            event_loop.set_control_flow(ControlFlow::Wait);
+        }
+    }
+
+    fn new_events(&mut self, _: &ActiveEventLoop, cause: winit::event::StartCause) {
+        if matches!(cause, winit::event::StartCause::ResumeTimeReached { .. })
+            && let Some(ui) = &self.ui
+        {
+            ui.gfx.window.request_redraw();
+        }
     }
 }

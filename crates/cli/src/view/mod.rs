@@ -9,6 +9,7 @@
 //! - `overlay`: the image with its light markers and statistics.
 
 mod app;
+mod final_render;
 mod gfx;
 mod overlay;
 mod panel;
@@ -58,6 +59,10 @@ pub(crate) struct ViewArgs {
     /// opened).
     #[arg(long, value_name = "PATH")]
     pub(crate) output_scene: Option<PathBuf>,
+    /// Where "Render final" (Ctrl+R) writes, .png or .exr (default: beside the saved scene,
+    /// NAME-final.png).
+    #[arg(long, value_name = "FILE")]
+    pub(crate) final_output: Option<PathBuf>,
     /// Test hook: write the displayed render as PNG (atomically) once --after-frames frames
     /// have shown it at full resolution and --spp, then exit 0 (with --exit-after-save: at
     /// the save instead).
@@ -129,6 +134,9 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), CliError> {
         };
         input(format!("--output-scene {}: {why}", save_path.display()))
     })?;
+    if let Some(f) = &args.final_output {
+        crate::output::check_output_path(f).map_err(|e| input(format!("--final-output: {e}")))?;
+    }
     if let Some(s) = &args.screenshot {
         match crate::output::check_output_path(s).map_err(input)? {
             crate::output::Format::Png => {}

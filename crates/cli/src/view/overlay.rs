@@ -197,6 +197,10 @@ impl Overlay {
         if ui.input_mut(|i| i.consume_key(Modifiers::COMMAND, Key::S)) {
             model.save_requested = true;
         }
+        // Ctrl+R: render final.
+        if ui.input_mut(|i| i.consume_key(Modifiers::COMMAND, Key::R)) {
+            model.render_final_requested = true;
+        }
         if ui.ctx().egui_wants_keyboard_input() {
             self.fly = FlyKeys::default();
             return;

@@ -421,6 +421,27 @@ fn time(ui: &mut egui::Ui, model: &mut Model) {
 }
 
 fn save(ui: &mut egui::Ui, model: &mut Model) {
+    match &model.final_progress {
+        Some((path, done)) => {
+            ui.add(
+                egui::ProgressBar::new(*done)
+                    .show_percentage()
+                    .text(format!("rendering {}", path.display())),
+            );
+        }
+        None => {
+            if ui
+                .button("Render final")
+                .on_hover_text(
+                    "Ctrl+R: the CPU renderer at the render size, this method and --spp \
+                     samples, written as --final-output (default NAME-final.png)",
+                )
+                .clicked()
+            {
+                model.render_final_requested = true;
+            }
+        }
+    }
     ui.horizontal(|ui| {
         if ui
             .button(RichText::new("Save").strong())

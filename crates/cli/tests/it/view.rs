@@ -327,6 +327,79 @@ fn a_dragged_light_is_saved_and_renders_as_the_window_showed_it() {
     eprintln!("view test: {:.1} s", t0.elapsed().as_secs_f64());
 }
 
+/// Ctrl+R ("Render final") writes the CPU renderer's image of the view at
+/// the render size, method and --spp: the one `lightmesh render` gives for
+/// the scene saved from the same view.
+#[test]
+fn render_final_writes_what_render_gives_for_the_saved_scene() {
+    if !tools() {
+        return;
+    }
+    let dir = TempDir::new("view-final");
+    let args = [
+        "base",
+        "--size",
+        SIZE,
+        "--width",
+        WIDTH,
+        "--height",
+        HEIGHT,
+        "--spp",
+        "4",
+        "--method",
+        "lmm1",
+        "--print-markers",
+        "--exit-after-save",
+        "--final-output",
+        "final.png",
+        "--output-scene",
+        "saved.toml",
+    ];
+    let (child, rx) = spawn_view(&dir, &args);
+    let env = next_line(&rx, "env ", 30).expect("xvfb-run started no shell");
+    let mut env = env.split_whitespace().skip(1);
+    let x = X {
+        display: env.next().unwrap().to_string(),
+        xauthority: env.next().unwrap_or("").to_string(),
+    };
+    if next_line(&rx, "markers ", 60).is_none() {
+        let (_, err) = finish(child, 1);
+        panic!("the window showed no finished image: {err}");
+    }
+    let window = x.tool(&["search", "--sync", "--name", "lightmesh view"]);
+    let window = window.lines().next().unwrap().to_string();
+    x.tool(&["windowfocus", "--sync", &window]);
+    x.tool(&["key", "ctrl+r"]);
+    let t0 = Instant::now();
+    while !dir.path("final.png").is_file() && t0.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    x.tool(&["key", "ctrl+s"]);
+    let (ok, err) = finish(child, 60);
+    assert!(
+        ok && dir.path("final.png").is_file(),
+        "no final render: {err}"
+    );
+    assert!(err.contains("rendered final.png"), "{err}");
+    let o = dir.run(&[
+        "render",
+        "saved.toml",
+        "--method",
+        "lmm1",
+        "--spp",
+        "4",
+        "-o",
+        "render.png",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f = flip(&dir.path("render.png"), &dir.path("final.png"));
+    eprintln!("FLIP render final vs render saved.toml: {f:.5}");
+    assert!(
+        f < MAX_FLIP_SAVED,
+        "render final differs from render of the saved scene: FLIP {f}"
+    );
+}
+
 /// `--device gpu`: the GPU renderer draws the window's image, the one that
 /// `lightmesh render --device gpu` writes for the same scene and size (on
 /// lavapipe here: `--device auto` would pick the CPU renderer there, as the
