@@ -65,11 +65,29 @@ pub(super) struct Model {
     pub regions: bool,
     /// Ctrl+R or the panel's "Render final".
     pub render_final_requested: bool,
+    /// The panel's Play: the time advances with the clock, looping.
+    pub playing: bool,
     /// The final render in progress: where it writes and its share done.
     pub final_progress: Option<(PathBuf, f32)>,
 }
 
 impl Model {
+    /// The time slider's end: the last keyframe's time, at least 5 s.
+    pub(super) fn animation_end(&self) -> f32 {
+        self.doc.times().last().copied().unwrap_or(0.0).max(5.0) as f32
+    }
+
+    /// Moves the time slider to `t` seconds: the scene at that time, looked
+    /// at through its camera there.
+    pub(super) fn set_time(&mut self, t: f32) {
+        self.time = Some(t);
+        self.reload = true;
+        self.geometry_changed = true;
+        if let Ok(s) = self.doc.scene_at(t) {
+            self.look_through(&s.camera);
+        }
+    }
+
     /// Applies `edit` to the document; a refusal goes to the status line
     /// (nothing typed into a field can do more).
     pub(super) fn edit(
@@ -220,6 +238,7 @@ pub(super) fn run(
             heat: false,
             regions: false,
             render_final_requested: false,
+            playing: false,
             final_progress: None,
         },
         worker,
@@ -273,7 +292,9 @@ impl App {
             width: w,
             height: h,
             spp: self.args.spp,
-            coarse_only: self.overlay.controls.dragging_light().is_some(),
+            // While a light is dragged or the animation plays, the coarse
+            // stages only: the next frame comes before a full one would.
+            coarse_only: self.overlay.controls.dragging_light().is_some() || m.playing,
             gpu: self.renders_on_gpu(),
         });
     }
@@ -393,6 +414,13 @@ impl App {
         let now = Instant::now();
         self.frame_ms = (now - self.last_frame).as_secs_f32() * 1000.0;
         self.last_frame = now;
+        if self.model.playing {
+            // Real time, looping; a slow frame advances at most 0.1 s.
+            let dt = (self.frame_ms / 1000.0).min(0.1);
+            let end = self.model.animation_end();
+            let t = (self.model.time.unwrap_or(0.0) + dt) % end;
+            self.model.set_time(t);
+        }
         if self.worker.published() != self.seen {
             self.seen = self.worker.published();
             if let Some(s) = self.worker.latest() {
@@ -465,6 +493,7 @@ impl App {
         self.hooks(event_loop);
         if (repaint_now
             || self.overlay.flying()
+            || self.model.playing
             || (self.args.screenshot.is_some() && self.final_frames < self.args.after_frames))
             && let Some(ui) = &self.ui
         {

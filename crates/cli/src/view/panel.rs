@@ -368,23 +368,32 @@ fn mesh(ui: &mut egui::Ui, model: &mut Model) {
 fn time(ui: &mut egui::Ui, model: &mut Model) {
     heading(ui, "Animation");
     let times = model.doc.times();
-    let end = times.last().copied().unwrap_or(0.0).max(5.0) as f32;
+    let end = model.animation_end();
     let mut t = model.time.unwrap_or(0.0);
-    if ui
-        .add(
-            egui::Slider::new(&mut t, 0.0..=end)
-                .suffix(" s")
-                .max_decimals(2),
-        )
-        .changed()
-    {
-        model.time = Some(t);
-        model.reload = true;
-        model.geometry_changed = true;
-        if let Ok(s) = model.doc.scene_at(t) {
-            model.look_through(&s.camera);
+    ui.horizontal(|ui| {
+        let play = if model.playing { "Pause" } else { "Play" };
+        if ui
+            .add_enabled(!times.is_empty(), egui::Button::new(play))
+            .on_hover_text(
+                "Play the animation live, looping (the renders stay coarse while it plays)",
+            )
+            .clicked()
+        {
+            model.playing = !model.playing;
+            // Paused: the frame shown is refined to full resolution.
+            model.rerender |= !model.playing;
         }
-    }
+        if ui
+            .add(
+                egui::Slider::new(&mut t, 0.0..=end)
+                    .suffix(" s")
+                    .max_decimals(2),
+            )
+            .changed()
+        {
+            model.set_time(t);
+        }
+    });
     ui.horizontal(|ui| {
         if ui.button("Key camera").clicked() {
             let c = model.view.to_camera();
