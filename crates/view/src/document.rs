@@ -44,6 +44,9 @@ pub struct LightFields {
     pub position: Option<Vec3>,
     /// Where a spot light points or directional light travels.
     pub direction: Option<Vec3>,
+    /// A spot light's cones, inner and outer half-angles in degrees (the
+    /// format's defaults, 0 and 45, where unset); `None` for other kinds.
+    pub cones_deg: Option<(f32, f32)>,
     /// Linear RGB, default white.
     pub color: Vec3,
     /// W/sr (point, spot) or W/m^2 (directional).
@@ -336,6 +339,13 @@ impl Document {
                     kind: l.kind.as_ref().map_or(LightType::Point, |k| *k.get_ref()),
                     position: l.position.as_ref().map(|p| vec3(*p.get_ref())),
                     direction: l.direction.as_ref().map(|p| vec3(*p.get_ref())),
+                    cones_deg: (l.kind.as_ref().map(|k| *k.get_ref()) == Some(LightType::Spot))
+                        .then(|| {
+                            let deg = |v: &Option<Spanned<f64>>, d: f64| {
+                                v.as_ref().map_or(d, |v| *v.get_ref()) as f32
+                            };
+                            (deg(&l.inner_cone_deg, 0.0), deg(&l.outer_cone_deg, 45.0))
+                        }),
                     color: l.color.as_ref().map_or(Vec3::ONE, |c| vec3(c.get_ref().0)),
                     intensity: *l.intensity.get_ref() as f32,
                     radius: l.radius.as_ref().map(|r| *r.get_ref() as f32),
@@ -436,6 +446,45 @@ impl Document {
             ));
         }
         l.position = Some(sp(v));
+        Ok(())
+    }
+
+    /// Points light `i` (a spot or directional light) along `direction`
+    /// (finite, not zero; the format normalises it).
+    pub fn set_light_direction(&mut self, i: usize, direction: Vec3) -> Result<(), ViewError> {
+        let field = format!("lights[{i}].direction");
+        let v = finite3(&field, direction)?;
+        if direction == Vec3::ZERO {
+            return Err(ViewError::invalid(field, "is zero"));
+        }
+        let l = self.light_mut(i)?;
+        if l.kind.as_ref().map_or(LightType::Point, |k| *k.get_ref()) == LightType::Point {
+            return Err(ViewError::invalid(field, "a point light has no direction"));
+        }
+        l.direction = Some(sp(v));
+        Ok(())
+    }
+
+    /// Sets spot light `i`'s cones, half-angles in degrees, as the format
+    /// takes them: `0 <= inner < outer <= 90`.
+    pub fn set_light_cones(&mut self, i: usize, inner: f32, outer: f32) -> Result<(), ViewError> {
+        let field = format!("lights[{i}].outer_cone_deg");
+        let (a, b) = (
+            non_negative(&format!("lights[{i}].inner_cone_deg"), inner as f64)?,
+            non_negative(&field, outer as f64)?,
+        );
+        if !(a < b && b <= 90.0) {
+            return Err(ViewError::invalid(
+                field,
+                format!("cones of {inner} and {outer} degrees are not 0 <= inner < outer <= 90"),
+            ));
+        }
+        let l = self.light_mut(i)?;
+        if l.kind.as_ref().map(|k| *k.get_ref()) != Some(LightType::Spot) {
+            return Err(ViewError::invalid(field, "only a spot light has cones"));
+        }
+        l.inner_cone_deg = Some(sp(a));
+        l.outer_cone_deg = Some(sp(b));
         Ok(())
     }
 

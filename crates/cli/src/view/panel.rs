@@ -248,6 +248,28 @@ fn lights(ui: &mut egui::Ui, model: &mut Model) {
                 }
                 ui.end_row();
             }
+            if let Some(mut d) = l.direction {
+                ui.label("direction");
+                if vec3_edit(ui, &mut d, 0.01) {
+                    model.edit("direction", |doc| doc.set_light_direction(i, d));
+                }
+                ui.end_row();
+            }
+            if let Some((mut inner, mut outer)) = l.cones_deg {
+                ui.label("cones");
+                ui.horizontal(|ui| {
+                    let a = ui
+                        .add(DragValue::new(&mut inner).speed(0.2).suffix(" deg"))
+                        .on_hover_text("inner half-angle: full intensity");
+                    let b = ui
+                        .add(DragValue::new(&mut outer).speed(0.2).suffix(" deg"))
+                        .on_hover_text("outer half-angle: no light beyond");
+                    if a.changed() || b.changed() {
+                        model.edit("cones", |doc| doc.set_light_cones(i, inner, outer));
+                    }
+                });
+                ui.end_row();
+            }
             ui.label("colour");
             let mut c = l.color.to_array();
             if ui.color_edit_button_rgb(&mut c).changed() {

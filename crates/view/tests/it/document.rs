@@ -231,3 +231,101 @@ fn saving_where_it_cannot_is_an_error() {
     assert!(matches!(err, ViewError::Io { .. }), "{err}");
     assert_eq!(doc.path(), None);
 }
+
+#[test]
+fn spot_and_directional_lights_are_aimed_and_coned_as_the_format_takes_them() {
+    let dir = temp_dir("aimed");
+    let file = dir.join("lights.toml");
+    std::fs::write(
+        &file,
+        r#"
+[camera]
+position = [0, 2, 6]
+look_at = [0, 0, 0]
+
+[materials.ground]
+albedo = 0.7
+
+[[objects]]
+type = "quad"
+material = "ground"
+size = [10, 10]
+
+[[lights]]
+position = [0, 4, 0]
+intensity = 10
+
+[[lights]]
+type = "spot"
+position = [1, 4, 0]
+direction = [0, -1, 0]
+intensity = 20
+
+[[lights]]
+type = "directional"
+direction = [0, -1, 0.2]
+intensity = 2
+"#,
+    )
+    .unwrap();
+    let mut doc = Document::open_file(&file).unwrap();
+    let lights = doc.lights();
+    assert_eq!(
+        lights[1].cones_deg,
+        Some((0.0, 45.0)),
+        "the format's defaults"
+    );
+    assert_eq!(lights[0].cones_deg, None);
+    doc.set_light_direction(1, Vec3::new(0.0, -2.0, 2.0))
+        .unwrap();
+    doc.set_light_cones(1, 10.0, 30.0).unwrap();
+    doc.set_light_direction(2, Vec3::new(1.0, -1.0, 0.0))
+        .unwrap();
+    let scene = doc.scene().unwrap();
+    match scene.lights[1].kind {
+        lightmesh_core::scene::LightKind::Spot {
+            direction,
+            inner_cone,
+            outer_cone,
+        } => {
+            assert!((direction - Vec3::new(0.0, -1.0, 1.0).normalize()).length() < 1e-6);
+            assert!((inner_cone - 10f32.to_radians()).abs() < 1e-6);
+            assert!((outer_cone - 30f32.to_radians()).abs() < 1e-6);
+        }
+        k => panic!("not a spot light: {k:?}"),
+    }
+    match scene.lights[2].kind {
+        lightmesh_core::scene::LightKind::Directional { direction } => {
+            assert!((direction - Vec3::new(1.0, -1.0, 0.0).normalize()).length() < 1e-6)
+        }
+        k => panic!("not a directional light: {k:?}"),
+    }
+    // Refused, naming the field, and the document left as it was.
+    let before = doc.description().clone();
+    let refusals = [
+        doc.set_light_direction(0, Vec3::Y).unwrap_err(),
+        doc.set_light_direction(1, Vec3::ZERO).unwrap_err(),
+        doc.set_light_direction(1, Vec3::new(f32::NAN, 0.0, 0.0))
+            .unwrap_err(),
+        doc.set_light_cones(1, 30.0, 10.0).unwrap_err(),
+        doc.set_light_cones(1, 10.0, 95.0).unwrap_err(),
+        doc.set_light_cones(1, -1.0, 10.0).unwrap_err(),
+        doc.set_light_cones(2, 10.0, 30.0).unwrap_err(),
+        doc.set_light_cones(7, 10.0, 30.0).unwrap_err(),
+    ];
+    for (k, e) in refusals.iter().enumerate() {
+        let text = e.to_string();
+        assert!(
+            text.contains("lights[") || matches!(e, ViewError::NoSuchLight { .. }),
+            "refusal {k}: {text}"
+        );
+    }
+    assert_eq!(doc.description(), &before);
+    // The saved file reads back with the aim and the cones.
+    let saved = dir.join("saved.toml");
+    doc.save(&saved).unwrap();
+    let mut back = lightmesh_scene::load(&saved).unwrap();
+    assert_eq!(back.name, "saved", "a scene is named by its file");
+    back.name = scene.name.clone();
+    assert_eq!(back, scene);
+}
