@@ -71,6 +71,11 @@ pub struct ErrorTimeArgs {
     /// look at where the error is (`lightmesh diff --heatmap`).
     #[arg(long)]
     images: bool,
+    /// `--device gpu` renders every method on the GPU (one sample per pixel, so `--spp 1`;
+    /// each render timed as the second of two frames, the first compiling its pipelines).
+    /// The converged reference stays the CPU's.
+    #[command(flatten)]
+    gpu: crate::args::GpuArgs,
 }
 
 /// One render measured against the truth.
@@ -138,6 +143,34 @@ fn sized(args: &ErrorTimeArgs, mut s: Scene) -> Result<Scene, CliError> {
     Ok(s)
 }
 
+/// Renders `scene` with `method` on the GPU, the fastest of `repeat`
+/// frames after one untimed frame (which compiles the pipelines).
+fn render_gpu(
+    args: &ErrorTimeArgs,
+    scene: &Scene,
+    method: Method,
+    repeat: u32,
+) -> Result<(Film, f64), CliError> {
+    let settings = RenderSettings::new(method, 1);
+    let mut renderer = args.gpu.renderer(scene, &settings, &scene.name)?;
+    let mut frame = || {
+        renderer
+            .render(scene)
+            .map_err(|e| CliError::Other(anyhow::anyhow!("{}: {e}", scene.name)))
+    };
+    frame()?;
+    let mut best: Option<(Film, f64)> = None;
+    for _ in 0..repeat.max(1) {
+        let t = Instant::now();
+        let (film, _) = frame()?;
+        let s = t.elapsed().as_secs_f64();
+        if best.as_ref().is_none_or(|b| s < b.1) {
+            best = Some((film, s));
+        }
+    }
+    Ok(best.expect("at least one render"))
+}
+
 /// Renders `scene` with `method` at `spp`, the fastest of `repeat`.
 fn render(
     scene: &Scene,
@@ -178,6 +211,13 @@ pub fn run(args: ErrorTimeArgs) -> Result<(), CliError> {
                 "--spp: {n} is not a square number of samples in 1..=4096"
             )));
         }
+    }
+    let on_gpu = args.gpu.on_gpu();
+    args.gpu.warn_unused();
+    if on_gpu && spps.iter().any(|&n| n != 1) {
+        return Err(input(
+            "--spp: --device gpu traces one ray per pixel centre: give --spp 1",
+        ));
     }
     if args.repeat == 0 || args.repeat > 1000 {
         return Err(input(format!(
@@ -237,7 +277,11 @@ pub fn run(args: ErrorTimeArgs) -> Result<(), CliError> {
             );
         }
         for (method, spp) in configs {
-            let (film, seconds) = pool.install(|| render(s, &accel, method, spp, args.repeat))?;
+            let (film, seconds) = if on_gpu {
+                render_gpu(&args, s, method, args.repeat)?
+            } else {
+                pool.install(|| render(s, &accel, method, spp, args.repeat))?
+            };
             let c = compare_films(&truth, &film).map_err(|e| input(e.to_string()))?;
             if args.images {
                 let name = match method {
@@ -274,10 +318,15 @@ pub fn run(args: ErrorTimeArgs) -> Result<(), CliError> {
             rows.push(row);
         }
     }
-    let md = markdown(&rows, &args, threads);
+    let device = if on_gpu {
+        "the GPU (the reference: the CPU's)".to_string()
+    } else {
+        format!("{threads} threads")
+    };
+    let md = markdown(&rows, &args, &device);
     output::write_text(&dir.join("error-time.md"), &md)?;
     output::write_text(&dir.join("error-time.csv"), &csv(&rows))?;
-    let plot = svg(&rows, threads).map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
+    let plot = svg(&rows, &device).map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
     output::write_text(&dir.join("error-time.svg"), &plot)?;
     if !args.quiet {
         print!("{md}");
@@ -302,13 +351,13 @@ fn on_front(r: &Row, rows: &[Row]) -> bool {
     })
 }
 
-fn markdown(rows: &[Row], args: &ErrorTimeArgs, threads: usize) -> String {
+fn markdown(rows: &[Row], args: &ErrorTimeArgs, device: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
         "Error against the converged reference ({} light samples x {} spp), render time \
-         (fastest of {}, {} threads); * marks the Pareto front (no render both faster and closer).\n",
-        args.truth_samples, args.truth_spp, args.repeat, threads
+         (fastest of {}, {device}); * marks the Pareto front (no render both faster and closer).\n",
+        args.truth_samples, args.truth_spp, args.repeat
     );
     let _ = writeln!(
         s,
@@ -352,7 +401,7 @@ fn csv(rows: &[Row]) -> String {
 /// One panel per scene: RMSE against time, both on log scales; the reference
 /// method's light-sample ladder as a line per spp, the other methods as
 /// points, the Pareto front dashed.
-fn svg(rows: &[Row], threads: usize) -> Result<String, Box<dyn std::error::Error>> {
+fn svg(rows: &[Row], device: &str) -> Result<String, Box<dyn std::error::Error>> {
     use plotters::prelude::*;
     let mut scenes: Vec<&str> = Vec::new();
     for r in rows {
@@ -369,7 +418,7 @@ fn svg(rows: &[Row], threads: usize) -> Result<String, Box<dyn std::error::Error
         root.fill(&WHITE)?;
         let root = root.titled(
             &format!(
-                "RMSE (8-bit sRGB) against the converged reference, against render time ({threads} threads); dashed: Pareto front"
+                "RMSE (8-bit sRGB) against the converged reference, against render time ({device}); dashed: Pareto front"
             ),
             ("sans-serif", 17),
         )?;

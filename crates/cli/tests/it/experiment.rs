@@ -260,3 +260,80 @@ fn error_time_measures_every_method_against_a_truth_it_renders_once() {
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", text(&o.stderr));
     }
 }
+
+/// `error-time --device gpu`: the methods on the GPU against the CPU's
+/// truth. RRTA and the reference method render on the GPU what they render
+/// on the CPU (crates/gpu's tests), so their errors are the CPU study's.
+#[test]
+fn error_time_on_the_gpu_measures_against_the_cpus_truth() {
+    let dir = TempDir::new("error-time-gpu");
+    let common = [
+        "experiment",
+        "error-time",
+        "--scenes",
+        "base",
+        "--light-samples",
+        "1,16",
+        "--spp",
+        "1",
+        "--truth-samples",
+        "64",
+        "--truth-spp",
+        "1",
+        "--width",
+        "24",
+        "--truths",
+        "truths",
+    ];
+    let mut cpu = common.to_vec();
+    cpu.extend(["-o", "cpu"]);
+    let o = dir.run(&cpu);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let mut gpu = common.to_vec();
+    gpu.extend(["-o", "gpu", "--device", "gpu"]);
+    let o = dir.run(&gpu);
+    if crate::common::no_gpu_adapter(&o) {
+        return;
+    }
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        !text(&o.stderr).contains("rendering the converged reference"),
+        "the truth is read again, not rendered on the GPU"
+    );
+    let (cpu, gpu) = (
+        read_csv(&dir.path("cpu").join("error-time.csv")),
+        read_csv(&dir.path("gpu").join("error-time.csv")),
+    );
+    assert_eq!(cpu.len(), gpu.len());
+    for (c, g) in cpu.iter().zip(&gpu) {
+        assert_eq!(
+            (&c["method"], &c["light_samples"]),
+            (&g["method"], &g["light_samples"])
+        );
+        assert!(num(g, "seconds") > 0.0, "{g:?}");
+        if c["method"] == "rrta" || c["method"] == "reference" {
+            let (a, b) = (num(c, "rmse_srgb8"), num(g, "rmse_srgb8"));
+            assert!((a - b).abs() < 0.01, "{}: CPU {a}, GPU {b}", c["method"]);
+        }
+    }
+    let md = std::fs::read_to_string(dir.path("gpu").join("error-time.md")).unwrap();
+    assert!(md.contains("the GPU"), "{md}");
+    let o = dir.run(&[
+        "experiment",
+        "error-time",
+        "--scenes",
+        "base",
+        "--spp",
+        "1,4",
+        "--device",
+        "gpu",
+        "-o",
+        "bad",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("one ray per pixel centre"),
+        "{}",
+        text(&o.stderr)
+    );
+}
