@@ -31,8 +31,16 @@ pub fn run(scenes: &str, width: u32, height: u32, method: Method, threads: usize
         "{:<8} {:<13} {:>9} {:>9} {:>9} {:>9}  mesh",
         "scene", "edit", "prep ms", "1/8 ms", "1/4 ms", "full ms"
     );
+    assert!(
+        width >= 32 && height >= 8,
+        "lightmesh-bench view: {width}x{height} is too small for the coarse stages (at least 32x8)"
+    );
     for name in scenes.split(',').map(str::trim) {
         let mut scene = super::bench_scene(name);
+        assert!(
+            !scene.lights.is_empty(),
+            "lightmesh-bench view: {name} has no light to move"
+        );
         scene.camera.width = width;
         scene.camera.height = height;
         let accel = pool.install(|| SceneAccel::build(&scene));

@@ -72,8 +72,8 @@ pub struct ErrorTimeArgs {
     #[arg(long)]
     images: bool,
     /// `--device gpu` renders every method on the GPU (one sample per pixel, so `--spp 1`;
-    /// each render timed as the second of two frames, the first compiling its pipelines).
-    /// The converged reference stays the CPU's.
+    /// each render the fastest of `--repeat` frames after an untimed one, which compiles
+    /// its pipelines). The converged reference stays the CPU's.
     #[command(flatten)]
     gpu: crate::args::GpuArgs,
 }

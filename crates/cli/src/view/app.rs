@@ -69,6 +69,9 @@ pub(super) struct Model {
     pub playing: bool,
     /// The final render in progress: where it writes and its share done.
     pub final_progress: Option<(PathBuf, f32)>,
+    /// Bumped (by the window, with the worker's jobs) whenever objects may
+    /// have moved: the probe's acceleration structure is made again then.
+    pub geometry: u64,
 }
 
 impl Model {
@@ -175,10 +178,12 @@ struct App {
     overlay: super::overlay::Overlay,
     last_frame: Instant,
     frame_ms: f32,
-    /// What ended the loop: `Err` for a failure (exit code 2).
     /// "Render final": the render in progress, and the window's waker.
     final_render: Option<FinalRender>,
     proxy: EventLoopProxy<Wake>,
+    /// When Play last moved the time.
+    played_at: Instant,
+    /// What ended the loop: `Err` for a failure (exit code 2).
     exit: Result<(), String>,
 }
 
@@ -240,6 +245,7 @@ pub(super) fn run(
             render_final_requested: false,
             playing: false,
             final_progress: None,
+            geometry: 0,
         },
         worker,
         ui: None,
@@ -255,6 +261,7 @@ pub(super) fn run(
         exit: Ok(()),
         final_render: None,
         proxy: final_proxy,
+        played_at: Instant::now(),
     };
     event_loop
         .run_app(&mut app)
@@ -270,6 +277,7 @@ impl App {
             self.geometry += 1;
             m.geometry_changed = false;
         }
+        m.geometry = self.geometry;
         if m.reload {
             m.reparse();
             m.reload = false;
@@ -296,6 +304,7 @@ impl App {
             // stages only: the next frame comes before a full one would.
             coarse_only: self.overlay.controls.dragging_light().is_some() || m.playing,
             gpu: self.renders_on_gpu(),
+            gpu_fallback: self.args.device == "auto",
         });
     }
 
@@ -372,6 +381,10 @@ impl App {
             match f.finished() {
                 None => {
                     self.model.final_progress = Some((f.path.clone(), f.progress()));
+                    if std::mem::take(&mut self.model.render_final_requested) {
+                        self.model
+                            .say(format!("already rendering {}", f.path.display()));
+                    }
                     return;
                 }
                 Some(Ok(())) => {
@@ -400,7 +413,11 @@ impl App {
             m.method,
             self.args.spp,
             path.clone(),
-            self.args.threads,
+            self.args.threads.or_else(|| {
+                std::thread::available_parallelism()
+                    .ok()
+                    .map(|n| n.get().saturating_sub(1).max(1))
+            }),
             move || {
                 let _ = proxy.send_event(Wake);
             },
@@ -414,12 +431,22 @@ impl App {
         let now = Instant::now();
         self.frame_ms = (now - self.last_frame).as_secs_f32() * 1000.0;
         self.last_frame = now;
-        if self.model.playing {
-            // Real time, looping; a slow frame advances at most 0.1 s.
-            let dt = (self.frame_ms / 1000.0).min(0.1);
+        // Play: the next time step once the current one has shown its first
+        // stage whole (a step per window frame would cancel every render
+        // before its first stage ends). Real time, looping; a slow step
+        // advances at most 0.25 s.
+        let step_shown = self
+            .shown
+            .as_ref()
+            .is_some_and(|s| s.generation == self.generation && s.stage_done);
+        if self.model.playing && step_shown && !self.model.reload {
+            let dt = (now - self.played_at).as_secs_f32().min(0.25);
+            self.played_at = now;
             let end = self.model.animation_end();
             let t = (self.model.time.unwrap_or(0.0) + dt) % end;
             self.model.set_time(t);
+        } else if !self.model.playing {
+            self.played_at = now;
         }
         if self.worker.published() != self.seen {
             self.seen = self.worker.published();

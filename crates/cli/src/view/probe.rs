@@ -10,8 +10,9 @@
 //! on a grid of cells, blue for the fewest through red for the most.
 //!
 //! The probe traces its bits on the window's thread with its own
-//! acceleration structure and (empty) light mesh, made again when the scene
-//! changes: milliseconds for the built-in scenes.
+//! acceleration structure, made again when the geometry changes (a scene
+//! reloaded, the time moved), and light mesh (its storage empty), made again
+//! with every edit. The heat map is computed again when the camera moves.
 
 use std::sync::Arc;
 
@@ -24,8 +25,12 @@ use super::app::Model;
 
 #[derive(Default)]
 pub(super) struct ProbeView {
-    /// The scene the structures below were made for, and them.
-    built: Option<(Arc<Scene>, SceneAccel, Option<LightMesh>)>,
+    /// The acceleration structure, and the model's geometry number it was
+    /// made for.
+    accel: Option<(u64, SceneAccel)>,
+    /// The light mesh (its storage empty: the probe traces its bits), and
+    /// the scene it was made for.
+    mesh: Option<(Arc<Scene>, Option<LightMesh>)>,
     /// The last probe and what it was asked.
     last: Option<Asked>,
     /// The last heat map.
@@ -49,9 +54,10 @@ struct Heat {
 /// Cells across the image's width in the heat map.
 const HEAT_COLUMNS: u32 = 96;
 
-/// A probe's question (the scene, the image pixel, the light) and answer.
+/// A probe's question (the scene, camera, image pixel, light) and answer.
 struct Asked {
     scene: Arc<Scene>,
+    camera: Camera,
     pixel: (u32, u32),
     light: usize,
     probe: Option<Probe>,
@@ -81,12 +87,16 @@ impl ProbeView {
             .filter(|&i| i < model.scene.lights.len())
             .unwrap_or(0);
         let fresh = self.last.as_ref().is_some_and(|a| {
-            Arc::ptr_eq(&a.scene, &model.scene) && a.pixel == px && a.light == light
+            Arc::ptr_eq(&a.scene, &model.scene)
+                && a.camera == *camera
+                && a.pixel == px
+                && a.light == light
         });
         if !fresh {
             let probe = self.probe_at(model, camera, px, light);
             self.last = Some(Asked {
                 scene: model.scene.clone(),
+                camera: camera.clone(),
                 pixel: px,
                 light,
                 probe,
@@ -179,9 +189,8 @@ impl ProbeView {
     }
 
     fn heat_map(&mut self, model: &Model, camera: &Camera) -> Option<Heat> {
-        self.ensure_built(model);
-        let (scene, accel, mesh) = self.built.as_ref()?;
-        let mesh = mesh.as_ref()?;
+        let (accel, mesh) = self.ensure_built(model)?;
+        let scene = &model.scene;
         let cell = (camera.width / HEAT_COLUMNS).max(2);
         let (cols, rows) = (camera.width.div_ceil(cell), camera.height.div_ceil(cell));
         let mut out = Vec::new();
@@ -211,18 +220,27 @@ impl ProbeView {
         })
     }
 
-    /// The acceleration structure and light mesh of the model's scene,
-    /// made again if the scene changed.
-    fn ensure_built(&mut self, model: &Model) {
-        let stale = self
-            .built
+    /// The acceleration structure (made again when the geometry changed)
+    /// and the light mesh (when the scene did; it is cheap, its storage
+    /// empty) of the model's scene.
+    fn ensure_built(&mut self, model: &Model) -> Option<(&SceneAccel, &LightMesh)> {
+        if self
+            .accel
             .as_ref()
-            .is_none_or(|(s, _, _)| !Arc::ptr_eq(s, &model.scene));
-        if stale {
-            let accel = SceneAccel::build(&model.scene);
-            let mesh = LightMesh::for_scene(&model.scene).ok();
-            self.built = Some((model.scene.clone(), accel, mesh));
+            .is_none_or(|(g, _)| *g != model.geometry)
+        {
+            self.accel = Some((model.geometry, SceneAccel::build(&model.scene)));
         }
+        if self
+            .mesh
+            .as_ref()
+            .is_none_or(|(s, _)| !Arc::ptr_eq(s, &model.scene))
+        {
+            self.mesh = Some((model.scene.clone(), LightMesh::for_scene(&model.scene).ok()));
+        }
+        let accel = &self.accel.as_ref()?.1;
+        let mesh = self.mesh.as_ref()?.1.as_ref()?;
+        Some((accel, mesh))
     }
 
     /// The probe at image pixel `px`, the structures made first if the
@@ -234,13 +252,12 @@ impl ProbeView {
         px: (u32, u32),
         light: usize,
     ) -> Option<Probe> {
-        self.ensure_built(model);
-        let (scene, accel, mesh) = self.built.as_ref()?;
+        let (accel, mesh) = self.ensure_built(model)?;
         probe(
-            scene,
+            &model.scene,
             camera,
             accel,
-            mesh.as_ref()?,
+            mesh,
             px.0 as f32 + 0.5,
             px.1 as f32 + 0.5,
             light,

@@ -41,6 +41,9 @@ pub(crate) struct Job {
     pub coarse_only: bool,
     /// Render with the GPU renderer instead of the CPU's.
     pub gpu: bool,
+    /// Where the GPU renderer cannot be made, render on the CPU instead
+    /// (`--device auto`) rather than show the error.
+    pub gpu_fallback: bool,
 }
 
 /// Statistics of the image shown.
@@ -101,8 +104,11 @@ struct Cache {
     mesh: Option<(MeshKey, LightMesh)>,
     rgba: Vec<u8>,
     size: (u32, u32),
-    /// GPU renderers by method name, made on first use.
-    gpu: Vec<(&'static str, lightmesh_gpu::GpuRenderer)>,
+    /// GPU renderers by method, made on first use.
+    gpu: Vec<(Method, lightmesh_gpu::GpuRenderer)>,
+    /// Why the GPU renderer could not be made, once it could not
+    /// (`--device auto` then renders on the CPU).
+    gpu_failed: Option<String>,
 }
 
 /// What a light mesh depends on: the geometry, the lights' places, kinds
@@ -198,6 +204,7 @@ fn run(rx: Receiver<Job>, latest: &AtomicU64, publish: impl Fn(Shown)) {
         rgba: Vec::new(),
         size: (0, 0),
         gpu: Vec::new(),
+        gpu_failed: None,
     };
     let mut pending: Option<Job> = None;
     loop {
@@ -274,8 +281,9 @@ fn rgba8(film: &Film) -> Vec<u8> {
 }
 
 /// One GPU frame of `job` at full resolution (it cannot be cancelled: on a
-/// real GPU it takes milliseconds).
-fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) {
+/// real GPU it takes milliseconds). Returns false, rendering nothing, where
+/// the renderer cannot be made and `job.gpu_fallback` asks for the CPU.
+fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) -> bool {
     let t0 = Instant::now();
     let (w, h) = (job.width.max(1), job.height.max(1));
     let stage = Stage {
@@ -296,18 +304,25 @@ fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) {
         renderer: "GPU renderer".into(),
         ..Default::default()
     };
-    let name = job.method.name();
-    let slot = match cache.gpu.iter().position(|(n, _)| *n == name) {
+    let slot = match cache.gpu.iter().position(|(m, _)| *m == job.method) {
         Some(i) => Ok(i),
         None => {
             let settings = lightmesh_gpu::GpuSettings {
                 method: crate::args::gpu_method(job.method),
                 ..Default::default()
             };
-            lightmesh_gpu::GpuRenderer::new(&scene, settings).map(|r| {
-                cache.gpu.push((name, r));
-                cache.gpu.len() - 1
-            })
+            match lightmesh_gpu::GpuRenderer::new(&scene, settings) {
+                Ok(r) => {
+                    cache.gpu.push((job.method, r));
+                    Ok(cache.gpu.len() - 1)
+                }
+                Err(e) if job.gpu_fallback => {
+                    eprintln!("note: the GPU renderer could not start ({e}): rendering on the CPU");
+                    cache.gpu_failed = Some(e.to_string());
+                    return false;
+                }
+                Err(e) => Err(e),
+            }
         }
     };
     let result = slot.and_then(|i| {
@@ -315,7 +330,14 @@ fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) {
         stats.renderer = format!("GPU renderer on {}", renderer.adapter().name);
         renderer.render(&scene)
     });
-    let blank = || vec![0; (w * h * 4) as usize];
+    // On an error the last image stays (black where there is none).
+    let last = || {
+        if cache.size == (w, h) {
+            cache.rgba.clone()
+        } else {
+            vec![0; (w * h * 4) as usize]
+        }
+    };
     let (rgba, error) = match result {
         Ok((film, t)) => {
             stats.stage_seconds = t.total;
@@ -334,8 +356,12 @@ fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) {
             };
             (rgba8(&film), None)
         }
-        Err(e) => (blank(), Some(format!("GPU: {e}"))),
+        Err(e) => (last(), Some(format!("GPU: {e}"))),
     };
+    if error.is_none() {
+        cache.rgba.clone_from(&rgba);
+        cache.size = (w, h);
+    }
     stats.seconds = t0.elapsed().as_secs_f64();
     publish(Shown {
         generation: job.generation,
@@ -348,11 +374,11 @@ fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) {
         stats,
         error,
     });
+    true
 }
 
 fn run_job(job: &Job, cache: &mut Cache, cancelled: &dyn Fn() -> bool, publish: &dyn Fn(Shown)) {
-    if job.gpu {
-        run_gpu_job(job, cache, publish);
+    if job.gpu && cache.gpu_failed.is_none() && run_gpu_job(job, cache, publish) {
         return;
     }
     let t0 = Instant::now();
@@ -363,7 +389,10 @@ fn run_job(job: &Job, cache: &mut Cache, cancelled: &dyn Fn() -> bool, publish: 
     }
     let stages = schedule(w, h, job.spp, job.coarse_only);
     let mut stats = RenderStats {
-        renderer: "CPU renderer".into(),
+        renderer: match &cache.gpu_failed {
+            Some(_) if job.gpu => "CPU renderer (the GPU renderer could not start)".into(),
+            _ => "CPU renderer".into(),
+        },
         ..Default::default()
     };
     let shown = |stage: Stage,

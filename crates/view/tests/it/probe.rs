@@ -80,16 +80,40 @@ fn nothing_is_probed_off_the_scene_or_for_a_missing_light() {
 }
 
 #[test]
-fn the_heat_maps_counts_are_the_probes_candidates() {
+fn the_heat_maps_counts_are_the_lattice_points_within_r_on_the_seen_side() {
     let (scene, accel, mesh) = base();
     let mut out = Vec::new();
     let mut seen = 0;
     for (x, y) in [(100.5, 400.5), (320.5, 300.5), (500.5, 420.5), (320.5, 1.5)] {
         let m =
             lightmesh_view::probe::candidates(&scene, &scene.camera, &accel, &mesh, x, y, &mut out);
-        let p = probe(&scene, &scene.camera, &accel, &mesh, x, y, 0);
-        assert_eq!(m, p.map(|p| p.points.len()), "at ({x}, {y})");
-        seen += m.is_some() as usize;
+        let Some(p) = probe(&scene, &scene.camera, &accel, &mesh, x, y, 0) else {
+            assert_eq!(m, None, "at ({x}, {y})");
+            continue;
+        };
+        seen += 1;
+        // Every lattice point of the level near P, counted here.
+        let level = mesh.level_at(p.point).unwrap();
+        let (h, dims) = (level.params.step, level.dims());
+        let origin = level.point([0, 0, 0]);
+        let cell = |v: f32, a: usize| ((v - origin[a]) / h).clamp(0.0, dims[a] as f32 - 1.0) as u32;
+        let (lo, hi) = (
+            p.point - Vec3::splat(p.radius + h),
+            p.point + Vec3::splat(p.radius + h),
+        );
+        let mut count = 0;
+        for i in cell(lo.x, 0)..=cell(hi.x, 0) {
+            for j in cell(lo.y, 1)..=cell(hi.y, 1) {
+                for k in cell(lo.z, 2)..=cell(hi.z, 2) {
+                    let x = level.point([i, j, k]);
+                    count += ((x - p.point).length() < p.radius
+                        && (x - p.point).dot(p.normal) >= 0.0)
+                        as usize;
+                }
+            }
+        }
+        assert_eq!(m, Some(count), "at ({x}, {y})");
+        assert!(count > 0);
     }
     assert_eq!(seen, 3, "the sky has no shading point");
 }
