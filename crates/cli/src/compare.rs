@@ -208,9 +208,9 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
 
     let on_gpu = args.gpu.on_gpu();
     args.gpu.warn_unused();
-    if on_gpu && (!sweep.is_empty() || args.cost_model) {
+    if on_gpu && args.cost_model {
         return Err(input(
-            "--sweep and --cost-model run on the CPU only: leave out --device gpu",
+            "--cost-model runs on the CPU only: leave out --device gpu",
         ));
     }
     let accel = pool.install(|| SceneAccel::build(&scene));
@@ -224,6 +224,8 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
         )
     };
     let mut runs = Vec::new();
+    // The GPU's renderers, kept for the sweep.
+    let mut renderers: Vec<(Method, lightmesh_gpu::GpuRenderer)> = Vec::new();
     for &method in &methods {
         bar.set_message(method.name());
         let settings = RenderSettings::new(method, 1);
@@ -234,17 +236,12 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
             // The GPU's: the second of two frames timed (the first compiles
             // the pipelines it needs); no ray counts.
             let mut renderer = args.gpu.renderer(&scene, &settings, &args.scene)?;
-            let mut frame = || {
-                renderer
-                    .render(&scene)
-                    .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))
-            };
-            frame()?;
-            let t = Instant::now();
-            let (film, _) = frame()?;
+            let (film, seconds) = gpu_timed(&mut renderer, &scene)
+                .map_err(|e| CliError::Other(anyhow::anyhow!("{e}")))?;
+            renderers.push((method, renderer));
             runs.push(Run {
                 method,
-                seconds: t.elapsed().as_secs_f64(),
+                seconds,
                 counts: RayCounts::default(),
                 lmm: Default::default(),
                 film,
@@ -312,16 +309,24 @@ pub fn run(args: CompareArgs) -> Result<(), CliError> {
             for &method in &mesh_methods {
                 bar.set_message(format!("{} {label}", method.name()));
                 let settings = RenderSettings::new(method, 1);
-                let t = Instant::now();
-                let film = pool
-                    .install(|| {
-                        let mesh = LightMesh::for_scene(&swept)?;
-                        let options = RenderOptions::with_mesh(Some(&mesh));
-                        render_with(&swept, &accel, &settings, options)
-                    })
-                    .map_err(|e| input(format!("--sweep {label}: {e}")))?
-                    .film;
-                let seconds = t.elapsed().as_secs_f64();
+                let gpu = renderers.iter_mut().find(|(m, _)| *m == method);
+                let (film, seconds) = match gpu {
+                    // The GPU lays its mesh out from the swept scene's settings.
+                    Some((_, renderer)) => gpu_timed(renderer, &swept)
+                        .map_err(|e| input(format!("--sweep {label}: {e}")))?,
+                    None => {
+                        let t = Instant::now();
+                        let film = pool
+                            .install(|| {
+                                let mesh = LightMesh::for_scene(&swept)?;
+                                let options = RenderOptions::with_mesh(Some(&mesh));
+                                render_with(&swept, &accel, &settings, options)
+                            })
+                            .map_err(|e| input(format!("--sweep {label}: {e}")))?
+                            .film;
+                        (film, t.elapsed().as_secs_f64())
+                    }
+                };
                 let m = lightmesh_metrics::compare(&reference, &Image::from_film(&film))
                     .map_err(|e| CliError::Other(e.into()))?
                     .metrics;
@@ -653,4 +658,17 @@ fn report(
     }
     h.push_str("</body></html>\n");
     h
+}
+
+/// A GPU render of `scene` timed as the second of two frames (the first
+/// compiles the pipelines it needs and sizes the brick pool).
+fn gpu_timed(
+    renderer: &mut lightmesh_gpu::GpuRenderer,
+    scene: &Scene,
+) -> Result<(Film, f64), String> {
+    let mut frame = || renderer.render(scene).map_err(|e| e.to_string());
+    frame()?;
+    let t = Instant::now();
+    let (film, _) = frame()?;
+    Ok((film, t.elapsed().as_secs_f64()))
 }

@@ -415,17 +415,77 @@ fn compare_on_the_gpu_writes_the_cpus_images() {
     }
     let html = std::fs::read_to_string(dir.path("g/index.html")).unwrap();
     assert!(html.contains("<tr><th>lmm</th>"), "{html}");
-    let o = dir.run(&[
-        "compare",
-        "base",
+    // The sweep on the GPU measures what the CPU's measures (the same
+    // images within one level), and its settings change the images.
+    let sweep = [
+        "--sweep",
+        "mesh-k=1.5,3",
+        "--methods",
+        "lmm1,lmm",
+        "--quiet",
+    ];
+    let mut gpu = common.to_vec();
+    gpu.extend([
+        "--mesh-adaptive",
+        "off",
+        "--gpu-masks",
+        "rays",
         "--device",
         "gpu",
-        "--sweep",
-        "mesh-k=2,3",
+        "-o",
+        "gs",
     ]);
+    gpu.extend(sweep);
+    ok(&dir.run(&gpu));
+    let mut cpu = common.to_vec();
+    cpu.extend(["--mesh-adaptive", "off", "-o", "cs"]);
+    cpu.extend(sweep);
+    ok(&dir.run(&cpu));
+    let rows = |d: &str| -> Vec<(String, String, f64)> {
+        let html = std::fs::read_to_string(dir.path(&format!("{d}/index.html"))).unwrap();
+        let table = &html[html
+            .find("<h2>Parameter sweep</h2>")
+            .expect("a sweep section")..];
+        table
+            .split("<tr><th>")
+            .skip(2)
+            .map(|r| {
+                let cells: Vec<&str> = r
+                    .split(['<', '>'])
+                    .filter(|c| !c.is_empty() && !c.starts_with('/') && !c.starts_with("td"))
+                    .collect();
+                (
+                    cells[0].to_string(),
+                    cells[1].to_string(),
+                    cells[3].parse().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (g, c) = (rows("gs"), rows("cs"));
+    assert_eq!(g.len(), 4, "{g:?}");
+    for (a, b) in g.iter().zip(&c) {
+        assert_eq!((&a.0, &a.1), (&b.0, &b.1));
+        assert!(
+            (a.2 - b.2).abs() < 2e-3,
+            "{a:?} on the GPU, {b:?} on the CPU"
+        );
+    }
+    let flip = |m: &str, k: &str| {
+        g.iter()
+            .find(|r| r.0 == m && r.1 == format!("mesh-k={k}"))
+            .unwrap_or_else(|| panic!("no {m} {k} in {g:?}"))
+            .2
+    };
+    eprintln!("GPU sweep: {g:?}");
+    assert!(
+        flip("lmm1", "1.5") != flip("lmm1", "3"),
+        "mesh-k changes the GPU's image: {g:?}"
+    );
+    let o = dir.run(&["compare", "base", "--device", "gpu", "--cost-model"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
-        text(&o.stderr).contains("run on the CPU only"),
+        text(&o.stderr).contains("runs on the CPU only"),
         "{}",
         text(&o.stderr)
     );
