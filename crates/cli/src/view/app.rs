@@ -84,10 +84,16 @@ impl Model {
     /// at through its camera there.
     pub(super) fn set_time(&mut self, t: f32) {
         self.time = Some(t);
-        self.reload = true;
         self.geometry_changed = true;
-        if let Ok(s) = self.doc.scene_at(t) {
-            self.look_through(&s.camera);
+        // One parse: the scene at `t` is the model's, and its camera the view's.
+        match self.doc.scene_at(t) {
+            Ok(s) => {
+                self.scene = Arc::new(s);
+                let camera = self.scene.camera.clone();
+                self.look_through(&camera);
+                self.rerender = true;
+            }
+            Err(e) => self.fail(format!("the edited scene: {e}")),
         }
     }
 
@@ -646,8 +652,10 @@ impl ApplicationHandler<Wake> for App {
     }
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
-        if self.final_render.is_some() {
-            // The final render's progress bar moves ten times a second.
+        let heat_waits = self.model.heat && self.overlay.heat_waiting(&self.model.view.to_camera());
+        if self.final_render.is_some() || heat_waits {
+            // The final render's progress bar moves ten times a second; the
+            // heat map comes once the camera has rested.
             let next = Instant::now() + std::time::Duration::from_millis(100);
             event_loop.set_control_flow(ControlFlow::WaitUntil(next));
         } else {

@@ -72,6 +72,12 @@ fn count(n: u64) -> String {
 }
 
 impl Overlay {
+    /// Whether the heat map waits for the camera `camera` to rest (the
+    /// window paints again a little later).
+    pub(super) fn heat_waiting(&self, camera: &Camera) -> bool {
+        self.probe.waiting(camera)
+    }
+
     /// Whether a fly key is held (the window keeps repainting).
     pub(super) fn flying(&self) -> bool {
         self.fly.any()

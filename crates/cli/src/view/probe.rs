@@ -35,7 +35,13 @@ pub(super) struct ProbeView {
     last: Option<Asked>,
     /// The last heat map.
     heat: Option<Heat>,
+    /// The camera of the last frame, and since when it has not moved: the
+    /// heat map is computed once it is still (not on every orbit frame).
+    still: Option<(Camera, std::time::Instant)>,
 }
+
+/// How long the camera must be still before the heat map is computed again.
+const HEAT_AFTER: std::time::Duration = std::time::Duration::from_millis(150);
 
 /// Candidates per cell of the image, for one scene and camera.
 struct Heat {
@@ -160,9 +166,19 @@ impl ProbeView {
             .as_ref()
             .is_some_and(|h| Arc::ptr_eq(&h.scene, &model.scene) && h.camera == *camera);
         if !fresh {
-            self.heat = self.heat_map(model, camera);
+            let now = std::time::Instant::now();
+            match &self.still {
+                Some((c, since)) if c == camera => {
+                    if now - *since >= HEAT_AFTER {
+                        self.heat = self.heat_map(model, camera);
+                    }
+                }
+                _ => self.still = Some((camera.clone(), now)),
+            }
         }
-        let Some(h) = &self.heat else {
+        let Some(h) = self.heat.as_ref().filter(|h| h.camera == *camera) else {
+            // Moving: nothing until the camera rests (the window paints
+            // again then: `waiting`).
             return;
         };
         let side = h.cell as f32 * scale;
@@ -186,6 +202,12 @@ impl ProbeView {
             Color32::from_black_alpha(180),
         );
         painter.galley(at, galley, Color32::WHITE);
+    }
+
+    /// Whether a heat map waits for the camera to rest (the window must
+    /// paint again after [`HEAT_AFTER`]).
+    pub(super) fn waiting(&self, camera: &Camera) -> bool {
+        self.heat.as_ref().is_none_or(|h| h.camera != *camera)
     }
 
     fn heat_map(&mut self, model: &Model, camera: &Camera) -> Option<Heat> {
