@@ -172,6 +172,22 @@ struct X {
 }
 
 impl X {
+    /// The X server of a session from [`spawn_view`], from its first line.
+    fn of(rx: &Receiver<String>) -> Self {
+        let env = next_line(rx, "env ", 30).expect("xvfb-run started no shell");
+        let mut env = env.split_whitespace().skip(1);
+        Self {
+            display: env.next().unwrap().to_string(),
+            xauthority: env.next().unwrap_or("").to_string(),
+        }
+    }
+
+    /// The id of the view's window.
+    fn window(&self) -> String {
+        let found = self.tool(&["search", "--sync", "--name", "lightmesh view"]);
+        found.lines().next().unwrap().to_string()
+    }
+
     fn tool(&self, args: &[&str]) -> String {
         let o = Command::new("xdotool")
             .args(args)
@@ -233,12 +249,7 @@ fn a_dragged_light_is_saved_and_renders_as_the_window_showed_it() {
         "saved.toml",
     ]);
     let (child, rx) = spawn_view(&dir, &args);
-    let env = next_line(&rx, "env ", 30).expect("xvfb-run started no shell");
-    let mut env = env.split_whitespace().skip(1);
-    let x = X {
-        display: env.next().unwrap().to_string(),
-        xauthority: env.next().unwrap_or("").to_string(),
-    };
+    let x = X::of(&rx);
     let first = next_line(&rx, "markers ", 60);
     let Some(first) = first else {
         let (_, err) = finish(child, 1);
@@ -248,8 +259,7 @@ fn a_dragged_light_is_saved_and_renders_as_the_window_showed_it() {
     let &(light, mx, my) = marks
         .first()
         .unwrap_or_else(|| panic!("no light in view: {first}"));
-    let window = x.tool(&["search", "--sync", "--name", "lightmesh view"]);
-    let window = window.lines().next().unwrap().to_string();
+    let window = x.window();
     let (mx, my) = (mx.round() as i32, my.round() as i32);
     x.tool(&[
         "mousemove",
@@ -356,18 +366,12 @@ fn render_final_writes_what_render_gives_for_the_saved_scene() {
         "saved.toml",
     ];
     let (child, rx) = spawn_view(&dir, &args);
-    let env = next_line(&rx, "env ", 30).expect("xvfb-run started no shell");
-    let mut env = env.split_whitespace().skip(1);
-    let x = X {
-        display: env.next().unwrap().to_string(),
-        xauthority: env.next().unwrap_or("").to_string(),
-    };
+    let x = X::of(&rx);
     if next_line(&rx, "markers ", 60).is_none() {
         let (_, err) = finish(child, 1);
         panic!("the window showed no finished image: {err}");
     }
-    let window = x.tool(&["search", "--sync", "--name", "lightmesh view"]);
-    let window = window.lines().next().unwrap().to_string();
+    let window = x.window();
     x.tool(&["windowfocus", "--sync", &window]);
     x.tool(&["key", "ctrl+r"]);
     let t0 = Instant::now();
