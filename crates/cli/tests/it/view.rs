@@ -465,7 +465,7 @@ fn the_gpu_renderer_draws_the_window_as_render_on_the_gpu_does() {
 /// Bad input to `view` is refused before any window opens, with exit code
 /// 2 and the file named once (no display is needed).
 #[test]
-fn a_missing_scene_is_refused_naming_it_once() {
+fn a_missing_scene_and_bad_flags_are_refused_before_any_window() {
     let out = Command::new(env!("CARGO_BIN_EXE_lightmesh"))
         .args(["view", "no-such-scene.toml"])
         .env_remove("DISPLAY")
@@ -475,4 +475,20 @@ fn a_missing_scene_is_refused_naming_it_once() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.matches("no-such-scene.toml").count(), 1, "{err}");
     assert!(err.contains("file not found"), "{err}");
+    // Bad flags too, before any window: each names its flag.
+    for (args, flag) in [
+        (&["--final-output", "final.bmp"][..], "--final-output"),
+        (&["--device", "tpu"], "--device"),
+        (&["--spp", "0"], "--spp"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_lightmesh"))
+            .arg("view")
+            .args(args)
+            .env_remove("DISPLAY")
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{args:?}: {err}");
+    }
 }
