@@ -72,6 +72,9 @@ pub(super) struct Model {
     /// Bumped (by the window, with the worker's jobs) whenever objects may
     /// have moved: the probe's acceleration structure is made again then.
     pub geometry: u64,
+    /// Whether the GPU renderer draws the image: its mesh is the paper's,
+    /// which the probe then shows.
+    pub on_gpu: bool,
 }
 
 impl Model {
@@ -252,6 +255,7 @@ pub(super) fn run(
             playing: false,
             final_progress: None,
             geometry: 0,
+            on_gpu: false,
         },
         worker,
         ui: None,
@@ -284,6 +288,9 @@ impl App {
             m.geometry_changed = false;
         }
         m.geometry = self.geometry;
+        let on_gpu = self.renders_on_gpu();
+        self.model.on_gpu = on_gpu;
+        let m = &mut self.model;
         if m.reload {
             m.reparse();
             m.reload = false;

@@ -29,8 +29,8 @@ pub(super) struct ProbeView {
     /// made for.
     accel: Option<(u64, SceneAccel)>,
     /// The light mesh (its storage empty: the probe traces its bits), and
-    /// the scene it was made for.
-    mesh: Option<(Arc<Scene>, Option<LightMesh>)>,
+    /// the scene it was made for and whether it is the paper's (the GPU's).
+    mesh: Option<(Arc<Scene>, bool, Option<LightMesh>)>,
     /// The last probe and what it was asked.
     last: Option<Asked>,
     /// The last heat map.
@@ -256,12 +256,18 @@ impl ProbeView {
         if self
             .mesh
             .as_ref()
-            .is_none_or(|(s, _)| !Arc::ptr_eq(s, &model.scene))
+            .is_none_or(|(s, paper, _)| !Arc::ptr_eq(s, &model.scene) || *paper != model.on_gpu)
         {
-            self.mesh = Some((model.scene.clone(), LightMesh::for_scene(&model.scene).ok()));
+            // The mesh of the renderer that draws the image.
+            let mesh = if model.on_gpu {
+                LightMesh::paper_for_scene(&model.scene)
+            } else {
+                LightMesh::for_scene(&model.scene)
+            };
+            self.mesh = Some((model.scene.clone(), model.on_gpu, mesh.ok()));
         }
         let accel = &self.accel.as_ref()?.1;
-        let mesh = self.mesh.as_ref()?.1.as_ref()?;
+        let mesh = self.mesh.as_ref()?.2.as_ref()?;
         Some((accel, mesh))
     }
 
