@@ -71,7 +71,7 @@ pub struct SweptPoint {
 /// (a transformed ray, the watertight triangle test, the sphere's quadratic)
 /// and world bounds are transformed corners, each rounded in `f32`, so a hit
 /// can lie a little outside its object's world box. Measured
-/// (`crates/core/tests/it/dynamic.rs`): at most 6 ulps of the magnitude for
+/// (`crates/core/tests/it/dynamic/swept.rs`): at most 6 ulps of the magnitude for
 /// transforms of condition number up to 100, 37 up to a few thousand
 /// (sheared), growing slowly beyond; 256 ulps leaves a wide margin and is
 /// 3 mm at 100 m from the origin.
