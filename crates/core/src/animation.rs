@@ -577,6 +577,20 @@ impl<'a> Sequence<'a> {
         &self.mesh_settings
     }
 
+    /// The scene of `frame` as [`Sequence::render`] renders it: the
+    /// animation's pose at the frame's time, with the light mesh parameters
+    /// every frame shares ([`Sequence::mesh_settings`]: bounds over the whole
+    /// animation, the base scene's step). A renderer given this scene alone
+    /// (the CPU's, or the GPU's) draws the frame on the sequence's lattice,
+    /// which does not follow the moving objects' bounds from frame to frame.
+    pub fn scene(&self, frame: u32) -> Scene {
+        let mut scene = self
+            .animation
+            .scene_at(self.base, self.animation.time(frame));
+        scene.light_mesh = self.mesh_settings.clone();
+        scene
+    }
+
     /// Renders `frame` on the current rayon pool (`rows` counts finished
     /// rows, for a progress bar).
     pub fn render(
@@ -585,7 +599,7 @@ impl<'a> Sequence<'a> {
         rows: &AtomicUsize,
     ) -> Result<(Film, FrameStats), ValidationError> {
         let time = self.animation.time(frame);
-        let scene = self.animation.scene_at(self.base, time);
+        let scene = self.scene(frame);
         scene.validate().map_err(|e| ValidationError {
             path: format!("frame {frame} ({time} s): {}", e.path),
             message: e.message,
@@ -625,7 +639,8 @@ impl<'a> Sequence<'a> {
                 _ => None,
             };
             self.mesh = Some(match carried {
-                None => LightMesh::new(&self.mesh_settings, scene.bounds(), &scene.lights)?,
+                // As a render of the frame alone builds it.
+                None => LightMesh::for_scene(&scene)?,
                 Some((m, p)) => {
                     let before = m.counters().computed;
                     let lights_moved = scene
@@ -642,8 +657,9 @@ impl<'a> Sequence<'a> {
                             .iter()
                             .map(|&i| object_bounds(p, i).union(object_bounds(&scene, i)))
                             .collect();
+                        let lights = crate::lightmesh::resolved_lights(&scene);
                         let change = FrameChange {
-                            lights: &scene.lights,
+                            lights: &lights,
                             swept: &swept,
                         };
                         let (next, reuse) = m.next_frame(&change, accel)?;

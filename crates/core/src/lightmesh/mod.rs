@@ -145,6 +145,21 @@ pub struct LightMesh {
     distances_traced: AtomicU64,
 }
 
+/// `scene`'s lights with their radii resolved ([`Scene::light_radii`]):
+/// what a mesh is built with, for the choice of the lights whose blocker
+/// distances it keeps.
+pub fn resolved_lights(scene: &Scene) -> Vec<Light> {
+    scene
+        .lights
+        .iter()
+        .zip(scene.light_radii())
+        .map(|(l, r)| Light {
+            radius: Some(r),
+            ..l.clone()
+        })
+        .collect()
+}
+
 impl LightMesh {
     /// Resolves `settings` over a scene whose geometry spans `scene_bounds`,
     /// for `lights`. Nothing is allocated for the lattice itself.
@@ -216,17 +231,11 @@ impl LightMesh {
         scene: &Scene,
         settings: &LightMeshSettings,
     ) -> Result<Self, ValidationError> {
-        // The lights with their radii resolved, for the distances' choice.
-        let lights: Vec<Light> = scene
-            .lights
-            .iter()
-            .zip(scene.light_radii())
-            .map(|(l, r)| Light {
-                radius: Some(r),
-                ..l.clone()
-            })
-            .collect();
-        Self::new(&resolve_settings(scene, settings), scene.bounds(), &lights)
+        Self::new(
+            &resolve_settings(scene, settings),
+            scene.bounds(),
+            &resolved_lights(scene),
+        )
     }
 
     /// The paper's mesh for `scene` ([`LightMeshSettings::adaptive`] off),
