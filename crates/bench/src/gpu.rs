@@ -1,6 +1,8 @@
 //! `lightmesh-bench gpu`: LMM1 (the mesh refilled every frame) and RRTA (rays
 //! through the BVH) on the GPU (`lightmesh-gpu`), per phase, in frames per
-//! second and, for RRTA, in rays per second.
+//! second and, for RRTA, in rays per second. `lightmesh-bench gpu-animate`:
+//! an animation's frames with the masks carried from frame to frame against
+//! a mesh filled from scratch.
 
 use lightmesh_core::prelude::*;
 use lightmesh_gpu::{GpuMethod, GpuRenderer, GpuSettings, GpuTimings, Masks};
@@ -101,10 +103,13 @@ pub fn run(scenes: &str, methods: &str, lights: &str, sizes: &str, cube: u32, fr
         for &n in &lights {
             for &method_name in &methods {
                 let (method, masks) = parse_method(method_name);
+                // Each frame fills its mesh (a kept mesh would make every
+                // frame after the first a static one: see `gpu-animate`).
                 let settings = GpuSettings {
                     method,
                     masks,
                     cube_resolution: cube,
+                    reuse_masks: false,
                     ..Default::default()
                 };
                 let mut scene = with_lights(name, n);
@@ -193,5 +198,112 @@ pub fn run(scenes: &str, methods: &str, lights: &str, sizes: &str, cube: u32, fr
                 }
             }
         }
+    }
+}
+
+/// `lightmesh-bench gpu-animate`: frames `0..frames` of `name`'s built-in
+/// animation at `width x height` on the GPU with masks by rays, by two
+/// renderers in one run, frame by frame: one keeps the light mesh from
+/// frame to frame (`GpuSettings::reuse_masks`), one fills it from scratch.
+/// Both draw each frame on the lattice the whole animation shares.
+pub fn animate(name: &str, width: u32, height: u32, frames: u32, method: &str) {
+    use lightmesh_core::animation::Sequence;
+    let (method, masks) = parse_method(method);
+    assert!(
+        masks == Masks::Rays,
+        "gpu-animate carries masks by rays: use lmm1-rays or lmm-rays"
+    );
+    let mut base = lightmesh_scene::builtin(name).unwrap_or_else(|| panic!("no built-in {name}"));
+    base.camera.width = width;
+    base.camera.height = height;
+    // The GPU's mesh is the paper's.
+    base.light_mesh.adaptive = Some(false);
+    let animation = lightmesh_scene::animations::builtin_animation(name, &base)
+        .unwrap_or_else(|| panic!("{name} has no built-in animation"));
+    let sequence = Sequence::new(
+        &base,
+        &animation,
+        RenderSettings::new(Method::Lmm1, 1),
+        false,
+    )
+    .expect("valid");
+    let settings = GpuSettings {
+        method,
+        masks,
+        ..Default::default()
+    };
+    let open = |s: GpuSettings| {
+        GpuRenderer::new(&base, s).unwrap_or_else(|e| {
+            eprintln!("lightmesh-bench gpu-animate: {e}");
+            std::process::exit(1);
+        })
+    };
+    let mut reused = open(settings.clone());
+    let mut scratch = open(GpuSettings {
+        reuse_masks: false,
+        ..settings
+    });
+    let a = reused.adapter();
+    println!(
+        "{name} animated, {width}x{height}, {} lights, {method:?} with masks by rays, frames 0..{}; \
+         adapter {} ({:?}); reused = the light mesh kept from frame to frame, scratch = filled \
+         each frame (same frames, interleaved); ms = the whole frame (upload, passes, readback); \
+         phases by {}\n",
+        base.lights.len(),
+        frames.max(1) - 1,
+        a.name,
+        a.device_type,
+        reused.timing_source()
+    );
+    println!(
+        "| frame | reused ms | scratch ms | scratch / reused | reused fill ms | scratch fill ms | bricks | kept | lights moved | swept boxes | bits retraced (share) | BVH KiB | same pixels |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let (mut sum_r, mut sum_s) = (0.0, 0.0);
+    for f in 0..frames.max(1) {
+        let scene = sequence.scene(f);
+        let render = |gpu: &mut GpuRenderer| {
+            gpu.render(&scene).unwrap_or_else(|e| {
+                eprintln!("lightmesh-bench gpu-animate: frame {f}: {e}");
+                std::process::exit(1);
+            })
+        };
+        let (film_r, tr) = render(&mut reused);
+        let (film_s, ts) = render(&mut scratch);
+        if f > 0 {
+            sum_r += tr.total;
+            sum_s += ts.total;
+        }
+        let st = tr.stats;
+        let bits = st.bricks_carried as f64 * 64.0 * scene.lights.len().max(1) as f64;
+        println!(
+            "| {f} | {:.1} | {:.1} | {:.2} | {:.1} | {:.1} | {} | {} | {} | {} | {} ({:.1} %) | {:.1} | {} |",
+            tr.total * 1e3,
+            ts.total * 1e3,
+            ts.total / tr.total,
+            tr.fill * 1e3,
+            ts.fill * 1e3,
+            st.bricks,
+            st.bricks_carried,
+            st.lights_moved,
+            st.swept_boxes,
+            st.bits_retraced,
+            if bits > 0.0 {
+                100.0 * st.bits_retraced as f64 / bits
+            } else {
+                0.0
+            },
+            st.bvh_bytes as f64 / 1024.0,
+            if film_r == film_s { "yes" } else { "**NO**" }
+        );
+    }
+    if frames > 1 {
+        println!(
+            "\nframes 1..{}: reused {:.1} ms, scratch {:.1} ms a frame: {:.2}x",
+            frames - 1,
+            sum_r / (frames - 1) as f64 * 1e3,
+            sum_s / (frames - 1) as f64 * 1e3,
+            sum_s / sum_r
+        );
     }
 }

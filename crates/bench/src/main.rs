@@ -126,6 +126,24 @@ enum Cmd {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// A built-in animation's frames on the GPU with masks by rays: the light
+    /// mesh kept from frame to frame against one filled from scratch, side
+    /// by side in one run (and whether their pixels are the same).
+    GpuAnimate {
+        /// A built-in animated scene.
+        #[arg(long, default_value = "street")]
+        scene: String,
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+        /// Frames rendered from the start of the animation.
+        #[arg(long, default_value_t = 8)]
+        frames: u32,
+        /// lmm1-rays or lmm-rays.
+        #[arg(long, default_value = "lmm1-rays")]
+        method: String,
+    },
     /// LMM1 on the GPU: per-phase times and frames per second, the mesh refilled every frame.
     Gpu {
         /// Built-in scenes, comma-separated.
@@ -192,6 +210,13 @@ fn main() {
             cube,
             frames,
         } => gpu::run(&scenes, &methods, &lights, &sizes, cube, frames),
+        Cmd::GpuAnimate {
+            scene,
+            width,
+            height,
+            frames,
+            method,
+        } => gpu::animate(&scene, width, height, frames, &method),
         Cmd::View {
             scenes,
             width,

@@ -247,13 +247,17 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     let (settings, notes) = args.shade.apply(&mut base, &args.scene, on_gpu)?;
     crate::print_notes(&notes, args.quiet);
     args.gpu.warn_unused();
-    // On the GPU every frame is rendered alone (its light mesh filled from
-    // scratch; the BVH's top level follows the moved objects).
+    // On the GPU the BVH's top level follows the moved objects; with masks
+    // by rays the light mesh is kept from frame to frame (its changed bits
+    // retraced), with depth maps filled again each frame.
     let mut gpu = if on_gpu {
-        Some(args.gpu.renderer(&base, &settings, &args.scene)?)
+        let mut r = args.gpu.renderer(&base, &settings, &args.scene)?;
+        r.set_reuse_masks(!args.from_scratch);
+        Some(r)
     } else {
         None
     };
+    let base = sequence_base(base, on_gpu);
     let (width, height, method, spp) = (
         base.camera.width,
         base.camera.height,
@@ -339,7 +343,7 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
             })?;
         }
         let (mut film, fs) = match gpu.as_mut() {
-            Some(renderer) => gpu_frame(renderer, &base, &animation, f)?,
+            Some(renderer) => gpu_frame(renderer, &sequence, &animation, f)?,
             None => {
                 let rows = AtomicUsize::new(0);
                 pool.install(|| sequence.render(f, &rows))
@@ -352,9 +356,12 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
         if !args.quiet {
             let line = if gpu.is_some() {
                 format!(
-                    "frame {f:>4} ({:6.3} s): gpu {:.3} s; wrote {}",
+                    "frame {f:>4} ({:6.3} s): gpu {:.3} s; masks reused {} ({} bits retraced), traced {}; wrote {}",
                     fs.time,
                     fs.render_seconds,
+                    fs.masks_reused,
+                    fs.bits_retraced,
+                    fs.masks_computed,
                     path.display()
                 )
             } else {
@@ -428,24 +435,47 @@ pub fn run(args: AnimateArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Frame `f` of `animation` on the GPU, rendered alone.
+/// The scene a [`Sequence`] is built on: `base`, and on the GPU with the
+/// paper's mesh (the GPU's LMM1 has no adaptive mesh), so that the step
+/// every frame shares is the one `render --device gpu` uses.
+pub(crate) fn sequence_base(mut base: Scene, on_gpu: bool) -> Scene {
+    if on_gpu {
+        base.light_mesh.adaptive = Some(false);
+    }
+    base
+}
+
+/// Frame `f` of `sequence` on the GPU, on the sequence's lattice.
 fn gpu_frame(
     renderer: &mut lightmesh_gpu::GpuRenderer,
-    base: &Scene,
+    sequence: &Sequence,
     animation: &Animation,
     f: u32,
 ) -> Result<(Film, FrameStats), CliError> {
     let time = animation.time(f);
-    let scene = animation.scene_at(base, time);
+    let scene = sequence.scene(f);
     let (film, t) = renderer
         .render(&scene)
         .map_err(|e| CliError::Other(anyhow::anyhow!("frame {f}: {e}")))?;
+    // With masks by rays the renderer keeps the last frame's bricks (64
+    // light points each) and retraces the bits that may have changed.
+    let st = &t.stats;
+    let bits = st.bricks_carried as f64 * 64.0 * scene.lights.len().max(1) as f64;
     Ok((
         film,
         FrameStats {
             frame: f,
             time,
             render_seconds: t.total,
+            lights_moved: st.lights_moved,
+            masks_reused: st.bricks_carried as u64 * 64,
+            masks_computed: (st.bricks - st.bricks_carried) as u64 * 64,
+            bits_retraced: st.bits_retraced as u64,
+            bits_retraced_share: if bits > 0.0 {
+                st.bits_retraced as f64 / bits
+            } else {
+                0.0
+            },
             ..Default::default()
         },
     ))

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use lightmesh_core::animation::Sequence;
 use lightmesh_core::error::ValidationError;
 use lightmesh_core::integrator::Region;
 use lightmesh_core::lightmesh::Lattice;
@@ -291,8 +292,9 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
 
     // Load.
     let loaded = args.load.load(&args.scene, args.quiet)?;
-    let mut scene = match args.frame {
-        None => loaded.scene,
+    let mut scene = loaded.scene;
+    let frame = match args.frame {
+        None => None,
         Some(f) => {
             let Some(mut animation) = loaded.animation else {
                 return Err(input(format!(
@@ -304,7 +306,7 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
                 animation.fps = fps;
             }
             animation
-                .validate(&loaded.scene)
+                .validate(&scene)
                 .map_err(|e| input(format!("{}: {e}", args.scene)))?;
             let n = animation.frames();
             if f >= n {
@@ -313,11 +315,19 @@ pub(crate) fn render(args: RenderArgs) -> Result<(), CliError> {
                     n - 1
                 )));
             }
-            animation.scene_at(&loaded.scene, animation.time(f))
+            Some((f, animation))
         }
     };
     let gpu = args.gpu.on_gpu();
     let (settings, notes) = args.shade.apply(&mut scene, &args.scene, gpu)?;
+    // A frame is `animate`'s frame: the pose at its time on the lattice
+    // every frame of the animation shares.
+    if let Some((f, animation)) = &frame {
+        let base = crate::animate::sequence_base(scene, gpu);
+        let sequence = Sequence::new(&base, animation, settings.clone(), false)
+            .map_err(|e| input(format!("{}: {e}", args.scene)))?;
+        scene = sequence.scene(*f);
+    }
     print_notes(&notes, args.quiet);
     args.gpu.warn_unused();
     // One rule for every format: an empty scene renders, with a warning.

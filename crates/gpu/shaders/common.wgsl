@@ -26,6 +26,10 @@ struct Frame {
     // The reference method (RRTA's pass with sphere lights): on (1), the
     // sample grid's columns and rows (`reference::sample_grid`), 0.
     reference: vec4<u32>,
+    // Masks carried from the last frame (masks by rays): the bricks kept
+    // (pool slots below it; this frame's start after them), the swept boxes
+    // of `changes`, 0, 0.
+    carry: vec4<u32>,
 }
 
 // One scene object (an instance): its placement as rows of 3x4 matrices.

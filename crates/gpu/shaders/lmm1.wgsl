@@ -34,7 +34,8 @@ struct Counters {
     // Shading points that met a light point without a brick, or found no
     // fallback slot.
     overflow: atomic<u32>,
-    pad: u32,
+    // Bits of carried bricks traced again (`retrace_bricks`).
+    retraced: atomic<u32>,
 }
 
 @group(1) @binding(0) var vis: texture_2d<u32>;
@@ -438,9 +439,11 @@ fn dispatch_size(base: u32, groups: u32) {
 
 @compute @workgroup_size(1)
 fn dispatch_args() {
+    // The bricks allocated this frame: those carried from the last one
+    // (slots below frame.carry.x) keep their masks.
     let bricks = min(atomicLoad(&counters.bricks), frame.mesh.y);
     let fallback = min(atomicLoad(&counters.fallback), frame.mesh.z);
-    dispatch_size(0u, bricks);
+    dispatch_size(0u, bricks - min(bricks, frame.carry.x));
     dispatch_size(4u, (fallback + 63u) / 64u);
 }
 
@@ -486,62 +489,13 @@ fn batch_bits(x: vec3<f32>) -> u32 {
     return bits;
 }
 
-// N^x(i) = V(i, x) by a shadow segment from x to light i through the BVH,
-// as the CPU traces it (`masks::light_visible`): a ray without end towards a
-// directional light; a light at x itself is visible.
-fn visible_ray(x: vec3<f32>, i: u32) -> bool {
-    let l = lights[i];
-    var dir = l.origin.xyz;
-    var t_max = F32_MAX;
-    if l.origin.w != 0.0 {
-        let v = l.origin.xyz - x;
-        t_max = sqrt(dot3(v, v));
-        if t_max == 0.0 {
-            return true;
-        }
-        dir = v / t_max;
-    }
-    return !trace_any(x, dir, t_max);
-}
-
-// Mask word `w` of x by rays: lights 32 w to 32 w + 31.
-fn ray_bits(x: vec3<f32>, w: u32) -> u32 {
-    var bits = 0u;
-    let first = 32u * w;
-    for (var b = 0u; b < 32u && first + b < frame.size.z; b++) {
-        if visible_ray(x, first + b) {
-            bits |= 1u << b;
-        }
-    }
-    return bits;
-}
-
-// The allocated bricks' masks by rays, every word at once (no batches).
-@compute @workgroup_size(64)
-fn fill_bricks_rays(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) cell: u32) {
-    let slot = wg.y * DISPATCH_X + wg.x;
-    if slot >= min(atomicLoad(&counters.bricks), frame.mesh.y) {
-        return;
-    }
-    let info = brick_info[slot];
-    let l = levels[info.x];
-    let c = info.yzw * 4u + vec3<u32>(cell & 3u, (cell >> 2u) & 3u, cell >> 4u);
-    let x = lattice_point(l, c);
-    for (var w = 0u; w < frame.size.w; w++) {
-        pool[(slot * frame.size.w + w) * 64u + cell] = ray_bits(x, w);
-    }
-}
-
 @compute @workgroup_size(64)
 fn fill_bricks(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) cell: u32) {
-    let slot = wg.y * DISPATCH_X + wg.x;
+    let slot = frame.carry.x + wg.y * DISPATCH_X + wg.x;
     if slot >= min(atomicLoad(&counters.bricks), frame.mesh.y) {
         return;
     }
-    let info = brick_info[slot];
-    let l = levels[info.x];
-    let c = info.yzw * 4u + vec3<u32>(cell & 3u, (cell >> 2u) & 3u, cell >> 4u);
-    let bits = batch_bits(lattice_point(l, c));
+    let bits = batch_bits(brick_point(slot, cell));
     let i = (slot * frame.size.w + batch.lights.z) * 64u + cell;
     if batch.lights.w == 0u {
         pool[i] = bits;

@@ -40,6 +40,59 @@ pub struct BvhUpload {
     pub info: layout::BvhInfo,
     /// The deepest tree (a mesh's or the top level), in levels of nodes.
     pub depth: u32,
+    /// The meshes' nodes (`nodes[..mesh_nodes]`): the top level's follow.
+    pub mesh_nodes: u32,
+}
+
+/// The top level's records, from node `mesh_nodes` of the node array on:
+/// all that a frame which moves objects writes again.
+#[derive(Clone, Debug, Default)]
+pub struct TopUpload {
+    pub nodes: Vec<layout::BvhNode>,
+    pub items: Vec<[u32; 2]>,
+    pub info: layout::BvhInfo,
+    /// Levels of the top level's tree.
+    pub depth: u32,
+}
+
+impl TopUpload {
+    /// The top level of `accel`, its nodes placed from node `base` on.
+    pub fn new(accel: &SceneAccel, base: u32) -> Result<Self, GpuError> {
+        let (top, items) = accel.top_level();
+        let mut up = TopUpload::default();
+        let mut count = accel.instances.len() as u32;
+        let top_base = if accel.instances.len() == 1 {
+            // As on the CPU: the one instance is traversed from its root.
+            if matches!(&accel.instances[0].blas, Blas::Mesh(m) if m.bvh.is_empty()) {
+                count = 0;
+            }
+            NO_TOP
+        } else if top.is_empty() {
+            count = 0;
+            NO_TOP
+        } else {
+            up.nodes.extend(top.nodes.iter().map(node_record));
+            up.items.extend(items.iter().map(|&(i, s)| [i, s]));
+            up.depth = depth(top);
+            base
+        };
+        check_depth("scene's top-level BVH", up.depth, TOP_STACK)?;
+        up.info = layout::BvhInfo {
+            info: [top_base, count, 0, 0],
+        };
+        Ok(up)
+    }
+}
+
+/// Refuses a tree deeper than a traversal stack of `stack` entries holds.
+fn check_depth(what: &str, d: u32, stack: u32) -> Result<(), GpuError> {
+    if d > max_depth(stack) {
+        return Err(GpuError::Unsupported(format!(
+            "a {what} {d} levels deep (the GPU's traversal holds trees of up to {} levels)",
+            max_depth(stack)
+        )));
+    }
+    Ok(())
 }
 
 /// No top level: the only instance is the scene.
@@ -105,7 +158,17 @@ impl BvhUpload {
                 info: [NO_TOP, 0, 0, 0],
             },
             depth: 0,
+            mesh_nodes: 0,
         }
+    }
+
+    /// Bytes of all the records.
+    pub fn bytes(&self) -> u64 {
+        (self.nodes.len() * size_of::<layout::BvhNode>()
+            + self.blocks.len() * size_of::<layout::TriBlock>()
+            + self.instances.len() * size_of::<layout::BvhInstance>()
+            + self.top_items.len() * 8
+            + size_of::<layout::BvhInfo>()) as u64
     }
 
     /// Refuses an upload whose largest buffer exceeds `max_binding` bytes.
@@ -126,9 +189,8 @@ impl BvhUpload {
     pub fn new(accel: &SceneAccel, first_triangles: &[u32]) -> Result<Self, GpuError> {
         let mut up = BvhUpload::default();
         let mut placed: HashMap<*const MeshBvh, (u32, u32)> = HashMap::new();
-        // The deepest mesh tree and the top level's depth.
+        // The deepest mesh tree.
         let mut deepest = 0;
-        let mut top_depth = 0;
         for (i, inst) in accel.instances.iter().enumerate() {
             let (node_base, block_base) = match &inst.blas {
                 Blas::Mesh(m) => *placed.entry(Arc::as_ptr(m)).or_insert_with(|| {
@@ -144,36 +206,13 @@ impl BvhUpload {
                 info: [node_base, block_base, first_triangles[i], 0],
             });
         }
-        let (top, items) = accel.top_level();
-        let mut count = accel.instances.len() as u32;
-        let top_base = if accel.instances.len() == 1 {
-            // As on the CPU: the one instance is traversed from its root.
-            if matches!(&accel.instances[0].blas, Blas::Mesh(m) if m.bvh.is_empty()) {
-                count = 0;
-            }
-            NO_TOP
-        } else if top.is_empty() {
-            count = 0;
-            NO_TOP
-        } else {
-            let base = up.nodes.len() as u32;
-            up.nodes.extend(top.nodes.iter().map(node_record));
-            up.top_items.extend(items.iter().map(|&(i, s)| [i, s]));
-            top_depth = depth(top);
-            base
-        };
-        for (what, d, stack) in [
-            ("mesh's BVH", deepest, MESH_STACK),
-            ("scene's top-level BVH", top_depth, TOP_STACK),
-        ] {
-            if d > max_depth(stack) {
-                return Err(GpuError::Unsupported(format!(
-                    "a {what} {d} levels deep (the GPU's traversal holds trees of up to {} \
-                     levels)",
-                    max_depth(stack)
-                )));
-            }
-        }
+        check_depth("mesh's BVH", deepest, MESH_STACK)?;
+        up.mesh_nodes = up.nodes.len() as u32;
+        let top = TopUpload::new(accel, up.mesh_nodes)?;
+        up.nodes.extend(top.nodes);
+        up.top_items = top.items;
+        up.info = top.info;
+        up.depth = deepest.max(top.depth);
         // Empty arrays cannot be bound: one unused record each.
         if up.nodes.is_empty() {
             up.nodes.push(layout::BvhNode::default());
@@ -187,10 +226,6 @@ impl BvhUpload {
         if up.top_items.is_empty() {
             up.top_items.push([0; 2]);
         }
-        up.info = layout::BvhInfo {
-            info: [top_base, count, 0, 0],
-        };
-        up.depth = deepest.max(top_depth);
         Ok(up)
     }
 }

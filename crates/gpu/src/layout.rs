@@ -25,6 +25,8 @@ pub struct Frame {
     pub cube: [u32; 4],
     /// The reference method: on, the sample grid's columns and rows.
     pub reference: [u32; 4],
+    /// Masks carried from the last frame: bricks kept, swept boxes, 0, 0.
+    pub carry: [u32; 4],
 }
 
 /// One scene object: its placement as rows of 3x4 matrices.
@@ -152,7 +154,7 @@ pub struct BvhInfo {
 const _: () = {
     assert!(size_of::<BvhNode>() == 224);
     assert!(size_of::<TriBlock>() == 320);
-    assert!(size_of::<Frame>() == 144);
+    assert!(size_of::<Frame>() == 160);
     assert!(size_of::<Object>() == 176);
     assert!(size_of::<Material>() == 48);
     assert!(size_of::<Light>() == 80);
@@ -192,7 +194,8 @@ pub fn layouts() -> Vec<StructLayout> {
             size,
             mesh,
             cube,
-            reference
+            reference,
+            carry
         }),
         layout!(Object {
             world_from_object,

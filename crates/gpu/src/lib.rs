@@ -61,12 +61,14 @@ pub const RASTER_WGSL: &str = concat!(
 );
 
 /// The WGSL of the compute passes: `shaders/common.wgsl`,
-/// `shaders/trace.wgsl` (the BVH traversal), `shaders/lmm1.wgsl` and
+/// `shaders/trace.wgsl` (the BVH traversal), `shaders/lmm1.wgsl`,
+/// `shaders/masks.wgsl` (masks by rays, and carried across frames) and
 /// `shaders/rrta.wgsl`.
 pub const LMM1_WGSL: &str = concat!(
     include_str!("../shaders/common.wgsl"),
     include_str!("../shaders/trace.wgsl"),
     include_str!("../shaders/lmm1.wgsl"),
+    include_str!("../shaders/masks.wgsl"),
     include_str!("../shaders/rrta.wgsl")
 );
 
@@ -144,6 +146,13 @@ pub struct GpuSettings {
     /// Time the GPU phases with timestamp queries where the adapter has
     /// them (else, and when false, by the CPU clock around each phase).
     pub timestamps: bool,
+    /// With masks by rays, keep the light mesh from one frame to the next
+    /// (the paper's "Dynamic scenes"): the next frame retraces only the
+    /// bits of moved lights and those whose segments a moved object may
+    /// cross, and fills only the bricks it newly needs. The pixels are
+    /// those of a fresh mesh, bit for bit. (Depth-map masks are always
+    /// refilled.)
+    pub reuse_masks: bool,
 }
 
 impl Default for GpuSettings {
@@ -156,6 +165,7 @@ impl Default for GpuSettings {
             max_pool_bytes: 1 << 30,
             shadow_maps_only: false,
             timestamps: true,
+            reuse_masks: true,
         }
     }
 }
@@ -165,6 +175,15 @@ impl GpuSettings {
     /// masks by rays).
     pub fn traces_rays(&self) -> bool {
         self.method != GpuMethod::Lmm1 || self.masks == Masks::Rays
+    }
+
+    /// Whether frames keep the masks of the last one
+    /// ([`GpuSettings::reuse_masks`] with masks by rays, for LMM1 and LMM).
+    pub fn reuses_masks(&self) -> bool {
+        self.reuse_masks
+            && self.masks == Masks::Rays
+            && !self.method.rays_only()
+            && !self.shadow_maps_only
     }
 
     /// Whether a frame draws depth maps (LMM1 or LMM with the paper's masks).
@@ -254,6 +273,19 @@ pub struct FrameStats {
     /// Triangles drawn into all depth maps after culling objects outside
     /// each face's frustum.
     pub map_triangles: u64,
+    /// Bricks kept from the last frame ([`GpuSettings::reuse_masks`]), of
+    /// [`FrameStats::bricks`]; the others were filled this frame.
+    pub bricks_carried: u32,
+    /// Lights that moved since the last frame, and boxes swept by the
+    /// objects that moved (0 where no mask was kept).
+    pub lights_moved: u32,
+    pub swept_boxes: u32,
+    /// Bits of the kept bricks traced again: one shadow segment each.
+    pub bits_retraced: u32,
+    /// Bytes of BVH records uploaded for this frame: all of them on the
+    /// first frame that traces rays, the top level's where objects moved,
+    /// none where nothing moved.
+    pub bvh_bytes: u64,
 }
 
 /// What the GPU renderer draws differently from the CPU for `scene` with

@@ -10,8 +10,9 @@ use lightmesh_core::geometry::Ray;
 use lightmesh_core::scene::Scene;
 use wgpu::util::DeviceExt;
 
-use crate::bvh::BvhUpload;
+use crate::bvh::{BvhUpload, TopUpload};
 use crate::geometry::{SceneGeometry, object_record};
+use crate::layout;
 use crate::renderer::{map_copy, open_adapter, upload};
 use crate::{GpuError, TRACE_RAYS_WGSL};
 
@@ -72,47 +73,126 @@ pub(crate) fn bvh_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
-/// The traversal's buffers for `up`, bound as [`bvh_layout`].
-pub(crate) fn bvh_group(
+/// The traversal's buffers, bound as [`bvh_layout`], with room for the top
+/// level to be written again in place when objects move
+/// ([`BvhBuffers::write_top`]): the meshes' trees are uploaded once.
+pub(crate) struct BvhBuffers {
+    nodes: wgpu::Buffer,
+    items: wgpu::Buffer,
+    info: wgpu::Buffer,
+    /// Records the node and item buffers hold.
+    node_room: u64,
+    item_room: u64,
+    pub(crate) group: wgpu::BindGroup,
+}
+
+/// A buffer of `room` records of `T`, starting with `data`, that the queue
+/// may write again.
+fn with_room<T: bytemuck::Pod>(
     device: &wgpu::Device,
-    layout: &wgpu::BindGroupLayout,
-    up: &BvhUpload,
-) -> wgpu::BindGroup {
-    let nodes = upload(device, "bvh nodes", bytemuck::cast_slice(&up.nodes));
-    let blocks = upload(device, "bvh blocks", bytemuck::cast_slice(&up.blocks));
-    let instances = upload(device, "bvh instances", bytemuck::cast_slice(&up.instances));
-    let items = upload(device, "bvh top items", bytemuck::cast_slice(&up.top_items));
-    let info = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("bvh info"),
-        contents: bytemuck::bytes_of(&up.info),
-        usage: wgpu::BufferUsages::UNIFORM,
-    });
-    device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("bvh"),
-        layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 8,
-                resource: nodes.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 9,
-                resource: blocks.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 10,
-                resource: instances.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 11,
-                resource: items.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 12,
-                resource: info.as_entire_binding(),
-            },
-        ],
+    label: &str,
+    data: &[T],
+    room: u64,
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    let bytes: &[u8] = bytemuck::cast_slice(data);
+    let size = (room * size_of::<T>() as u64)
+        .max(bytes.len() as u64)
+        .max(16)
+        .next_multiple_of(16);
+    let mut contents = bytes.to_vec();
+    contents.resize(size as usize, 0);
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: &contents,
+        usage: usage | wgpu::BufferUsages::COPY_DST,
     })
+}
+
+impl BvhBuffers {
+    /// The buffers of `up`, with room for a top level twice as large.
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        up: &BvhUpload,
+    ) -> Self {
+        let top_nodes = up.nodes.len() as u64 - up.mesh_nodes as u64;
+        let node_room = up.nodes.len() as u64 + top_nodes.max(8);
+        let item_room = 2 * (up.top_items.len() as u64).max(8);
+        let storage = wgpu::BufferUsages::STORAGE;
+        let nodes = with_room(device, "bvh nodes", &up.nodes, node_room, storage);
+        let items = with_room(device, "bvh top items", &up.top_items, item_room, storage);
+        let info = with_room(
+            device,
+            "bvh info",
+            &[up.info],
+            1,
+            wgpu::BufferUsages::UNIFORM,
+        );
+        let blocks = upload(device, "bvh blocks", bytemuck::cast_slice(&up.blocks));
+        let instances = upload(device, "bvh instances", bytemuck::cast_slice(&up.instances));
+        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("bvh"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 8,
+                    resource: nodes.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 9,
+                    resource: blocks.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 10,
+                    resource: instances.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 11,
+                    resource: items.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 12,
+                    resource: info.as_entire_binding(),
+                },
+            ],
+        });
+        Self {
+            nodes,
+            items,
+            info,
+            node_room,
+            item_room,
+            group,
+        }
+    }
+
+    /// Writes `top` (placed after `mesh_nodes` mesh nodes) over the top
+    /// level; returns the bytes written, or `None` (nothing written) where
+    /// it does not fit the room.
+    pub(crate) fn write_top(
+        &self,
+        queue: &wgpu::Queue,
+        mesh_nodes: u32,
+        top: &TopUpload,
+    ) -> Option<u64> {
+        if mesh_nodes as u64 + top.nodes.len() as u64 > self.node_room
+            || top.items.len() as u64 > self.item_room
+        {
+            return None;
+        }
+        let at = mesh_nodes as u64 * size_of::<layout::BvhNode>() as u64;
+        let nodes: &[u8] = bytemuck::cast_slice(&top.nodes);
+        let items: &[u8] = bytemuck::cast_slice(&top.items);
+        if !nodes.is_empty() {
+            queue.write_buffer(&self.nodes, at, nodes);
+        }
+        if !items.is_empty() {
+            queue.write_buffer(&self.items, 0, items);
+        }
+        queue.write_buffer(&self.info, 0, bytemuck::bytes_of(&top.info));
+        Some((nodes.len() + items.len() + size_of::<layout::BvhInfo>()) as u64)
+    }
 }
 
 impl GpuTracer {
@@ -194,7 +274,7 @@ impl GpuTracer {
                 resource: objects.as_entire_binding(),
             }],
         });
-        let bvh_group = bvh_group(&device, &bvh_bgl, &up);
+        let bvh_group = BvhBuffers::new(&device, &bvh_bgl, &up).group;
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Wgpu(e.to_string()));
         }

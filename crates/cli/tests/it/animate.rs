@@ -684,30 +684,124 @@ fn render_frame_is_animates_frame() {
     );
 }
 
-/// `animate --device gpu`: frames 0 to 3 of `base` (its ball and light
-/// move), with RRTA and with LMM1 by rays; the first and last are the
-/// images `render --frame N --device gpu` writes.
+/// A ball that rolls off the floor's edge: the scene's bounds grow from
+/// frame to frame, while the light mesh covers the whole animation's.
+const LEAVING: &str = r#"
+[camera]
+position = [0, 6, 10]
+look_at = [-2, 0.5, 0]
+width = 40
+height = 30
+
+[materials.white]
+albedo = 0.7
+
+[[objects]]
+type = "quad"
+material = "white"
+size = [8, 8]
+
+[[objects]]
+type = "sphere"
+name = "mover"
+material = "white"
+center = [0, 1, 0]
+radius = 0.6
+
+[[lights]]
+position = [2, 5, 2]
+intensity = 40
+
+[animation]
+fps = 2
+duration = 1
+
+[[animation.tracks]]
+target = "objects.mover.translate"
+times = [0, 1]
+values = [[0, 0, 0], [-7, 0, 0]]
+"#;
+
+/// `render --frame N` draws `animate`'s frame N on the lattice the whole
+/// animation shares, not on one of the frame's own bounds: the same file,
+/// on the CPU and on the GPU, where a moving object widens the bounds.
+#[test]
+fn render_frame_uses_the_animations_lattice() {
+    let dir = TempDir::new("render-frame-lattice");
+    dir.write("leaving.toml", LEAVING);
+    for (name, args) in [
+        ("cpu", &["--method", "lmm1"][..]),
+        ("gpu", &["--device", "gpu", "--gpu-masks", "rays"][..]),
+    ] {
+        let mut all = vec!["animate", "leaving.toml", "-o"];
+        let pattern = format!("{name}/f_#.exr");
+        all.extend([pattern.as_str(), "-q"]);
+        all.extend(args);
+        let o = dir.run(&all);
+        if name == "gpu" && no_gpu_adapter(&o) {
+            return;
+        }
+        ok(&o);
+        for f in ["0", "1"] {
+            let alone = format!("{name}-{f}.exr");
+            let mut all = vec!["render", "leaving.toml", "--frame", f, "-o", &alone, "-q"];
+            all.extend(args);
+            ok(&dir.run(&all));
+            assert!(
+                std::fs::read(dir.path(&format!("{name}/f_{f}.exr"))).unwrap()
+                    == std::fs::read(dir.path(&alone)).unwrap(),
+                "{name}: frame {f} differs between animate and render --frame"
+            );
+        }
+    }
+}
+
+/// `animate --device gpu`: frames 0 to 3 of the test scene (a ball, a light
+/// and the camera move), with RRTA and with LMM1 by rays; the first and last are the
+/// images `render --frame N --device gpu` writes, though LMM1's frames
+/// after the first keep the last frame's masks.
 #[test]
 fn animate_on_the_gpu_renders_each_frame_as_render_does() {
     let dir = TempDir::new("animate-gpu");
+    dir.write("anim.toml", SCENE);
     for (name, args) in [
         ("rrta", &["--method", "rrta"][..]),
         ("lmm1", &["--method", "lmm1", "--gpu-masks", "rays"][..]),
     ] {
         let pattern = format!("{name}/f_#.png");
-        let mut all = vec!["animate", "base", "--device", "gpu", "--frames", "0..3"];
-        all.extend(["--width", "40", "-o", &pattern, "-q"]);
+        let stats = format!("{name}.json");
+        let mut all = vec![
+            "animate",
+            "anim.toml",
+            "--device",
+            "gpu",
+            "--frames",
+            "0..3",
+        ];
+        all.extend(["-o", &pattern, "-q", "--stats", &stats]);
         all.extend(args);
         let o = dir.run(&all);
         if no_gpu_adapter(&o) {
             return;
         }
         ok(&o);
+        let j = dir.json(&stats);
+        let frames = j["frames"].as_array().unwrap();
+        for (k, f) in frames.iter().enumerate() {
+            let reused = f["masks_reused"].as_u64().unwrap();
+            assert_eq!(reused > 0, name == "lmm1" && k > 0, "{name}: {f}");
+        }
+        // The ball and the light moved: some kept bits were traced again.
+        let retraced: u64 = frames
+            .iter()
+            .map(|f| f["bits_retraced"].as_u64().unwrap())
+            .sum();
+        assert_eq!(retraced > 0, name == "lmm1", "{name}");
         for f in [0, 3] {
             let alone = format!("{name}-{f}.png");
-            let mut all = vec!["render", "base", "--device", "gpu", "--frame"];
+            let mut all = vec!["render", "anim.toml", "--device", "gpu", "--frame"];
             let frame = f.to_string();
-            all.extend([frame.as_str(), "--width", "40", "-o", &alone, "-q"]);
+            all.extend([frame.as_str(), "-o", &alone, "-q"]);
             all.extend(args);
             ok(&dir.run(&all));
             let seq = std::fs::read(dir.path(&format!("{name}/f_{f}.png"))).unwrap();

@@ -3,6 +3,7 @@
 pub(crate) use readback::map_copy;
 pub(crate) use resources::upload;
 
+mod carry;
 mod passes;
 mod pipelines;
 mod rays;
@@ -26,9 +27,10 @@ use crate::geometry::Signature;
 use crate::layout;
 use crate::{FrameStats, GpuError, GpuMethod, GpuSettings, GpuTimings, TimingSource};
 
-/// Storage buffers the compute passes bind at once (scene and frame groups).
-const STORAGE_BUFFERS_NEEDED: u32 = 21;
-/// Bytes of the counters buffer: bricks, fallback, overflow, pad.
+/// Storage buffers the compute passes bind at once (scene, frame, BVH and
+/// changes groups).
+const STORAGE_BUFFERS_NEEDED: u32 = 22;
+/// Bytes of the counters buffer: bricks, fallback, overflow, bits retraced.
 const COUNTER_BYTES: u64 = 16;
 /// Most attempts at a frame while the pool grows.
 const MAX_ATTEMPTS: u32 = 4;
@@ -69,6 +71,15 @@ struct Plan {
     traced: bool,
 }
 
+/// The records a frame uploads, and the masks it keeps from the last one.
+struct FrameInput<'a> {
+    levels: &'a [layout::Level],
+    lights: &'a [layout::Light],
+    views: &'a [layout::View],
+    objects: &'a [layout::Object],
+    carry: Option<&'a carry::Changes>,
+}
+
 /// [`Plan::depth`] for `scene`.
 fn chain_depth(scene: &Scene) -> u32 {
     if scene.materials.iter().any(|m| m.kr > 0.0) {
@@ -79,8 +90,10 @@ fn chain_depth(scene: &Scene) -> u32 {
 }
 
 /// The GPU LMM1 renderer: a device with its pipelines and the scene's
-/// geometry. Each [`GpuRenderer::render`] refills the light mesh from
-/// scratch.
+/// geometry. Each [`GpuRenderer::render`] fills the light mesh from scratch,
+/// except with masks by rays and [`GpuSettings::reuse_masks`], where it
+/// keeps the last frame's masks and retraces only the bits that moved
+/// lights and objects may have changed (the same pixels either way).
 pub struct GpuRenderer {
     settings: GpuSettings,
     device: wgpu::Device,
@@ -108,6 +121,9 @@ pub struct GpuRenderer {
     rays: Option<rays::RayScene>,
     /// An empty BVH, bound where a frame traces no ray.
     no_rays: wgpu::BindGroup,
+    /// The masks the last frame left in the pool, where the next may keep
+    /// them.
+    carried: Option<carry::Carried>,
 }
 
 /// The Vulkan adapter the GPU code runs on: the highest-performance one (a
@@ -175,8 +191,12 @@ impl GpuRenderer {
         .map_err(|e| GpuError::Device(e.to_string()))?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipelines = Pipelines::new(&device);
-        let no_rays =
-            crate::tracer::bvh_group(&device, &pipelines.bvh_bgl, &crate::bvh::BvhUpload::empty());
+        let no_rays = crate::tracer::BvhBuffers::new(
+            &device,
+            &pipelines.bvh_bgl,
+            &crate::bvh::BvhUpload::empty(),
+        )
+        .group;
         let geometry = GeometryBuffers::new(&device, scene, &limits);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Wgpu(e.to_string()));
@@ -201,12 +221,22 @@ impl GpuRenderer {
             query_set: None,
             rays: None,
             no_rays,
+            carried: None,
         })
     }
 
     /// The settings it renders with.
     pub fn settings(&self) -> &GpuSettings {
         &self.settings
+    }
+
+    /// Turns [`GpuSettings::reuse_masks`] on or off (off: the next frames
+    /// fill their meshes from scratch, as `animate --from-scratch` asks).
+    pub fn set_reuse_masks(&mut self, on: bool) {
+        self.settings.reuse_masks = on;
+        if !on {
+            self.carried = None;
+        }
     }
 
     /// The adapter in use (name, backend, device type).
@@ -354,26 +384,52 @@ impl GpuRenderer {
         start: Instant,
     ) -> Result<(Film, GpuTimings), GpuError> {
         if self.geometry.geometry.signature != Signature::of(scene) {
+            self.carried = None;
             self.geometry = GeometryBuffers::new(&self.device, scene, &self.limits)?;
             self.rays = None;
         }
         // Rays for RRTA and masks by rays, and for mirrors (LMM1 follows
         // them through the BVH).
-        if self.settings.traces_rays() || chain_depth(scene) > 1 {
-            self.ensure_rays(scene)?;
-        }
+        let bvh_bytes = if self.settings.traces_rays() || chain_depth(scene) > 1 {
+            self.ensure_rays(scene)?
+        } else {
+            0
+        };
         // The paper's LMM1 (the adaptive mesh is not on the GPU yet): its
         // lattice alone, no CPU storage.
         let lattice = Lattice::paper_for_scene(scene)?;
         let (levels, table_entries) = level_records(&lattice);
         let res = self.settings.cube_resolution;
         let (lights, views) = light_views(scene, res, width, height);
+        let objects: Vec<layout::Object> = (0..scene.objects.len())
+            .map(|i| crate::geometry::object_record(scene, i))
+            .collect();
+        // The last frame's masks, where this one may keep them.
+        let mut changes = self
+            .carried
+            .take()
+            .filter(|_| self.settings.reuses_masks())
+            .and_then(|c| c.changes(scene, &levels, &lights, &objects));
+        // Room for the kept bricks and as many new: the pool grows keeping
+        // its bricks (a frame that still runs out starts from scratch).
+        if let Some(c) = &changes {
+            let words = (lights.len() as u32).div_ceil(32).max(1);
+            let want = (2 * c.bricks as u64).min(self.most_bricks(words));
+            self.capacity = self.capacity.max(want as u32);
+        }
         let mut attempts = 0;
         loop {
             attempts += 1;
             let plan = self.plan(scene, width, height, table_entries)?;
-            let (film, mut timings, asked, asked_fallback) =
-                self.draw(scene, &plan, &levels, &lights, &views)?;
+            let carry = changes.take();
+            let frame = FrameInput {
+                levels: &levels,
+                lights: &lights,
+                views: &views,
+                objects: &objects,
+                carry: carry.as_ref(),
+            };
+            let (film, mut timings, asked, asked_fallback) = self.draw(scene, &plan, &frame)?;
             self.last = Some(plan);
             self.last_levels = levels
                 .iter()
@@ -389,9 +445,17 @@ impl GpuRenderer {
             }
             if asked <= plan.capacity && !(fallback_short && attempts < MAX_ATTEMPTS) {
                 timings.stats.attempts = attempts;
+                timings.stats.bvh_bytes = bvh_bytes;
                 timings.total = start.elapsed().as_secs_f64();
+                if self.settings.reuses_masks() {
+                    self.carried = Some(carry::Carried::after(
+                        scene, &levels, &lights, objects, asked,
+                    ));
+                }
                 return Ok((film, timings));
             }
+            // A frame drawn again starts from an empty mesh (the first try
+            // left bricks, or a full pool, in the table).
             let most = self.most_bricks(plan.words);
             if asked as u64 > most || attempts >= MAX_ATTEMPTS {
                 return Err(GpuError::TooLarge(format!(
@@ -415,9 +479,7 @@ impl GpuRenderer {
         &mut self,
         scene: &Scene,
         plan: &Plan,
-        levels: &[layout::Level],
-        lights: &[layout::Light],
-        views: &[layout::View],
+        input: &FrameInput,
     ) -> Result<(Film, GpuTimings, u32, u32), GpuError> {
         self.capacity = plan.capacity;
         self.fallback_capacity = plan.fallback_capacity;
@@ -431,14 +493,24 @@ impl GpuRenderer {
             (1, 1)
         };
         self.ensure_depth_maps(res, batch);
-        let (film_bytes, lists) = self.upload_frame(scene, plan, levels, lights, views);
+        let (film_bytes, lists) = self.upload_frame(scene, plan, input);
+        let views = input.views;
         let bg = self.bind_groups();
         self.ensure_query_set(plan);
         let (device, queue) = (&self.device, &self.queue);
         let mut timer = PassTimer::new(device, queue, &self.query_set, self.timestamps);
         let mut encoder = device.create_command_encoder(&Default::default());
-        encoder.clear_buffer(self.buffers.table.buffer(), 0, None);
-        encoder.clear_buffer(self.buffers.counters.buffer(), 0, None);
+        // The bricks carried from the last frame stay in the table; this
+        // frame's are allocated after them.
+        let kept = input.carry.map_or(0, |c| c.bricks);
+        if input.carry.is_none() {
+            encoder.clear_buffer(self.buffers.table.buffer(), 0, None);
+        }
+        queue.write_buffer(
+            self.buffers.counters.buffer(),
+            0,
+            bytemuck::cast_slice(&[kept, 0, 0, 0]),
+        );
         timer.cut(&mut encoder, Phase::Fill)?;
         if rays {
             // RRTA: every ray through the BVH, in one pass.
@@ -451,7 +523,12 @@ impl GpuRenderer {
                 self.gbuffer_pass(&mut encoder, &mut timer, &bg, &lists, plan, views);
                 timer.cut(&mut encoder, Phase::GBuffer)?;
             }
-            // 2. Steps 1-2 and brick allocation.
+            // 2. The carried bricks' bits that may have changed, traced
+            // again; then steps 1-2 and brick allocation.
+            if let Some(c) = input.carry.filter(|c| c.retraces()) {
+                self.retrace_pass(&mut encoder, &mut timer, &bg, c.bricks);
+                timer.cut(&mut encoder, Phase::Fill)?;
+            }
             self.touch_pass(&mut encoder, &mut timer, &bg, plan);
             timer.cut(&mut encoder, Phase::Fill)?;
             // 3. Per batch: the depth maps, then the fill; or every mask by rays.
@@ -498,6 +575,11 @@ impl GpuRenderer {
                 light_points: bricks as u64 * 64,
                 fallback_points: counters[1].min(plan.fallback_capacity),
                 overflow: counters[2],
+                bricks_carried: kept,
+                lights_moved: input.carry.map_or(0, |c| c.lights_moved),
+                swept_boxes: input.carry.map_or(0, |c| c.boxes),
+                bits_retraced: counters[3],
+                bvh_bytes: 0,
                 batches: if maps { plan.batches } else { 0 },
                 lights_per_batch: if maps { plan.batch } else { 0 },
                 attempts: 0,

@@ -1,5 +1,6 @@
 //! The frame's GPU passes, one function each, in the order `draw` records
-//! them: the G-buffer, touch, per batch the depth maps and the fill, shade.
+//! them: the G-buffer, the retrace of carried masks, touch, per batch the
+//! depth maps and the fill, shade.
 
 use lightmesh_core::scene::Scene;
 
@@ -9,6 +10,10 @@ use super::timing::{PassTimer, Phase};
 use super::{GpuRenderer, Plan};
 use crate::geometry::DrawLists;
 use crate::layout;
+
+/// Workgroups along x of a dispatch over bricks; more go along y
+/// (`DISPATCH_X` in `shaders/lmm1.wgsl`).
+const DISPATCH_X: u32 = 32768;
 
 impl GpuRenderer {
     /// The draws of view `v`: one indirect call where the device draws
@@ -216,7 +221,7 @@ impl GpuRenderer {
     /// The BVH's bind group: the scene's, or an empty one where the frame
     /// traces no ray.
     fn bvh_group(&self) -> &wgpu::BindGroup {
-        self.rays.as_ref().map_or(&self.no_rays, |r| &r.group)
+        self.rays.as_ref().map_or(&self.no_rays, |r| r.group())
     }
 
     /// A compute pass with the scene, frame and BVH bind groups bound: the
@@ -258,6 +263,32 @@ impl GpuRenderer {
                 .get(&self.device, TracedEntry::FillBricks),
         );
         pass.dispatch_workgroups_indirect(self.buffers.args.buffer(), 0);
+    }
+
+    /// 2a (masks carried from the last frame): the `bricks` kept bricks'
+    /// bits that moved lights and objects may have changed, traced again.
+    pub(super) fn retrace_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        timer: &mut PassTimer<'_>,
+        bg: &BindGroups,
+        bricks: u32,
+    ) {
+        let q = timer.begin(Phase::Fill);
+        let mut pass = self.rays_pass(
+            encoder,
+            "retrace",
+            timer.compute_writes(Some(q), Some(q + 1)),
+            bg,
+        );
+        pass.set_bind_group(3, &bg.changes, &[]);
+        pass.set_pipeline(
+            self.pipelines
+                .traced
+                .get(&self.device, TracedEntry::Retrace),
+        );
+        let x = bricks.min(DISPATCH_X);
+        pass.dispatch_workgroups(x, bricks.div_ceil(x), 1);
     }
 
     /// RRTA: camera rays, shadow segments and mirrors through the BVH.

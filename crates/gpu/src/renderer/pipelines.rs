@@ -13,6 +13,8 @@ pub(super) struct Pipelines {
     pub(super) batch_bgl: wgpu::BindGroupLayout,
     pub(super) args_bgl: wgpu::BindGroupLayout,
     pub(super) bvh_bgl: wgpu::BindGroupLayout,
+    /// The retrace pass's changes (`shaders/masks.wgsl`).
+    pub(super) changes_bgl: wgpu::BindGroupLayout,
     pub(super) gbuffer: wgpu::RenderPipeline,
     pub(super) shadow: wgpu::RenderPipeline,
     pub(super) touch: wgpu::ComputePipeline,
@@ -35,6 +37,9 @@ pub(super) enum TracedEntry {
     FillBricks,
     /// RRTA: camera rays, shadow segments and mirrors.
     Rrta,
+    /// The carried bricks' bits that moved lights and objects may have
+    /// changed, traced again (binds the changes as group 3).
+    Retrace,
 }
 
 /// The pipelines that trace rays, each compiled when a frame first needs
@@ -44,7 +49,9 @@ pub(super) enum TracedEntry {
 pub(super) struct Traced {
     module: wgpu::ShaderModule,
     layout: wgpu::PipelineLayout,
-    cells: [std::cell::OnceCell<wgpu::ComputePipeline>; 4],
+    /// `layout` and the changes.
+    retrace_layout: wgpu::PipelineLayout,
+    cells: [std::cell::OnceCell<wgpu::ComputePipeline>; 5],
 }
 
 impl Traced {
@@ -55,11 +62,16 @@ impl Traced {
             TracedEntry::Shade => "shade",
             TracedEntry::FillBricks => "fill_bricks_rays",
             TracedEntry::Rrta => "rrta",
+            TracedEntry::Retrace => "retrace_bricks",
+        };
+        let layout = match entry {
+            TracedEntry::Retrace => &self.retrace_layout,
+            _ => &self.layout,
         };
         self.cells[entry as usize].get_or_init(|| {
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(name),
-                layout: Some(&self.layout),
+                layout: Some(layout),
                 module: &self.module,
                 entry_point: Some(name),
                 compilation_options: Default::default(),
@@ -188,6 +200,20 @@ impl Pipelines {
             bind_group_layouts: &[Some(&scene_bgl), Some(&frame_bgl), Some(&bvh_bgl)],
             immediate_size: 0,
         });
+        let changes_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("changes"),
+            entries: &[storage(1, true, S::COMPUTE)],
+        });
+        let retrace_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("retrace"),
+            bind_group_layouts: &[
+                Some(&scene_bgl),
+                Some(&frame_bgl),
+                Some(&bvh_bgl),
+                Some(&changes_bgl),
+            ],
+            immediate_size: 0,
+        });
         let compute_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("lmm1"),
             bind_group_layouts: &[Some(&scene_bgl), Some(&frame_bgl), Some(&batch_bgl)],
@@ -276,6 +302,7 @@ impl Pipelines {
             traced: Traced {
                 module: lmm1.clone(),
                 layout: rays_layout.clone(),
+                retrace_layout,
                 cells: Default::default(),
             },
             raster_bgl,
@@ -285,6 +312,7 @@ impl Pipelines {
             batch_bgl,
             args_bgl,
             bvh_bgl,
+            changes_bgl,
             gbuffer,
             shadow,
         }

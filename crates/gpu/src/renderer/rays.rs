@@ -1,7 +1,7 @@
-//! The scene's BVH for the passes that trace rays (RRTA): built on the CPU
-//! by `SceneAccel` as the CPU renderer builds it, uploaded once, and on
-//! frames that move objects only the top level rebuilt and the records
-//! uploaded again.
+//! The scene's BVH for the passes that trace rays: built on the CPU by
+//! `SceneAccel` as the CPU renderer builds it, uploaded once; on frames that
+//! move objects only the top level is rebuilt, and written over the old one
+//! in place.
 
 use glam::Affine3A;
 use lightmesh_core::accel::SceneAccel;
@@ -9,8 +9,8 @@ use lightmesh_core::scene::{Scene, Shape};
 
 use super::GpuRenderer;
 use crate::GpuError;
-use crate::bvh::BvhUpload;
-use crate::tracer::bvh_group;
+use crate::bvh::{BvhUpload, TopUpload};
+use crate::tracer::BvhBuffers;
 
 /// What identifies the bottom level: each object's mesh (by address) or
 /// sphere (by its numbers).
@@ -33,18 +33,29 @@ pub(super) struct RayScene {
     accel: SceneAccel,
     shapes: Vec<(usize, [u32; 4])>,
     placements: Vec<Affine3A>,
-    pub(super) group: wgpu::BindGroup,
+    /// Where the top level's nodes start.
+    mesh_nodes: u32,
+    buffers: BvhBuffers,
+}
+
+impl RayScene {
+    pub(super) fn group(&self) -> &wgpu::BindGroup {
+        &self.buffers.group
+    }
 }
 
 impl GpuRenderer {
-    /// The BVH of `scene` on the GPU, built or brought up to date.
-    pub(super) fn ensure_rays(&mut self, scene: &Scene) -> Result<(), GpuError> {
+    /// The BVH of `scene` on the GPU, built or brought up to date: where
+    /// only placements changed, the top level is rebuilt and written over
+    /// the old one in place (the meshes' trees stay); returns the bytes
+    /// uploaded.
+    pub(super) fn ensure_rays(&mut self, scene: &Scene) -> Result<u64, GpuError> {
         let shapes = shapes(scene);
         let placements: Vec<Affine3A> = scene.objects.iter().map(|o| o.world_from_object).collect();
         let accel = match self.rays.take() {
             Some(r) if r.shapes == shapes && r.placements == placements => {
                 self.rays = Some(r);
-                return Ok(());
+                return Ok(0);
             }
             Some(mut r) if r.shapes == shapes => {
                 let moves: Vec<(usize, Affine3A)> = placements
@@ -54,6 +65,12 @@ impl GpuRenderer {
                     .map(|(i, p)| (i, *p))
                     .collect();
                 r.accel.set_transforms(&moves);
+                let top = TopUpload::new(&r.accel, r.mesh_nodes)?;
+                if let Some(bytes) = r.buffers.write_top(&self.queue, r.mesh_nodes, &top) {
+                    r.placements = placements;
+                    self.rays = Some(r);
+                    return Ok(bytes);
+                }
                 r.accel
             }
             _ => SceneAccel::build(scene),
@@ -65,13 +82,14 @@ impl GpuRenderer {
                 .max_storage_buffer_binding_size
                 .min(self.limits.max_buffer_size),
         )?;
-        let group = bvh_group(&self.device, &self.pipelines.bvh_bgl, &up);
+        let buffers = BvhBuffers::new(&self.device, &self.pipelines.bvh_bgl, &up);
         self.rays = Some(RayScene {
             accel,
             shapes,
             placements,
-            group,
+            mesh_nodes: up.mesh_nodes,
+            buffers,
         });
-        Ok(())
+        Ok(up.bytes())
     }
 }

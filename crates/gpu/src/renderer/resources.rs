@@ -7,7 +7,7 @@ use lightmesh_core::scene::Scene;
 use wgpu::util::DeviceExt;
 
 use super::records::v4;
-use super::{COUNTER_BYTES, GpuRenderer, Plan};
+use super::{COUNTER_BYTES, FrameInput, GpuRenderer, Plan};
 use crate::geometry::{self, DrawLists, SceneGeometry};
 use crate::{GpuError, layout};
 
@@ -37,6 +37,24 @@ impl Grow {
                 usage: self.usage,
                 mapped_at_creation: false,
             }));
+        }
+        self.buffer.as_ref().expect("just made")
+    }
+
+    /// [`Grow::get`], a new buffer starting with the old one's bytes.
+    pub(super) fn get_keeping(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        size: u64,
+    ) -> &wgpu::Buffer {
+        let old = self.buffer.take();
+        self.buffer = old.clone();
+        let new = self.get(device, size);
+        if let Some(old) = old.filter(|o| o != new) {
+            let mut copy = device.create_command_encoder(&Default::default());
+            copy.copy_buffer_to_buffer(&old, 0, new, 0, old.size());
+            queue.submit([copy.finish()]);
         }
         self.buffer.as_ref().expect("just made")
     }
@@ -108,6 +126,7 @@ pub(super) struct Buffers {
     pub(super) draws: Grow,
     pub(super) readback: Grow,
     pub(super) query_resolve: Grow,
+    changes: Grow,
 }
 
 fn entries<'a>(buffers: &[&'a wgpu::Buffer]) -> Vec<wgpu::BindGroupEntry<'a>> {
@@ -209,6 +228,7 @@ impl Buffers {
             draws: Grow::new("draws", U::INDIRECT | U::COPY_DST),
             readback: Grow::new("readback", U::MAP_READ | U::COPY_DST),
             query_resolve: Grow::new("timestamps", U::QUERY_RESOLVE | U::COPY_SRC),
+            changes: Grow::new("changes", st),
         }
     }
 }
@@ -221,6 +241,8 @@ pub(super) struct BindGroups {
     pub(super) frame: wgpu::BindGroup,
     pub(super) args: wgpu::BindGroup,
     pub(super) batch: wgpu::BindGroup,
+    /// The retrace pass's changes (group 3).
+    pub(super) changes: wgpu::BindGroup,
 }
 
 impl BindGroups {
@@ -320,10 +342,15 @@ impl GpuRenderer {
         &mut self,
         scene: &Scene,
         plan: &Plan,
-        levels: &[layout::Level],
-        lights: &[layout::Light],
-        views: &[layout::View],
+        input: &FrameInput,
     ) -> (u64, DrawLists) {
+        let FrameInput {
+            levels,
+            lights,
+            views,
+            objects,
+            carry,
+        } = *input;
         let res = self.settings.cube_resolution;
         let (device, queue) = (&self.device, &self.queue);
         let b = &mut self.buffers;
@@ -366,14 +393,17 @@ impl GpuRenderer {
                 }
                 _ => [0; 4],
             },
+            carry: carry.map_or([0; 4], |c| [c.bricks, c.boxes, 0, 0]),
         };
-        let objects: Vec<layout::Object> = (0..scene.objects.len())
-            .map(|i| geometry::object_record(scene, i))
-            .collect();
         let materials = geometry::material_records(scene, &self.geometry.geometry);
         b.frame.write(device, queue, bytemuck::bytes_of(&frame));
         b.objects
-            .write(device, queue, bytemuck::cast_slice(&objects));
+            .write(device, queue, bytemuck::cast_slice(objects));
+        b.changes.write(
+            device,
+            queue,
+            bytemuck::cast_slice(carry.map_or(&[0u32][..], |c| &c.data)),
+        );
         b.materials
             .write(device, queue, bytemuck::cast_slice(&materials));
         b.lights.write(device, queue, bytemuck::cast_slice(lights));
@@ -402,9 +432,18 @@ impl GpuRenderer {
         b.batches.write(device, queue, &batches);
         let pixels = plan.width as u64 * plan.height as u64;
         b.table.get(device, plan.table_entries * 4);
-        b.pool
-            .get(device, plan.capacity as u64 * 64 * plan.words as u64 * 4);
-        b.brick_info.get(device, plan.capacity as u64 * 16);
+        let (pool_bytes, info_bytes) = (
+            plan.capacity as u64 * 64 * plan.words as u64 * 4,
+            plan.capacity as u64 * 16,
+        );
+        if carry.is_some() {
+            // The kept bricks stay where the table says they are.
+            b.pool.get_keeping(device, queue, pool_bytes);
+            b.brick_info.get_keeping(device, queue, info_bytes);
+        } else {
+            b.pool.get(device, pool_bytes);
+            b.brick_info.get(device, info_bytes);
+        }
         b.counters.get(device, COUNTER_BYTES);
         b.args.get(device, 32);
         b.fb_slot.get(device, pixels * plan.depth as u64 * 4);
@@ -518,7 +557,16 @@ impl GpuRenderer {
                 },
             ],
         });
+        let changes_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("changes"),
+            layout: &p.changes_bgl,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 1,
+                resource: b.changes.buffer().as_entire_binding(),
+            }],
+        });
         BindGroups {
+            changes: changes_bg,
             raster: raster_bg,
             view: view_bg,
             scene: scene_bg,

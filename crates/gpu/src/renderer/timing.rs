@@ -31,8 +31,8 @@ impl GpuRenderer {
     /// A query set large enough for `plan`'s passes, where timestamps are on.
     pub(super) fn ensure_query_set(&mut self, plan: &Plan) {
         let device = &self.device;
-        // Timestamps: G-buffer, touch, per batch (maps, fill), shade.
-        let queries = 2 * (3 + 2 * plan.batches);
+        // Timestamps: G-buffer, retrace, touch, per batch (maps, fill), shade.
+        let queries = 2 * (4 + 2 * plan.batches);
         if self.timestamps && self.query_set.as_ref().is_none_or(|(n, _)| *n < queries) {
             self.query_set = Some((
                 queries,

@@ -4,6 +4,7 @@
 
 mod common;
 
+mod carry;
 mod frames;
 mod images;
 mod masks;

@@ -30,6 +30,8 @@ fn every_shader_parses_and_validates() {
                 "fill_bricks",
                 "fill_fallback",
                 "shade",
+                "fill_bricks_rays",
+                "retrace_bricks",
             ][..],
         ),
         (
