@@ -66,6 +66,10 @@ pub struct Document {
     path: Option<PathBuf>,
     /// What was opened (a path or a built-in's name), for titles.
     origin: String,
+    /// The native text it was opened from or last saved as: a save lays
+    /// the description over it, keeping comments and formatting
+    /// (`merge::over`). `None` for other formats and most built-ins.
+    source: Option<String>,
 }
 
 fn vec3(v: [f64; 3]) -> Vec3 {
@@ -140,6 +144,7 @@ impl Document {
         let ext = path
             .extension()
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        let mut source = None;
         let desc = match ext.as_deref() {
             Some("toml") => {
                 let bytes = lightmesh_scene::read_bytes(path)?;
@@ -160,11 +165,13 @@ impl Document {
                     Some(&base),
                     &LoadOptions::default(),
                 )?;
-                toml::from_str::<SceneFile>(&text).map_err(|e| SceneError::Parse {
+                let desc = toml::from_str::<SceneFile>(&text).map_err(|e| SceneError::Parse {
                     file: file.clone(),
                     location: None,
                     message: e.message().to_string(),
-                })?
+                })?;
+                source = Some(text);
+                desc
             }
             Some("json") => describe::scene_file(&lightmesh_scene::load_reference_json(path)?)?,
             Some("gltf" | "glb" | "obj") => {
@@ -182,6 +189,7 @@ impl Document {
             base,
             path: Some(path.to_path_buf()).filter(|_| ext.as_deref() == Some("toml")),
             origin: file,
+            source,
         })
     }
 
@@ -210,6 +218,7 @@ impl Document {
             base: PathBuf::from("."),
             path: None,
             origin: name.to_string(),
+            source: (name == "base").then(|| BASE_TOML.to_string()),
         })
     }
 
@@ -220,6 +229,7 @@ impl Document {
             base: base.to_path_buf(),
             path: None,
             origin: "untitled".into(),
+            source: None,
         }
     }
 
@@ -302,7 +312,13 @@ impl Document {
                 }
             }
         }
-        let text = moved.to_toml()?;
+        // Over the text it came from, comments and all, where there is one.
+        let fresh = moved.to_toml()?;
+        let text = self
+            .source
+            .as_deref()
+            .and_then(|old| crate::merge::over(old, &fresh))
+            .unwrap_or(fresh);
         let name = path
             .file_name()
             .ok_or_else(|| io(path, std::io::ErrorKind::InvalidInput.into()))?;
@@ -320,6 +336,7 @@ impl Document {
         written?;
         moved.base = folder;
         moved.path = Some(path.to_path_buf());
+        moved.source = Some(text);
         *self = moved;
         Ok(())
     }

@@ -43,6 +43,7 @@ mod describe;
 pub mod document;
 mod error;
 pub mod keys;
+mod merge;
 pub mod pick;
 pub mod probe;
 pub mod progressive;

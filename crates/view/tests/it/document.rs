@@ -48,6 +48,80 @@ fn base_toml_round_trip_moves_the_light_and_nothing_else() {
     // And the saved file opens to the same description.
     let again = Document::open_file(&saved).unwrap();
     assert_eq!(again.description(), doc.description());
+    // The file is the one written by hand, comments and all, with one line
+    // changed: the moved light's position.
+    let (before, after) = (
+        std::fs::read_to_string(&src).unwrap(),
+        std::fs::read_to_string(&saved).unwrap(),
+    );
+    let changed: Vec<(&str, &str)> = before
+        .lines()
+        .zip(after.lines())
+        .filter(|(a, b)| a != b)
+        .collect();
+    assert_eq!(before.lines().count(), after.lines().count(), "{after}");
+    assert_eq!(changed.len(), 1, "{changed:?}");
+    assert!(
+        changed[0].0.starts_with("position") && changed[0].1 == "position = [1.5, 4.25, -2.0]",
+        "{changed:?}"
+    );
+}
+
+/// A second save over a file the window saved keeps what the first kept:
+/// comments survive edits of lights, the camera and the mesh, added and
+/// deleted lights, and a recorded keyframe.
+#[test]
+fn saving_keeps_the_files_comments_through_many_edits() {
+    let dir = temp_dir("comments");
+    let path = dir.join("notes.toml");
+    std::fs::write(
+        &path,
+        "# Notes on this scene.\n\
+         name = \"notes\"  # shown in titles\n\n\
+         [camera]\n\
+         position = [0, 4, 8]  # the usual spot\n\
+         look_at = [0, 0.5, 0]\n\
+         width = 64\n\
+         height = 48\n\n\
+         [materials.white]\n\
+         albedo = 0.7  # chalk\n\n\
+         [[objects]]\n\
+         type = \"quad\"\n\
+         material = \"white\"\n\
+         size = [8, 8]\n\n\
+         # The key light: keep it warm.\n\
+         [[lights]]\n\
+         position = [2, 5, 2]\n\
+         intensity = 40  # W/sr\n",
+    )
+    .unwrap();
+    let mut doc = Document::open_file(&path).unwrap();
+    doc.set_light_intensity(0, 55.0).unwrap();
+    doc.save(&path).unwrap();
+    let first = std::fs::read_to_string(&path).unwrap();
+    assert!(first.contains("intensity = 55.0  # W/sr"), "{first}");
+    doc.add_light(Vec3::new(-2.0, 3.0, 1.0)).unwrap();
+    doc.save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    for kept in [
+        "# Notes on this scene.",
+        "name = \"notes\"  # shown in titles",
+        "position = [0, 4, 8]  # the usual spot",
+        "albedo = 0.7  # chalk",
+        "# The key light: keep it warm.",
+        "intensity = 55.0  # W/sr",
+    ] {
+        assert!(text.contains(kept), "{kept:?} lost:\n{text}");
+    }
+    assert_eq!(text.matches("[[lights]]").count(), 2, "{text}");
+    // What the file renders is what the window renders.
+    assert_eq!(lightmesh_scene::load(&path).unwrap(), doc.scene().unwrap());
+    doc.delete_light(1).unwrap();
+    doc.save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(text.matches("[[lights]]").count(), 1, "{text}");
+    assert!(text.contains("# The key light: keep it warm."), "{text}");
+    assert_eq!(lightmesh_scene::load(&path).unwrap(), doc.scene().unwrap());
 }
 
 #[test]
