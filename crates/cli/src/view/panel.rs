@@ -383,8 +383,100 @@ fn mesh(ui: &mut egui::Ui, model: &mut Model) {
     let regions = model.scene.light_mesh.regions.len();
     ui.checkbox(&mut model.regions, format!("Regions ({regions})"))
         .on_hover_text("The light mesh's boxes: the outer level's (if the scene sets one) and each region's, with its step");
+    regions_editor(ui, model);
     ui.checkbox(&mut model.heat, "Candidates per pixel")
         .on_hover_text("A heat map of m, the light points steps 1-2 choose at each pixel");
+}
+
+/// The `[[light_mesh.regions]]`: each box's corners, step and kI, a button
+/// to remove it, and one to add a box around the selected light (else the
+/// view's target).
+fn regions_editor(ui: &mut egui::Ui, model: &mut Model) {
+    let Some(m) = model.doc.light_mesh() else {
+        add_region_button(ui, model);
+        return;
+    };
+    let regions: Vec<_> = m.regions.iter().map(|r| r.get_ref().clone()).collect();
+    let size = model.view.scene_size() as f64;
+    for (i, r) in regions.iter().enumerate() {
+        let title = r.name.clone().unwrap_or_else(|| format!("region {i}"));
+        egui::CollapsingHeader::new(title)
+            .id_salt(("region", i))
+            .show(ui, |ui| {
+                let (mut min, mut max) = (*r.min.get_ref(), *r.max.get_ref());
+                let mut moved = false;
+                egui::Grid::new(("region grid", i))
+                    .num_columns(2)
+                    .spacing([8.0, 6.0])
+                    .show(ui, |ui| {
+                        for (label, v) in [("min", &mut min), ("max", &mut max)] {
+                            ui.label(label);
+                            ui.horizontal(|ui| {
+                                for c in v.iter_mut() {
+                                    moved |= ui
+                                        .add(DragValue::new(c).speed(size * 1e-3).max_decimals(3))
+                                        .changed();
+                                }
+                            });
+                            ui.end_row();
+                        }
+                        let step = r.step.as_ref().map(|s| *s.get_ref());
+                        if let Some(v) = optional(ui, "step h", step, size / 128.0, size * 1e-4) {
+                            model.edit("region step", |d| d.set_region_step(i, v));
+                        }
+                        let k = r.k.as_ref().map(|s| *s.get_ref());
+                        if let Some(v) = optional(ui, "kI", k, 2.0, 0.05) {
+                            model.edit("region kI", |d| d.set_region_k(i, v));
+                        }
+                    });
+                if moved {
+                    let (lo, hi) = (vec3(min), vec3(max));
+                    model.edit("region bounds", |d| d.set_region_bounds(i, lo, hi));
+                }
+                if ui.button("Remove region").clicked() {
+                    model.edit("remove region", |d| d.remove_region(i));
+                }
+            });
+    }
+    add_region_button(ui, model);
+}
+
+fn vec3(v: [f64; 3]) -> Vec3 {
+    Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32)
+}
+
+fn add_region_button(ui: &mut egui::Ui, model: &mut Model) {
+    if ui
+        .button("Add region")
+        .on_hover_text(
+            "A box of finer light points (half the outer step), as wide as a typical object, \
+             around the selected light, else the view's target",
+        )
+        .clicked()
+    {
+        let centre = model
+            .selected
+            .and_then(|i| model.doc.lights().get(i).and_then(|l| l.position))
+            .unwrap_or_else(|| model.view.target());
+        // As wide as a typical object (the median object's diagonal).
+        let half = Vec3::splat(
+            lightmesh_core::lightmesh::typical_object_size(&model.scene)
+                .unwrap_or(model.view.scene_size() / 8.0),
+        );
+        // The outer level's step as the renderer resolves it (the step,
+        // else the penumbra's, else the scene's default).
+        let resolved = lightmesh_core::lightmesh::resolved_settings(&model.scene);
+        let k = resolved.k.unwrap_or(lightmesh_core::lightmesh::DEFAULT_K);
+        let outer = resolved.step.or(resolved.penumbra.map(|w| w / (2.0 * k)));
+        model.edit("add region", |d| {
+            let i = d.add_region(None, centre - half, centre + half)?;
+            match outer {
+                Some(h) => d.set_region_step(i, Some(h as f64 / 2.0)),
+                None => Ok(()),
+            }
+        });
+        model.regions = true;
+    }
 }
 
 fn time(ui: &mut egui::Ui, model: &mut Model) {
