@@ -318,6 +318,11 @@ impl App {
             coarse_only: self.overlay.controls.dragging_light().is_some() || m.playing,
             gpu: self.renders_on_gpu(),
             gpu_fallback: self.args.device == "auto",
+            gpu_masks: if self.args.gpu_masks == "rays" {
+                lightmesh_gpu::Masks::Rays
+            } else {
+                lightmesh_gpu::Masks::DepthMaps
+            },
         });
     }
 

@@ -46,11 +46,16 @@ pub(crate) struct ViewArgs {
     #[arg(long, default_value_t = 16)]
     pub(crate) spp: u32,
     /// Who renders the image: gpu (the GPU renderer, `render --device gpu`: one sample per
-    /// pixel, the light mesh refilled every frame), cpu (the CPU renderer, progressive), or
+    /// pixel), cpu (the CPU renderer, progressive), or
     /// auto: the GPU where the window's adapter is a real GPU, the CPU where it is a CPU
     /// device such as Mesa's lavapipe (there the CPU renderer is far faster).
     #[arg(long, default_value = "auto", value_parser = ["auto", "cpu", "gpu"])]
     pub(crate) device: String,
+    /// The GPU renderer's masks (LMM1, LMM): depth-maps (the paper's cube maps, filled
+    /// every frame) or rays (shadow segments, the CPU's masks bit for bit, kept from frame
+    /// to frame: dragging one light retraces that light's bits alone).
+    #[arg(long, default_value = "depth-maps", value_parser = ["depth-maps", "rays"])]
+    pub(crate) gpu_masks: String,
     /// Worker threads of the renderer (default: all cores but one, left to the window).
     #[arg(long)]
     pub(crate) threads: Option<usize>,

@@ -365,10 +365,15 @@ fn stats(
         if model.method.uses_mesh() {
             lines.push((
                 format!(
-                    "Npix {}  N_LM {}  mesh {}",
+                    "Npix {}  N_LM {}  mesh {}{}",
                     count(st.npix),
                     count(st.n_lm),
-                    st.mesh
+                    st.mesh,
+                    if st.mesh == "kept" && !st.phases.is_empty() {
+                        format!(" ({} bits retraced)", count(st.bits_retraced))
+                    } else {
+                        String::new()
+                    }
                 ),
                 Color32::from_gray(210),
             ));

@@ -44,6 +44,9 @@ pub(crate) struct Job {
     /// Where the GPU renderer cannot be made, render on the CPU instead
     /// (`--device auto`) rather than show the error.
     pub gpu_fallback: bool,
+    /// The GPU renderer's masks (`--gpu-masks`): by rays they are kept from
+    /// frame to frame.
+    pub gpu_masks: lightmesh_gpu::Masks,
 }
 
 /// Statistics of the image shown.
@@ -60,8 +63,11 @@ pub(crate) struct RenderStats {
     /// Light points with computed masks in the mesh (N_LM).
     pub n_lm: u64,
     /// How the light mesh came: "kept", "next frame", "built", "refilled"
-    /// (the GPU's, every frame) or "none".
+    /// (the GPU's by depth maps, every frame) or "none".
     pub mesh: &'static str,
+    /// The GPU's kept masks: bits traced again this frame (a moved light's,
+    /// and those a moved object may have changed).
+    pub bits_retraced: u64,
     /// Who rendered the image: "CPU renderer", or the GPU renderer and its
     /// adapter.
     pub renderer: String,
@@ -309,6 +315,7 @@ fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) -> bool {
         None => {
             let settings = lightmesh_gpu::GpuSettings {
                 method: crate::args::gpu_method(job.method),
+                masks: job.gpu_masks,
                 ..Default::default()
             };
             match lightmesh_gpu::GpuRenderer::new(&scene, settings) {
@@ -342,6 +349,10 @@ fn run_gpu_job(job: &Job, cache: &mut Cache, publish: &dyn Fn(Shown)) -> bool {
         Ok((film, t)) => {
             stats.stage_seconds = t.total;
             stats.n_lm = t.stats.light_points;
+            if t.stats.bricks_carried > 0 {
+                stats.mesh = "kept";
+                stats.bits_retraced = u64::from(t.stats.bits_retraced);
+            }
             stats.phases = vec![
                 ("gbuffer", t.gbuffer),
                 ("maps", t.cube_maps),

@@ -415,51 +415,61 @@ fn the_gpu_renderer_draws_the_window_as_render_on_the_gpu_does() {
     }
     let dir = TempDir::new("view-gpu");
     let (w, h) = ("64", "48");
-    let args = [
-        "base",
-        "--size",
-        SIZE,
-        "--width",
-        w,
-        "--height",
-        h,
-        "--method",
-        "lmm1",
-        "--device",
-        "gpu",
-        "--screenshot",
-        "window.png",
-        "--after-frames",
-        "2",
-    ];
-    let (child, _rx) = spawn_view(&dir, &args);
-    let (ok, err) = finish(child, 120);
-    assert!(
-        ok && dir.path("window.png").is_file(),
-        "the window failed: {err}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
-    let o = dir.run(&[
-        "render",
-        "base",
-        "--device",
-        "gpu",
-        "--method",
-        "lmm1",
-        "--width",
-        w,
-        "--height",
-        h,
-        "-o",
-        "render.png",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let f = flip(&dir.path("render.png"), &dir.path("window.png"));
-    eprintln!("FLIP window on the GPU vs render --device gpu: {f:.5}");
-    assert!(
-        f < MAX_FLIP_SAVED,
-        "the window's GPU image is not render --device gpu's: FLIP {f}"
-    );
+    // Depth-map masks are filled each frame; masks by rays are kept from
+    // the first frame to the ones the screenshot waits for.
+    for masks in ["depth-maps", "rays"] {
+        let shot = format!("window-{masks}.png");
+        let args = [
+            "base",
+            "--size",
+            SIZE,
+            "--width",
+            w,
+            "--height",
+            h,
+            "--method",
+            "lmm1",
+            "--device",
+            "gpu",
+            "--gpu-masks",
+            masks,
+            "--screenshot",
+            &shot,
+            "--after-frames",
+            "2",
+        ];
+        let (child, _rx) = spawn_view(&dir, &args);
+        let (ok, err) = finish(child, 120);
+        assert!(
+            ok && dir.path(&shot).is_file(),
+            "{masks}: the window failed: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        let render = format!("render-{masks}.png");
+        let o = dir.run(&[
+            "render",
+            "base",
+            "--device",
+            "gpu",
+            "--method",
+            "lmm1",
+            "--gpu-masks",
+            masks,
+            "--width",
+            w,
+            "--height",
+            h,
+            "-o",
+            &render,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let f = flip(&dir.path(&render), &dir.path(&shot));
+        eprintln!("FLIP window on the GPU ({masks}) vs render --device gpu: {f:.5}");
+        assert!(
+            f < MAX_FLIP_SAVED,
+            "{masks}: the window's GPU image is not render --device gpu's: FLIP {f}"
+        );
+    }
 }
 
 /// Bad input to `view` is refused before any window opens, with exit code
@@ -479,6 +489,7 @@ fn a_missing_scene_and_bad_flags_are_refused_before_any_window() {
     for (args, flag) in [
         (&["--final-output", "final.bmp"][..], "--final-output"),
         (&["--device", "tpu"], "--device"),
+        (&["--gpu-masks", "stencil"], "--gpu-masks"),
         (&["--spp", "0"], "--spp"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_lightmesh"))
