@@ -1,6 +1,11 @@
 //! Geometric properties under proptest (pbrt's `Watertight` and `Reintersect`):
 //! closed meshes are never missed from inside, and rays spawned from a hit
 //! do not hit the surface they leave.
+//!
+//! The cases come from a fixed seed, the same every run (a CI run cannot
+//! fail on a case the last one never drew); `LIGHTMESH_PROPTEST_SEED=random`
+//! draws fresh ones (the seed is printed), `LIGHTMESH_PROPTEST_SEED=N` those
+//! of seed N.
 
 use crate::common;
 
@@ -13,6 +18,29 @@ use lightmesh_core::glam::{DVec3, Quat};
 use lightmesh_core::integrator::Whitted;
 use lightmesh_core::prelude::*;
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
+
+/// `cases` cases from the seed `LIGHTMESH_PROPTEST_SEED` names (the module's
+/// doc); failures are not persisted to files.
+fn config(cases: u32) -> ProptestConfig {
+    let seed = match std::env::var("LIGHTMESH_PROPTEST_SEED").as_deref() {
+        Err(_) => 1,
+        Ok("random") => {
+            use std::hash::{BuildHasher, RandomState};
+            RandomState::new().hash_one(std::process::id())
+        }
+        Ok(n) => n
+            .parse()
+            .expect("LIGHTMESH_PROPTEST_SEED is unset, random, or an integer"),
+    };
+    eprintln!("LIGHTMESH_PROPTEST_SEED={seed}");
+    ProptestConfig {
+        cases,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
 
 fn unit() -> impl Strategy<Value = Vec3> {
     (-1.0f32..1.0, 0.0f32..TAU).prop_map(|(z, phi)| {
@@ -64,7 +92,7 @@ fn aim() -> impl Strategy<Value = Aim> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(128))]
+    #![proptest_config(config(128))]
 
     #[test]
     fn closed_meshes_are_never_missed_from_inside(
@@ -194,7 +222,7 @@ fn sphere_roots(scene: &Scene, ray: &Ray) -> Option<(f64, f64)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(config(512))]
 
     #[test]
     fn spawned_rays_do_not_rehit_a_triangle(
