@@ -11,7 +11,7 @@
 //! arrays of tables are paired by position (a light deleted from the middle
 //! moves the comments of the ones after it up by one).
 
-use toml_edit::{ArrayOfTables, DocumentMut, InlineTable, Item, Table, Value};
+use toml_edit::{ArrayOfTables, DocumentMut, Item, TableLike, Value};
 
 /// `new` (the description as the serializer writes it) laid over `old`
 /// (the file as it was); `None` where `old` is not TOML that `toml_edit`
@@ -81,7 +81,8 @@ fn same_item(a: &Item, b: &Item) -> bool {
     }
 }
 
-fn merge_table(old: &mut Table, new: &Table) {
+/// Lays table `new` over `old` (a table or an inline table) key by key.
+fn merge_table(old: &mut dyn TableLike, new: &dyn TableLike) {
     let gone: Vec<String> = old
         .iter()
         .map(|(k, _)| k.to_string())
@@ -113,31 +114,12 @@ fn merge_tables(old: &mut ArrayOfTables, new: &ArrayOfTables) {
     }
 }
 
-fn merge_inline(old: &mut InlineTable, new: &InlineTable) {
-    let gone: Vec<String> = old
-        .iter()
-        .map(|(k, _)| k.to_string())
-        .filter(|k| !new.contains_key(k))
-        .collect();
-    for k in gone {
-        old.remove(&k);
-    }
-    for (k, v) in new.iter() {
-        match old.get_mut(k) {
-            Some(o) => merge_value(o, v),
-            None => {
-                old.insert(k, v.clone());
-            }
-        }
-    }
-}
-
 fn merge_value(old: &mut Value, new: &Value) {
     if same_value(old, new) {
         return;
     }
     if let (Value::InlineTable(a), Value::InlineTable(b)) = (&mut *old, new) {
-        merge_inline(a, b);
+        merge_table(a, b);
         return;
     }
     // Replaced, with the old one's surroundings (the comment after it).
