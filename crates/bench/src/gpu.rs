@@ -230,6 +230,8 @@ pub fn animate(name: &str, width: u32, height: u32, frames: u32, method: &str) {
     let settings = GpuSettings {
         method,
         masks,
+        // Phases by the CPU clock (see `drag`).
+        timestamps: false,
         ..Default::default()
     };
     let open = |s: GpuSettings| {
@@ -248,7 +250,7 @@ pub fn animate(name: &str, width: u32, height: u32, frames: u32, method: &str) {
         "{name} animated, {width}x{height}, {} lights, {method:?} with masks by rays, frames 0..{}; \
          adapter {} ({:?}); reused = the light mesh kept from frame to frame, scratch = filled \
          each frame (same frames, interleaved); ms = the whole frame (upload, passes, readback); \
-         phases by {}\n",
+         phases by {} (each submitted alone)\n",
         base.lights.len(),
         frames.max(1) - 1,
         a.name,
@@ -305,5 +307,100 @@ pub fn animate(name: &str, width: u32, height: u32, frames: u32, method: &str) {
             sum_s / (frames - 1) as f64 * 1e3,
             sum_s / sum_r
         );
+    }
+}
+
+/// `lightmesh-bench gpu-drag`: light 0 of `name` (with `lights` lights, as
+/// `gpu` places them) moved a little each frame, as a designer drags it,
+/// by three renderers side by side: depth-map masks (refilled each frame),
+/// masks by rays refilled, and masks by rays kept (only the dragged light's
+/// bits retraced).
+pub fn drag(name: &str, lights: usize, width: u32, height: u32, frames: u32) {
+    let mut scene = with_lights(name, lights);
+    scene.camera.width = width;
+    scene.camera.height = height;
+    let kinds = [
+        ("depth maps", Masks::DepthMaps, false),
+        ("rays, refilled", Masks::Rays, false),
+        ("rays, kept", Masks::Rays, true),
+    ];
+    let mut gpus: Vec<GpuRenderer> = kinds
+        .iter()
+        .map(|&(_, masks, reuse_masks)| {
+            let settings = GpuSettings {
+                masks,
+                reuse_masks,
+                // Phases by the CPU clock, each submitted alone: lavapipe's
+                // timestamps put most of a kept frame's work in no phase.
+                timestamps: false,
+                ..Default::default()
+            };
+            GpuRenderer::new(&scene, settings).unwrap_or_else(|e| {
+                eprintln!("lightmesh-bench gpu-drag: {e}");
+                std::process::exit(1);
+            })
+        })
+        .collect();
+    let a = gpus[0].adapter();
+    println!(
+        "{name}, {} lights, {width}x{height}, LMM1, light 0 dragged 1 cm a frame, frames 0..{}; \
+         adapter {} ({:?}); ms = the whole frame, fill = depth maps or segments and touch, by the \
+         CPU clock (each phase submitted alone); frame 0 compiles the pipelines\n",
+        scene.lights.len(),
+        frames.max(1) - 1,
+        a.name,
+        a.device_type
+    );
+    println!(
+        "| frame | {} | bits retraced (kept) | same pixels (rays) |",
+        {
+            let names: Vec<String> = kinds
+                .iter()
+                .map(|(k, _, _)| format!("{k} ms | {k} fill ms"))
+                .collect();
+            names.join(" | ")
+        }
+    );
+    println!("|---|{}---|---|", "---|---|".repeat(kinds.len()));
+    let mut sums = vec![0.0; kinds.len()];
+    for f in 0..frames.max(1) {
+        scene.lights[0].position.x += 0.01;
+        let mut cells = Vec::new();
+        let mut films = Vec::new();
+        let mut retraced = 0;
+        for (k, gpu) in gpus.iter_mut().enumerate() {
+            let (film, t) = gpu.render(&scene).unwrap_or_else(|e| {
+                eprintln!("lightmesh-bench gpu-drag: frame {f}: {e}");
+                std::process::exit(1);
+            });
+            if f > 0 {
+                sums[k] += t.total;
+            }
+            cells.push(format!(
+                "{:.1} | {:.1}",
+                t.total * 1e3,
+                (t.fill + t.cube_maps) * 1e3
+            ));
+            retraced = t.stats.bits_retraced;
+            films.push(film);
+        }
+        println!(
+            "| {f} | {} | {retraced} | {} |",
+            cells.join(" | "),
+            if films[1] == films[2] {
+                "yes"
+            } else {
+                "**NO**"
+            }
+        );
+    }
+    if frames > 1 {
+        let n = (frames - 1) as f64;
+        let means: Vec<String> = kinds
+            .iter()
+            .zip(&sums)
+            .map(|((k, _, _), s)| format!("{k} {:.1} ms", s / n * 1e3))
+            .collect();
+        println!("\nframes 1..{}: {}", frames - 1, means.join(", "));
     }
 }

@@ -144,6 +144,21 @@ enum Cmd {
         #[arg(long, default_value = "lmm1-rays")]
         method: String,
     },
+    /// A light dragged on the GPU: depth-map masks, masks by rays refilled, and masks by
+    /// rays kept from frame to frame (the dragged light's bits retraced), side by side.
+    GpuDrag {
+        /// A built-in scene (`street` gets that many street lamps, others a ring).
+        #[arg(long, default_value = "many")]
+        scene: String,
+        #[arg(long, default_value_t = 32)]
+        lights: usize,
+        #[arg(long, default_value_t = 1920)]
+        width: u32,
+        #[arg(long, default_value_t = 1080)]
+        height: u32,
+        #[arg(long, default_value_t = 6)]
+        frames: u32,
+    },
     /// LMM1 on the GPU: per-phase times and frames per second, the mesh refilled every frame.
     Gpu {
         /// Built-in scenes, comma-separated.
@@ -210,6 +225,13 @@ fn main() {
             cube,
             frames,
         } => gpu::run(&scenes, &methods, &lights, &sizes, cube, frames),
+        Cmd::GpuDrag {
+            scene,
+            lights,
+            width,
+            height,
+            frames,
+        } => gpu::drag(&scene, lights, width, height, frames),
         Cmd::GpuAnimate {
             scene,
             width,

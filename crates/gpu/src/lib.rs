@@ -144,7 +144,8 @@ pub struct GpuSettings {
     /// LMM1: sharp shadows, no light mesh (for tests of the bias policy).
     pub shadow_maps_only: bool,
     /// Time the GPU phases with timestamp queries where the adapter has
-    /// them (else, and when false, by the CPU clock around each phase).
+    /// them and is a GPU (else, and when false, by the CPU clock around
+    /// each phase: on lavapipe, a CPU device, the timestamps are wrong).
     pub timestamps: bool,
     /// With masks by rays, keep the light mesh from one frame to the next
     /// (the paper's "Dynamic scenes"): the next frame retraces only the

@@ -166,8 +166,12 @@ impl GpuRenderer {
                 settings.cube_resolution, limits.max_texture_dimension_2d
             )));
         }
-        let timestamps =
-            settings.timestamps && adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        // Not on a CPU device: lavapipe's timestamps put most of a frame's
+        // work in no phase after the first frame (a 1.4 s frame whose
+        // phases sum to 1 ms); the CPU clock around each phase is right.
+        let timestamps = settings.timestamps
+            && adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY)
+            && info.device_type != wgpu::DeviceType::Cpu;
         let multi_draw = adapter
             .features()
             .contains(wgpu::Features::INDIRECT_FIRST_INSTANCE)
