@@ -110,15 +110,30 @@ fn with_room<T: bytemuck::Pod>(
 }
 
 impl BvhBuffers {
-    /// The buffers of `up`, with room for a top level twice as large.
+    /// The buffers of `up`, with room for a top level twice as large within
+    /// `max_binding` bytes a buffer.
     pub(crate) fn new(
         device: &wgpu::Device,
         layout: &wgpu::BindGroupLayout,
         up: &BvhUpload,
+        max_binding: u64,
     ) -> Self {
+        // The room, within the binding limit (and at least `up` itself,
+        // which `BvhUpload::check_fits` checked).
+        let fit = |room: u64, len: usize, size: usize| {
+            room.min(max_binding / size as u64).max(len as u64)
+        };
         let top_nodes = up.nodes.len() as u64 - up.mesh_nodes as u64;
-        let node_room = up.nodes.len() as u64 + top_nodes.max(8);
-        let item_room = 2 * (up.top_items.len() as u64).max(8);
+        let node_room = fit(
+            up.nodes.len() as u64 + top_nodes.max(8),
+            up.nodes.len(),
+            size_of::<layout::BvhNode>(),
+        );
+        let item_room = fit(
+            2 * (up.top_items.len() as u64).max(8),
+            up.top_items.len(),
+            8,
+        );
         let storage = wgpu::BufferUsages::STORAGE;
         let nodes = with_room(device, "bvh nodes", &up.nodes, node_room, storage);
         let items = with_room(device, "bvh top items", &up.top_items, item_room, storage);
@@ -274,7 +289,7 @@ impl GpuTracer {
                 resource: objects.as_entire_binding(),
             }],
         });
-        let bvh_group = BvhBuffers::new(&device, &bvh_bgl, &up).group;
+        let bvh_group = BvhBuffers::new(&device, &bvh_bgl, &up, largest).group;
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(GpuError::Wgpu(e.to_string()));
         }

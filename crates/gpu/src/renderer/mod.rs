@@ -199,6 +199,7 @@ impl GpuRenderer {
             &device,
             &pipelines.bvh_bgl,
             &crate::bvh::BvhUpload::empty(),
+            u64::MAX,
         )
         .group;
         let geometry = GeometryBuffers::new(&device, scene, &limits);
@@ -278,6 +279,8 @@ impl GpuRenderer {
             pollster::block_on(oom.pop()),
         ];
         if let Some(e) = errors.into_iter().flatten().next() {
+            // The frame's commands may not have run: nothing to keep.
+            self.carried = None;
             return Err(GpuError::Wgpu(e.to_string()));
         }
         result
@@ -426,6 +429,7 @@ impl GpuRenderer {
             attempts += 1;
             let plan = self.plan(scene, width, height, table_entries)?;
             let carry = changes.take();
+            let kept_try = carry.is_some();
             let frame = FrameInput {
                 levels: &levels,
                 lights: &lights,
@@ -459,8 +463,14 @@ impl GpuRenderer {
                 return Ok((film, timings));
             }
             // A frame drawn again starts from an empty mesh (the first try
-            // left bricks, or a full pool, in the table).
+            // left bricks, or a full pool, in the table). A try over kept
+            // bricks (which may hold many no longer in view) is not
+            // counted: it is never the last word.
             let most = self.most_bricks(plan.words);
+            if kept_try {
+                attempts -= 1;
+                continue;
+            }
             if asked as u64 > most || attempts >= MAX_ATTEMPTS {
                 return Err(GpuError::TooLarge(format!(
                     "the light mesh needs {asked} bricks of {} bytes at {width}x{height}; the pool \

@@ -77,12 +77,12 @@ impl GpuRenderer {
         };
         let first = self.geometry.geometry.first_triangles(scene.objects.len());
         let up = BvhUpload::new(&accel, &first)?;
-        up.check_fits(
-            self.limits
-                .max_storage_buffer_binding_size
-                .min(self.limits.max_buffer_size),
-        )?;
-        let buffers = BvhBuffers::new(&self.device, &self.pipelines.bvh_bgl, &up);
+        let max_binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        up.check_fits(max_binding)?;
+        let buffers = BvhBuffers::new(&self.device, &self.pipelines.bvh_bgl, &up, max_binding);
         self.rays = Some(RayScene {
             accel,
             shapes,

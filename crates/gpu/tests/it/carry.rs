@@ -45,6 +45,11 @@ fn pool_equals_cpu(gpu: &lightmesh_gpu::GpuRenderer, scene: &Scene, what: &str) 
 fn carried_masks_are_a_fresh_meshs_bit_for_bit() {
     for name in ["base", "many"] {
         let mut scene = sized(&lightmesh_scene::builtin(name).unwrap(), 48, 36);
+        // The last light a sun: its segments are rays without end.
+        let sun = scene.lights.len() - 1;
+        scene.lights[sun].kind = LightKind::Directional {
+            direction: Vec3::new(-0.3, -1.0, -0.2).normalize(),
+        };
         // Bounds that hold every pose below: one lattice for all frames.
         let b = scene.bounds();
         scene.light_mesh.bounds = Some(Aabb::new(b.min - Vec3::ONE, b.max + Vec3::ONE));
@@ -69,6 +74,10 @@ fn carried_masks_are_a_fresh_meshs_bit_for_bit() {
         s.objects[o].world_from_object =
             Affine3A::from_translation(Vec3::new(0.3, 0.0, 0.2)) * s.objects[o].world_from_object;
         frames.push(("object moved", s.clone()));
+        s.lights[sun].kind = LightKind::Directional {
+            direction: Vec3::new(0.2, -1.0, -0.3).normalize(),
+        };
+        frames.push(("sun turned", s.clone()));
         frames.push(("nothing moved", s.clone()));
         let mut last_bricks = 0;
         let mut first_bvh = 0;
@@ -101,7 +110,7 @@ fn carried_masks_are_a_fresh_meshs_bit_for_bit() {
                         (0, 0, 0)
                     );
                 }
-                "light moved" => {
+                "light moved" | "sun turned" => {
                     // That light's bit at each kept point, nothing else.
                     assert_eq!((st.lights_moved, st.swept_boxes), (1, 0));
                     assert_eq!(st.bits_retraced, 64 * st.bricks_carried);
@@ -150,4 +159,39 @@ fn scene_step(scene: &Scene) -> f32 {
     LightMesh::paper_for_scene(scene).unwrap().levels()[0]
         .params
         .step
+}
+
+/// A pool too small for the kept bricks and the new: the frame starts from
+/// an empty mesh instead of failing, and is still a fresh renderer's.
+#[test]
+fn a_pool_too_small_to_keep_starts_from_scratch() {
+    let scene = sized(&without_mirrors("base"), 48, 36);
+    let Some(probe) = renderer(&scene, carried())
+        .as_mut()
+        .map(|g| g.render(&scene).unwrap().1)
+    else {
+        return;
+    };
+    // Room for one frame's bricks and a few more, not for two views'.
+    let bricks = probe.stats.bricks as u64;
+    let settings = GpuSettings {
+        max_pool_bytes: (bricks + bricks / 4) * 64 * 4,
+        ..carried()
+    };
+    let mut gpu = renderer(&scene, settings.clone()).unwrap();
+    gpu.render(&scene).unwrap();
+    let mut turned = scene.clone();
+    turned.camera.position = Vec3::new(-scene.camera.position.x - 6.0, 3.0, -4.0);
+    turned.camera.look_at = Vec3::new(2.0, 0.5, 0.0);
+    let (image, t) = gpu.render(&turned).unwrap();
+    assert_eq!(t.stats.bricks_carried, 0, "{:?}", t.stats);
+    let mut fresh = renderer(
+        &turned,
+        GpuSettings {
+            reuse_masks: false,
+            ..settings
+        },
+    )
+    .unwrap();
+    assert_eq!(image, fresh.render(&turned).unwrap().0);
 }
