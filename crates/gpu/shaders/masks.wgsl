@@ -59,6 +59,11 @@ fn fill_bricks_rays(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     }
 }
 
+// By its bits: a compiler may assume `x != x` false.
+fn is_nan(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7fffffffu) > 0x7f800000u;
+}
+
 fn f32_at(i: u32) -> f32 {
     return bitcast<f32>(changes[i]);
 }
@@ -80,6 +85,11 @@ fn meets_swept(k: u32, o: vec3<f32>, d: vec3<f32>, t_end: f32) -> bool {
             let inv = 1.0 / d[a];
             let ta = (lo[a] - o[a]) * inv;
             let tb = (hi[a] - o[a]) * inv;
+            // 0 * inf (a denormal d on a face): say it may meet, as the
+            // conservative answer (min and max of a NaN are undefined).
+            if is_nan(ta) || is_nan(tb) {
+                return true;
+            }
             t0 = max(t0, min(ta, tb));
             t1 = min(t1, max(ta, tb));
             if t0 > t1 {
