@@ -277,9 +277,10 @@ pub struct FrameStats {
     /// Bricks kept from the last frame ([`GpuSettings::reuse_masks`]), of
     /// [`FrameStats::bricks`]; the others were filled this frame.
     pub bricks_carried: u32,
-    /// Lights that moved since the last frame, and boxes swept by the
-    /// objects that moved (0 where no mask was kept).
+    /// Lights that moved since the last frame (0 where no mask was kept).
     pub lights_moved: u32,
+    /// Boxes swept by the objects that moved since the last frame (0 where
+    /// no mask was kept).
     pub swept_boxes: u32,
     /// Bits of the kept bricks traced again: one shadow segment each.
     pub bits_retraced: u32,

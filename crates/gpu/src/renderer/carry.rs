@@ -11,10 +11,11 @@
 //! surface along its whole direction, so where anything moved in a light's
 //! view a bit can change with no moved object near its segment.
 
+use glam::{Affine3A, Vec3};
 use lightmesh_core::animation::object_bounds;
 use lightmesh_core::geometry::Aabb;
 use lightmesh_core::lightmesh::SWEPT_MARGIN;
-use lightmesh_core::scene::Scene;
+use lightmesh_core::scene::{Scene, Shape};
 
 use crate::layout;
 
@@ -24,8 +25,10 @@ pub(super) struct Carried {
     /// Each light's `origin` (position, or direction and w = 0).
     lights: Vec<[f32; 4]>,
     objects: Vec<layout::Object>,
-    /// Each object's world bounds.
-    bounds: Vec<Aabb>,
+    /// Each object's placement: with its record's sphere (or its mesh,
+    /// which a kept frame has unchanged) the old world bounds of a moved
+    /// object, computed for the moved ones alone.
+    placements: Vec<Affine3A>,
     /// Pool slots filled (the bricks kept).
     pub(super) bricks: u32,
 }
@@ -53,10 +56,18 @@ fn same<T: bytemuck::Pod>(a: &T, b: &T) -> bool {
     bytemuck::bytes_of(a) == bytemuck::bytes_of(b)
 }
 
-fn world_bounds(scene: &Scene) -> Vec<Aabb> {
-    (0..scene.objects.len())
-        .map(|i| object_bounds(scene, i))
-        .collect()
+/// Object `i`'s world bounds as it was placed by `placement`, with the
+/// sphere of its record `was`: the mesh of a kept frame is the same (the
+/// geometry's signature), a sphere's numbers may have changed.
+fn old_bounds(scene: &Scene, i: usize, was: &layout::Object, placement: &Affine3A) -> Aabb {
+    let local = match &scene.objects[i].shape {
+        Shape::Mesh(m) => m.bounds(),
+        Shape::Sphere(_) => {
+            let [x, y, z, r] = was.sphere;
+            Aabb::new(Vec3::new(x, y, z) - r, Vec3::new(x, y, z) + r)
+        }
+    };
+    local.transformed(placement)
 }
 
 impl Carried {
@@ -72,7 +83,7 @@ impl Carried {
             levels: levels.to_vec(),
             lights: lights.iter().map(|l| l.origin).collect(),
             objects,
-            bounds: world_bounds(scene),
+            placements: scene.objects.iter().map(|o| o.world_from_object).collect(),
             bricks,
         }
     }
@@ -115,13 +126,13 @@ impl Carried {
             let o = l.origin;
             magnitude = magnitude.max(o[0].abs().max(o[1].abs()).max(o[2].abs()));
         }
-        let now = world_bounds(scene);
         let mut boxes = 0;
         for (i, (was, rec)) in self.objects.iter().zip(objects).enumerate() {
             if same(was, rec) {
                 continue;
             }
-            let swept = self.bounds[i].union(now[i]);
+            let swept =
+                old_bounds(scene, i, was, &self.placements[i]).union(object_bounds(scene, i));
             if swept.is_empty() {
                 continue;
             }
