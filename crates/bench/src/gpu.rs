@@ -46,6 +46,14 @@ fn parse_size(s: &str) -> (u32, u32) {
     (w.parse().expect("width"), h.parse().expect("height"))
 }
 
+/// The value, or the error after `what` on stderr and exit code 1.
+fn or_exit<T>(r: Result<T, lightmesh_gpu::GpuError>, what: &str) -> T {
+    r.unwrap_or_else(|e| {
+        eprintln!("{what}: {e}");
+        std::process::exit(1);
+    })
+}
+
 /// Mean of each phase over `frames` frames.
 fn mean(ts: &[GpuTimings]) -> [f64; 7] {
     let n = ts.len().max(1) as f64;
@@ -234,12 +242,7 @@ pub fn animate(name: &str, width: u32, height: u32, frames: u32, method: &str) {
         timestamps: false,
         ..Default::default()
     };
-    let open = |s: GpuSettings| {
-        GpuRenderer::new(&base, s).unwrap_or_else(|e| {
-            eprintln!("lightmesh-bench gpu-animate: {e}");
-            std::process::exit(1);
-        })
-    };
+    let open = |s: GpuSettings| or_exit(GpuRenderer::new(&base, s), "lightmesh-bench gpu-animate");
     let mut reused = open(settings.clone());
     let mut scratch = open(GpuSettings {
         reuse_masks: false,
@@ -265,10 +268,10 @@ pub fn animate(name: &str, width: u32, height: u32, frames: u32, method: &str) {
     for f in 0..frames.max(1) {
         let scene = sequence.scene(f);
         let render = |gpu: &mut GpuRenderer| {
-            gpu.render(&scene).unwrap_or_else(|e| {
-                eprintln!("lightmesh-bench gpu-animate: frame {f}: {e}");
-                std::process::exit(1);
-            })
+            or_exit(
+                gpu.render(&scene),
+                &format!("lightmesh-bench gpu-animate: frame {f}"),
+            )
         };
         let (film_r, tr) = render(&mut reused);
         let (film_s, ts) = render(&mut scratch);
@@ -335,10 +338,10 @@ pub fn drag(name: &str, lights: usize, width: u32, height: u32, frames: u32) {
                 timestamps: false,
                 ..Default::default()
             };
-            GpuRenderer::new(&scene, settings).unwrap_or_else(|e| {
-                eprintln!("lightmesh-bench gpu-drag: {e}");
-                std::process::exit(1);
-            })
+            or_exit(
+                GpuRenderer::new(&scene, settings),
+                "lightmesh-bench gpu-drag",
+            )
         })
         .collect();
     let a = gpus[0].adapter();
@@ -369,10 +372,10 @@ pub fn drag(name: &str, lights: usize, width: u32, height: u32, frames: u32) {
         let mut films = Vec::new();
         let mut retraced = 0;
         for (k, gpu) in gpus.iter_mut().enumerate() {
-            let (film, t) = gpu.render(&scene).unwrap_or_else(|e| {
-                eprintln!("lightmesh-bench gpu-drag: frame {f}: {e}");
-                std::process::exit(1);
-            });
+            let (film, t) = or_exit(
+                gpu.render(&scene),
+                &format!("lightmesh-bench gpu-drag: frame {f}"),
+            );
             if f > 0 {
                 sums[k] += t.total;
             }
